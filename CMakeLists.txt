@@ -1,0 +1,52 @@
+# Kagami: one build for the native core, its Python module, the CLI tools, tests and benchmarks.
+cmake_minimum_required(VERSION 3.22)
+project(kagami VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# Blender 3.4 on Debian runs the system Python 3.11: build the module against it, not whatever
+# python3 is first on PATH.
+if(EXISTS /usr/bin/python3 AND NOT Python_EXECUTABLE)
+  set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python that Blender runs")
+endif()
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 CONFIG REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+# MuJoCo is the independent oracle and speed peer for inverse dynamics. Its Debian CMake config
+# names an include folder of qhull that the package does not need, so link the library directly.
+find_library(MUJOCO_LIBRARY mujoco REQUIRED)
+find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
+add_library(kagami_mujoco INTERFACE)
+target_link_libraries(kagami_mujoco INTERFACE ${MUJOCO_LIBRARY})
+target_include_directories(kagami_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
+find_program(BLENDER_EXECUTABLE blender REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+add_subdirectory(native)
+add_subdirectory(addon)
+
+# Every blender_tests/test_*.py runs in a real headless Blender with the add-on installed from
+# the zip, as a user would install it.
+file(GLOB BLENDER_TESTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/blender_tests/test_*.py)
+foreach(test_file ${BLENDER_TESTS})
+  get_filename_component(test_name ${test_file} NAME_WE)
+  add_test(NAME blender.${test_name}
+    COMMAND ${BLENDER_EXECUTABLE} --background --factory-startup -noaudio --python-exit-code 1
+            --python ${test_file})
+  set_tests_properties(blender.${test_name} PROPERTIES
+    TIMEOUT 900
+    ENVIRONMENT "KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_BUILD_DIR=${CMAKE_BINARY_DIR};KAGAMI_ADDON_ZIP=${KAGAMI_ADDON_ZIP}")
+endforeach()

@@ -1,0 +1,39 @@
+# The C++ core (no Python, no Blender), its CLI tools, its Python module, tests and benchmarks.
+file(GLOB KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(kagami_core STATIC ${KAGAMI_CORE_SOURCES})
+target_include_directories(kagami_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(kagami_core PUBLIC Eigen3::Eigen Ceres::ceres nlohmann_json::nlohmann_json
+                                         ${OpenCV_LIBS})
+target_include_directories(kagami_core PUBLIC ${OpenCV_INCLUDE_DIRS})
+target_compile_options(kagami_core PRIVATE -Wall -Wextra)
+
+# Command-line tools: each native/cli/<name>.cpp becomes the executable <name> in the build root.
+file(GLOB KAGAMI_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+foreach(cli_source ${KAGAMI_CLI_SOURCES})
+  get_filename_component(cli_name ${cli_source} NAME_WE)
+  add_executable(${cli_name} ${cli_source})
+  target_link_libraries(${cli_name} PRIVATE kagami_core)
+  set_target_properties(${cli_name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+endforeach()
+
+# The Python module, placed inside the staged add-on package (build/addon/kagami).
+pybind11_add_module(kagami_native ${CMAKE_CURRENT_SOURCE_DIR}/python/kagami_native.cpp)
+target_link_libraries(kagami_native PRIVATE kagami_core)
+set_target_properties(kagami_native PROPERTIES
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/addon/kagami)
+
+file(GLOB KAGAMI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp)
+add_executable(kagami_tests ${KAGAMI_TEST_SOURCES})
+target_link_libraries(kagami_tests PRIVATE kagami_core GTest::gtest_main GTest::gmock kagami_mujoco)
+target_compile_definitions(kagami_tests PRIVATE
+  KAGAMI_SOURCE_DIR="${CMAKE_SOURCE_DIR}" KAGAMI_BUILD_DIR="${CMAKE_BINARY_DIR}")
+set_target_properties(kagami_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+gtest_discover_tests(kagami_tests DISCOVERY_TIMEOUT 60
+  PROPERTIES ENVIRONMENT "KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_BUILD_DIR=${CMAKE_BINARY_DIR}")
+
+file(GLOB KAGAMI_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+add_executable(kagami_bench ${KAGAMI_BENCH_SOURCES})
+target_link_libraries(kagami_bench PRIVATE kagami_core benchmark::benchmark kagami_mujoco)
+target_compile_definitions(kagami_bench PRIVATE
+  KAGAMI_SOURCE_DIR="${CMAKE_SOURCE_DIR}" KAGAMI_BUILD_DIR="${CMAKE_BINARY_DIR}")
+set_target_properties(kagami_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

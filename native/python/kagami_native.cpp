@@ -1,0 +1,11 @@
+// pybind11 module: converts types and forwards calls to the Kagami core; no logic lives here.
+#include <pybind11/pybind11.h>
+
+#include "kagami/version.hpp"
+
+namespace py = pybind11;
+
+PYBIND11_MODULE(kagami_native, m) {
+  m.doc() = "Kagami native core: body model, inverse dynamics and the motion solver.";
+  m.def("version", &kagami::version, "Version string of the native core.");
+}
