@@ -17,7 +17,9 @@ foreach(cli_source ${KAGAMI_CLI_SOURCES})
 endforeach()
 
 # The Python module, placed inside the staged add-on package (build/addon/kagami).
-pybind11_add_module(kagami_native ${CMAKE_CURRENT_SOURCE_DIR}/python/kagami_native.cpp)
+# Each native/python/bind_*.cpp binds one part of the core; kagami_native.cpp puts them together.
+file(GLOB KAGAMI_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/*.cpp)
+pybind11_add_module(kagami_native ${KAGAMI_PYTHON_SOURCES})
 target_link_libraries(kagami_native PRIVATE kagami_core)
 set_target_properties(kagami_native PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/addon/kagami)

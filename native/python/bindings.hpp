@@ -1,0 +1,9 @@
+// Declarations of the per-part binding functions that make up the kagami_native module.
+#pragma once
+
+#include <pybind11/pybind11.h>
+
+namespace kagami::python {
+void bind_body(pybind11::module_& m);    // bind_body.cpp: body, poses, kinematics, dynamics
+void bind_solver(pybind11::module_& m);  // bind_solver.cpp: shots, solving, motion files
+}  // namespace kagami::python
