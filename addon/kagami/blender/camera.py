@@ -1,0 +1,69 @@
+# Contract camera <-> Blender camera object: the render of the Blender camera matches the contract's
+# pinhole u = fx·Xc/Zc + cx exactly (pixel (0,0) the centre of the top-left pixel).
+import bpy
+from mathutils import Matrix
+
+from ..core import pose_math
+
+
+def apply_camera(cam_obj, camera, scene=None):
+    """Set an existing camera object (and the scene's render size) from a contract camera."""
+    scene = scene or bpy.context.scene
+    if cam_obj.type != "CAMERA":
+        raise ValueError(f"{cam_obj.name} is not a camera object")
+    params = pose_math.blender_camera_params(camera)
+    cam = cam_obj.data
+    cam.type = "PERSP"
+    cam.lens_unit = "MILLIMETERS"
+    cam.sensor_fit = params["sensor_fit"]
+    cam.sensor_width = params["sensor_width"]
+    cam.lens = params["lens"]
+    cam.shift_x = params["shift_x"]
+    cam.shift_y = params["shift_y"]
+    if cam_obj.parent is not None:
+        cam_obj.parent = None
+    cam_obj.matrix_world = Matrix(params["matrix_world"].tolist())
+    render = scene.render
+    render.resolution_x = params["resolution_x"]
+    render.resolution_y = params["resolution_y"]
+    render.resolution_percentage = 100
+    render.pixel_aspect_x = params["pixel_aspect_x"]
+    render.pixel_aspect_y = params["pixel_aspect_y"]
+    return cam_obj
+
+
+def create_camera(camera, name="KagamiCamera", collection=None, scene=None, make_active=True):
+    """New camera object matching a contract camera; becomes the scene camera by default."""
+    scene = scene or bpy.context.scene
+    data = bpy.data.cameras.new(name)
+    data.clip_start = 0.05
+    data.clip_end = 200.0
+    obj = bpy.data.objects.new(name, data)
+    (collection or scene.collection).objects.link(obj)
+    apply_camera(obj, camera, scene)
+    if make_active:
+        scene.camera = obj
+    return obj
+
+
+def read_camera(cam_obj, scene=None):
+    """Contract camera dict from a Blender camera object and the scene's render resolution."""
+    scene = scene or bpy.context.scene
+    if cam_obj.type != "CAMERA" or cam_obj.data.type != "PERSP":
+        raise ValueError(f"{cam_obj.name} is not a perspective camera")
+    render = scene.render
+    scale = render.resolution_percentage / 100.0
+    cam = cam_obj.data
+    return pose_math.contract_camera_from_blender(
+        matrix_world=[list(r) for r in cam_obj.matrix_world],
+        lens=cam.lens,
+        sensor_width=cam.sensor_width,
+        sensor_height=cam.sensor_height,
+        sensor_fit=cam.sensor_fit,
+        shift_x=cam.shift_x,
+        shift_y=cam.shift_y,
+        width=int(round(render.resolution_x * scale)),
+        height=int(round(render.resolution_y * scale)),
+        pixel_aspect_x=render.pixel_aspect_x,
+        pixel_aspect_y=render.pixel_aspect_y,
+    )
