@@ -1,0 +1,104 @@
+// MPJPE, 2-D error and jitter of a motion against the truth (DESIGN.md "How results are measured").
+#include "kagami/metrics.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace kagami {
+
+Score score_motion(const Model& model, const Camera& camera, const std::set<int>& keyframes,
+                   const Motion& truth, const Motion& solved) {
+  const size_t n = model.links.size();
+  Score score;
+  score.links.resize(n);
+  std::vector<int> count_2d(n, 0);
+  for (size_t i = 0; i < n; ++i) score.links[i].name = model.links[i].name;
+
+  for (const MotionFrame& t : truth.frames) {
+    if (keyframes.count(t.frame)) continue;
+    const MotionFrame* s = solved.find(t.frame);
+    if (!s) continue;
+    if (t.joints.size() != n || s->joints.size() != n) {
+      throw ScoreError("frame " + std::to_string(t.frame) + ": joints do not match the body");
+    }
+    ++score.frames;
+    const MotionFrame* tp = truth.find(t.frame - 1);
+    const MotionFrame* tn = truth.find(t.frame + 1);
+    const MotionFrame* sp = solved.find(t.frame - 1);
+    const MotionFrame* sn = solved.find(t.frame + 1);
+    const bool has_jitter = tp && tn && sp && sn;
+    if (has_jitter) ++score.jitter_frames;
+    for (size_t i = 0; i < n; ++i) {
+      score.links[i].mpjpe_mm += 1000.0 * (s->joints[i] - t.joints[i]).norm();
+      double us, vs, ut, vt;
+      if (camera.project<double>(s->joints[i], &us, &vs) &&
+          camera.project<double>(t.joints[i], &ut, &vt)) {
+        score.links[i].error_2d_px += std::hypot(us - ut, vs - vt);
+        ++count_2d[i];
+      }
+      if (has_jitter) {
+        const Eigen::Vector3d as = sn->joints[i] - 2.0 * s->joints[i] + sp->joints[i];
+        const Eigen::Vector3d at = tn->joints[i] - 2.0 * t.joints[i] + tp->joints[i];
+        score.links[i].jitter_mm += 1000.0 * (as - at).norm();
+      }
+    }
+  }
+  if (score.frames == 0) {
+    throw ScoreError("no frame to score: the motion and the truth share no non-keyframe frame");
+  }
+  int total_2d = 0;
+  for (size_t i = 0; i < n; ++i) {
+    LinkScore& l = score.links[i];
+    score.mpjpe_mm += l.mpjpe_mm;
+    score.error_2d_px += l.error_2d_px;
+    score.jitter_mm += l.jitter_mm;
+    total_2d += count_2d[i];
+    l.mpjpe_mm /= score.frames;
+    l.error_2d_px = count_2d[i] ? l.error_2d_px / count_2d[i] : std::nan("");
+    l.jitter_mm = score.jitter_frames ? l.jitter_mm / score.jitter_frames : std::nan("");
+  }
+  score.mpjpe_mm /= double(score.frames) * n;
+  score.error_2d_px = total_2d ? score.error_2d_px / total_2d : std::nan("");
+  score.jitter_mm = score.jitter_frames ? score.jitter_mm / (double(score.jitter_frames) * n)
+                                        : std::nan("");
+  return score;
+}
+
+nlohmann::json score_to_json(const Score& score) {
+  auto num = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  nlohmann::json links = nlohmann::json::object();
+  for (const auto& l : score.links) {
+    links[l.name] = {{"mpjpe_mm", num(l.mpjpe_mm)},
+                     {"error_2d_px", num(l.error_2d_px)},
+                     {"jitter_mm", num(l.jitter_mm)}};
+  }
+  return {{"mpjpe_mm", num(score.mpjpe_mm)},
+          {"error_2d_px", num(score.error_2d_px)},
+          {"jitter_mm", num(score.jitter_mm)},
+          {"frames", score.frames},
+          {"jitter_frames", score.jitter_frames},
+          {"links", links}};
+}
+
+std::string score_table(const Score& score) {
+  std::ostringstream out;
+  char line[160];
+  std::snprintf(line, sizeof line, "%-14s %10s %10s %12s\n", "link", "MPJPE mm", "2-D px",
+                "jitter mm/f2");
+  out << line;
+  for (const auto& l : score.links) {
+    std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f\n", l.name.c_str(), l.mpjpe_mm,
+                  l.error_2d_px, l.jitter_mm);
+    out << line;
+  }
+  std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f\n", "all", score.mpjpe_mm,
+                score.error_2d_px, score.jitter_mm);
+  out << line;
+  std::snprintf(line, sizeof line, "(%d non-keyframe frames scored, jitter on %d)\n", score.frames,
+                score.jitter_frames);
+  out << line;
+  return out.str();
+}
+
+}  // namespace kagami
