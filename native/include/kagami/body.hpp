@@ -36,6 +36,11 @@ struct Model {
   std::vector<Link> links;
   int nq = 0, nv = 0;
   Eigen::Vector3d gravity{0, 0, -9.81};
+  // World position of the root's joint in the rest pose (identity_pose): the body's optional
+  // "rest_root_position", else above the origin with the lowest rest joint or tip at z = 0
+  // (the add-on's rule, addon/kagami/core/pose_math.py).
+  Eigen::Vector3d rest_root_position = Eigen::Vector3d::Zero();
+  bool rest_root_given = false;
   int find(const std::string& name) const;  // -1 when absent
   int max_level() const;
   int size() const { return static_cast<int>(links.size()); }
