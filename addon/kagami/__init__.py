@@ -9,10 +9,23 @@ bl_info = {
     "category": "Animation",
 }
 
+import bpy  # noqa: E402
+
+from . import native, operators, panels, properties  # noqa: E402
+
+classes = properties.classes + operators.classes + panels.classes
+
 
 def register():
-    pass
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    properties.register_properties()
+    if not native.available():
+        print(f"Kagami: {native.load_error()} (operators that need the solver will say so)")
 
 
 def unregister():
-    pass
+    properties.unregister_properties()
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)
+    native.reset()

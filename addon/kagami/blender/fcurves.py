@@ -1,0 +1,163 @@
+# Actions and F-curves: reads an action's poses at any frame (whatever rotation mode each bone was
+# keyed in) and writes the solver's motion as a new action of Bezier keys with the spline's handles.
+import json
+
+import numpy as np
+
+from ..core import keys, shot_io
+from . import rig as rig_module
+
+ERROR_PROPERTY = "kagami_solve_error"
+ERROR_PATH = f'["{ERROR_PROPERTY}"]'
+ROTATION_CHANNELS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
+
+
+def rest_frames(rig):
+    """{bone: (B 3x3, head_rest)} in armature space, and the root bone's name."""
+    body = rig_module.body_of(rig)
+    rest = {}
+    root = None
+    for link in body["links"]:
+        bone = rig.data.bones[link["name"]]
+        m = np.array(bone.matrix_local)
+        rest[link["name"]] = (m[:3, :3], m[:3, 3])
+        if link.get("parent") is None:
+            root = link["name"]
+    return rest, root
+
+
+def _bone_fcurves(action):
+    """{bone: {channel: {index: fcurve}}} of an action's pose-bone transform curves."""
+    out = {}
+    for fc in action.fcurves:
+        parsed = keys.parse_bone_path(fc.data_path)
+        if parsed:
+            out.setdefault(parsed[0], {}).setdefault(parsed[1], {})[fc.array_index] = fc
+    return out
+
+
+def keyed_rotation_mode(pose_bone, channels, fallback_modes=None):
+    """The rotation mode the action's curves of a bone are in: quaternion/axis-angle curves say so;
+    Euler curves use the bone's current Euler order (or the one remembered for the artist)."""
+    if "rotation_quaternion" in channels:
+        return "QUATERNION"
+    if "rotation_axis_angle" in channels:
+        return "AXIS_ANGLE"
+    mode = pose_bone.rotation_mode
+    if "rotation_euler" in channels and mode in ("QUATERNION", "AXIS_ANGLE"):
+        mode = (fallback_modes or {}).get(pose_bone.name, "XYZ")
+        if mode in ("QUATERNION", "AXIS_ANGLE"):
+            mode = "XYZ"
+    return mode
+
+
+def _channel_value(pose_bone, channels, channel, frame):
+    current = list(getattr(pose_bone, channel))
+    for index, fc in channels.get(channel, {}).items():
+        if index < len(current):
+            current[index] = fc.evaluate(frame)
+    return current
+
+
+def pose_at(rig, action, frame, fallback_modes=None):
+    """Contract pose the action gives at `frame` (curves evaluated directly: the scene's frame and
+    the rig's assigned action are left alone). Channels without curves keep the bones' values."""
+    rest, root = rest_frames(rig)
+    curves = _bone_fcurves(action)
+    basis = {}
+    for name in rest:
+        pb = rig.pose.bones[name]
+        channels = curves.get(name, {})
+        mode = keyed_rotation_mode(pb, channels, fallback_modes)
+        q = keys.basis_quaternion(
+            mode,
+            quaternion=_channel_value(pb, channels, "rotation_quaternion", frame),
+            euler=_channel_value(pb, channels, "rotation_euler", frame),
+            axis_angle=_channel_value(pb, channels, "rotation_axis_angle", frame),
+        )
+        basis[name] = (q, _channel_value(pb, channels, "location", frame))
+    return keys.contract_pose(rest, root, basis, np.array(rig.matrix_world))
+
+
+def key_frames(rig, action, frame_range=None):
+    """Frames where the artist keyed a Kagami bone's transform."""
+    bone_names = [link["name"] for link in rig_module.body_of(rig)["links"]]
+    fcurve_keys = [(fc.data_path, [kp.co[0] for kp in fc.keyframe_points]) for fc in action.fcurves]
+    return keys.keyed_frames(fcurve_keys, bone_names, frame_range)
+
+
+def snapshot(action):
+    """Every F-curve key of an action, exactly (for bit-for-bit comparisons)."""
+    out = []
+    for fc in action.fcurves:
+        points = []
+        for kp in fc.keyframe_points:
+            points.append(
+                (tuple(kp.co), tuple(kp.handle_left), tuple(kp.handle_right), kp.interpolation,
+                 kp.handle_left_type, kp.handle_right_type, kp.easing)
+            )
+        out.append((fc.data_path, fc.array_index, fc.extrapolation, fc.mute, tuple(points)))
+    return out
+
+
+def _fill_fcurve(fcurve, bezier_keys):
+    points = fcurve.keyframe_points
+    points.add(len(bezier_keys))
+    for kp, (co, left, right) in zip(points, bezier_keys):
+        kp.interpolation = "BEZIER"
+        kp.handle_left_type = "FREE"
+        kp.handle_right_type = "FREE"
+        kp.co = co
+        kp.handle_left = left
+        kp.handle_right = right
+
+
+def write_solved_action(rig, motion, name):
+    """New action with the motion: per bone, rotation_quaternion (and the root's location) as
+    Bezier keys whose points and handles are the solver's spline control points; the per-frame
+    solve error as keys on the rig's "kagami_solve_error" property. Returns the action."""
+    import bpy
+
+    rest, root = rest_frames(rig)
+    tracks = shot_io.bone_channel_tracks(motion, rest, root, np.array(rig.matrix_world))
+    action = bpy.data.actions.new(name)
+    action.id_root = "OBJECT"
+    for bone_name in rest:
+        for channel, track in tracks[bone_name].items():
+            values = np.asarray(track["value"], dtype=float)
+            tin = np.asarray(track["tangent_in"], dtype=float)
+            tout = np.asarray(track["tangent_out"], dtype=float)
+            path = f'pose.bones["{bone_name}"].{channel}'
+            for i in range(values.shape[1]):
+                fc = action.fcurves.new(path, index=i, action_group=bone_name)
+                _fill_fcurve(fc, shot_io.hermite_to_bezier(track["knots"], values[:, i], tin[:, i], tout[:, i]))
+    errors = shot_io.frame_errors(motion)
+    if errors:
+        if ERROR_PROPERTY not in rig:
+            rig[ERROR_PROPERTY] = 0.0
+        fc = action.fcurves.new(ERROR_PATH, index=0, action_group="Kagami")
+        fc.keyframe_points.add(len(errors))
+        for kp, (frame, err) in zip(fc.keyframe_points, errors):
+            kp.co = (frame, err)
+            kp.interpolation = "LINEAR"
+    for fc in action.fcurves:
+        fc.update()
+    return action
+
+
+def action_motion(rig, action, frames, fps, fallback_modes=None):
+    """kagami-motion/1 dict of an action sampled at `frames` (joints and tips by contract FK)."""
+    from ..core import pose_math
+
+    body = rig_module.body_of(rig)
+    poses = []
+    for frame in frames:
+        pose = pose_at(rig, action, frame, fallback_modes)
+        fk = pose_math.forward_kinematics(body, pose)
+        poses.append((frame, pose, fk["joints"], fk["tips"]))
+    return shot_io.motion_from_poses(fps, poses, {"source": f"Blender action {action.name}"})
+
+
+def remembered_modes(rig):
+    text = rig.get("kagami_artist_rotation_modes")
+    return json.loads(text) if text else {}

@@ -1,0 +1,203 @@
+# Solve glue: gathers the shot from the scene (footage, camera, fitted body, the artist's keys),
+# runs the native SolveJob, and applies its motion as a new action in one undoable step.
+import json
+import os
+import tempfile
+
+import bpy
+
+from .. import native
+from ..core import shot_io
+from . import body as body_module
+from . import camera as camera_module
+from . import fcurves
+from . import rig as rig_module
+
+
+class SolveError(RuntimeError):
+    """A reason the solve cannot start or finish, worded for the status bar."""
+
+
+def find_rig(context):
+    """The Kagami rig the artist works on: the scene's chosen rig, else the active object."""
+    settings = context.scene.kagami
+    obj = settings.rig or context.active_object
+    if obj is None:
+        raise SolveError("No body rig: create one with Kagami > Body > Create Body")
+    if not body_module.is_kagami_rig(obj):
+        raise SolveError(f"'{obj.name}' is not a rig from Kagami: create one with Kagami > Body > Create Body")
+    return obj
+
+
+def artist_action(rig):
+    """The artist's keyed action: the assigned one, or the remembered one when the solved action
+    is showing."""
+    remembered = rig.get("kagami_artist_action")
+    ad = rig.animation_data
+    current = ad.action if ad else None
+    if current is not None and current.get("kagami_solved_from") is None:
+        return current
+    if remembered and remembered in bpy.data.actions:
+        return bpy.data.actions[remembered]
+    return current if current is not None and current.get("kagami_solved_from") is None else None
+
+
+def solve_range(context):
+    scene = context.scene
+    settings = scene.kagami
+    if settings.use_sub_range:
+        begin, end = settings.solve_start, settings.solve_end
+    else:
+        begin, end = scene.frame_start, scene.frame_end
+    if begin > end:
+        raise SolveError(f"The solve range [{begin}, {end}] is empty")
+    return begin, end
+
+
+def footage_path(context):
+    settings = context.scene.kagami
+    if not settings.footage_path:
+        raise SolveError("No footage: import a movie or an image sequence first (Kagami > Footage)")
+    path = bpy.path.abspath(settings.footage_path)
+    probe = path if "%" not in path else os.path.dirname(path)
+    if not os.path.exists(probe):
+        raise SolveError(f"The footage {path} does not exist any more: import it again")
+    return path
+
+
+def build_shot(context, shot_path, frame_range=None):
+    """The scene as a kagami-shot/1 dict to be written at shot_path; SolveError when incomplete."""
+    scene = context.scene
+    footage = footage_path(context)
+    if scene.camera is None:
+        raise SolveError("No camera: the scene needs a camera looking at the footage (Kagami > Footage)")
+    rig = find_rig(context)
+    action = artist_action(rig)
+    begin, end = frame_range or solve_range(context)
+    frames = fcurves.key_frames(rig, action, (begin, end)) if action is not None else []
+    if len(frames) < 2:
+        raise SolveError(
+            f"Fewer than two keyframes: {len(frames)} keyed pose(s) of '{rig.name}' in frames "
+            f"[{begin}, {end}]; key at least two poses in Pose Mode"
+        )
+    modes = fcurves.remembered_modes(rig)
+    keyframes = [{"frame": f, **fcurves.pose_at(rig, action, f, modes)} for f in frames]
+    try:
+        camera = camera_module.read_camera(scene.camera, scene)
+        body = body_module.body_from_rig(rig)
+        fps = scene.render.fps / scene.render.fps_base
+        shot = shot_io.build_shot(
+            footage=shot_io.footage_path_for(shot_path, footage),
+            first_frame=scene.kagami.footage_first_frame,
+            frames=(begin, end),
+            fps=fps,
+            camera=camera,
+            body=body,
+            keyframes=keyframes,
+        )
+    except (ValueError, shot_io.FormatError) as exc:
+        raise SolveError(f"The shot is not valid: {exc}") from None
+    return shot, rig, action
+
+
+class SolveSession:
+    """One solve: shot written to a private folder, the native job running in its own thread."""
+
+    def __init__(self, context, interpolate_only=False):
+        kn = native.require("SolveJob")
+        self.folder = tempfile.mkdtemp(prefix="kagami-solve-")
+        self.shot_path = os.path.join(self.folder, "shot.json")
+        self.frame_range = solve_range(context)
+        self.shot, rig, action = build_shot(context, self.shot_path, self.frame_range)
+        self.rig_name = rig.name
+        self.artist_action_name = action.name
+        self.interpolate_only = interpolate_only
+        shot_io.write_json(self.shot_path, self.shot)
+        try:
+            self.job = kn.SolveJob(self.shot_path, interpolate_only=interpolate_only)
+            self.job.start()
+        except (ValueError, RuntimeError) as exc:
+            raise SolveError(f"The solver refused the shot: {exc}") from None
+        self.state = {"state": "running", "fraction": 0.0, "message": "starting"}
+
+    def poll(self):
+        self.state = dict(self.job.poll())
+        return self.state
+
+    def cancel(self):
+        self.job.cancel()
+
+    def result(self):
+        try:
+            return self.job.result()
+        except (ValueError, RuntimeError) as exc:
+            raise SolveError(f"The solve failed: {exc}") from None
+
+
+def apply_motion(context, rig, motion, artist_action_name, frame_range, label="solved"):
+    """Put the motion on the rig as a new action, keeping the artist's action for comparison.
+
+    The artist's action gets a fake user (so it survives while unassigned) and its name is kept
+    on the rig; bones switch to QUATERNION mode while the solved action shows (their own modes are
+    remembered and come back with Show Keys). A previous solved action of the rig is replaced."""
+    artist = bpy.data.actions.get(artist_action_name) if artist_action_name else None
+    name = f"{rig.name}.{label}"
+    old = bpy.data.actions.get(name)
+    if old is not None and old.get("kagami_solved_from") is not None:
+        old.name = name + ".old"
+    try:
+        action = fcurves.write_solved_action(rig, motion, name)
+    except (ValueError, KeyError, shot_io.FormatError) as exc:
+        if old is not None:
+            old.name = name
+        raise SolveError(f"The motion does not fit '{rig.name}': {exc}") from None
+    if old is not None and old.get("kagami_solved_from") is not None:
+        bpy.data.actions.remove(old)
+    action["kagami_solved_from"] = artist.name if artist is not None else ""
+    action["kagami_frames"] = list(frame_range)
+    if artist is not None:
+        artist.use_fake_user = True
+        rig["kagami_artist_action"] = artist.name
+    rig["kagami_solved_action"] = action.name
+    if rig.animation_data is None:
+        rig.animation_data_create()
+    show_action(rig, "SOLVED")
+    return action
+
+
+def show_action(rig, which):
+    """Switch the rig between the artist's keys ("KEYS") and the solved motion ("SOLVED")."""
+    modes = fcurves.remembered_modes(rig)
+    if which == "SOLVED":
+        action = bpy.data.actions.get(rig.get("kagami_solved_action", ""))
+        if action is None:
+            raise SolveError(f"'{rig.name}' has no solved motion yet: click Solve first")
+        current = rig.animation_data.action if rig.animation_data else None
+        if current is not None and current.get("kagami_solved_from") is None:
+            rig["kagami_artist_action"] = current.name
+            current.use_fake_user = True
+            modes = {pb.name: pb.rotation_mode for pb in rig.pose.bones}
+            rig["kagami_artist_rotation_modes"] = json.dumps(modes)
+        elif not modes:
+            rig["kagami_artist_rotation_modes"] = json.dumps({pb.name: pb.rotation_mode for pb in rig.pose.bones})
+        if rig.animation_data is None:
+            rig.animation_data_create()
+        rig.animation_data.action = action
+        for pb in rig.pose.bones:
+            pb.rotation_mode = "QUATERNION"
+    else:
+        action = bpy.data.actions.get(rig.get("kagami_artist_action", ""))
+        if action is None:
+            raise SolveError(f"'{rig.name}' has no keyed action to go back to")
+        rig.animation_data.action = action
+        for pb in rig.pose.bones:
+            if pb.name in modes:
+                pb.rotation_mode = modes[pb.name]
+    return action
+
+
+def showing(rig):
+    ad = rig.animation_data
+    if ad is None or ad.action is None:
+        return "NONE"
+    return "SOLVED" if ad.action.get("kagami_solved_from") is not None else "KEYS"

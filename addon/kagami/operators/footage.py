@@ -1,0 +1,123 @@
+# Footage and camera operators: import a movie/image sequence as the camera background; set the
+# camera from known intrinsics or from a shot file.
+import json
+import os
+
+import bpy
+from bpy.props import FloatProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from ..blender import camera as camera_module
+from ..blender import footage as footage_module
+
+
+class KAGAMI_OT_import_footage(bpy.types.Operator, ImportHelper):
+    """Import a movie or one image of a numbered sequence as the camera background; the scene's
+    frame range, frame rate and resolution follow the footage"""
+
+    bl_idname = "kagami.import_footage"
+    bl_label = "Import Footage"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(
+        default="*.mp4;*.mov;*.avi;*.mkv;*.webm;*.m4v;*.mpg;*.mpeg;*.ogv;*.png;*.jpg;*.jpeg;*.tif;*.tiff;*.exr",
+        options={"HIDDEN"},
+    )
+
+    def execute(self, context):
+        try:
+            clip, stored, count, created = footage_module.import_footage(context, self.filepath)
+        except (ValueError, RuntimeError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        scene = context.scene
+        fps = scene.render.fps / scene.render.fps_base
+        note = " (new camera: set its focal length and place it over the footage)" if created else ""
+        self.report(
+            {"INFO"},
+            f"Footage {os.path.basename(stored)}: {count} frames {scene.frame_start}-{scene.frame_end}, "
+            f"{fps:g} fps, {scene.render.resolution_x}x{scene.render.resolution_y}{note}",
+        )
+        return {"FINISHED"}
+
+
+class KAGAMI_OT_set_camera_intrinsics(bpy.types.Operator):
+    """Set the scene camera's focal length and principal point from known values in pixels
+    (e.g. from a calibration); its position stays as it is"""
+
+    bl_idname = "kagami.set_camera_intrinsics"
+    bl_label = "Set Camera Intrinsics"
+    bl_options = {"REGISTER", "UNDO"}
+
+    focal_px: FloatProperty(name="Focal Length (px)", description="Focal length in pixels (fx = fy)", default=800.0, min=1.0)
+    cx: FloatProperty(name="Centre X (px)", description="Principal point x in pixels; negative: the image centre", default=-1.0)
+    cy: FloatProperty(name="Centre Y (px)", description="Principal point y in pixels; negative: the image centre", default=-1.0)
+    sensor_width: FloatProperty(name="Sensor Width (mm)", description="Sensor width the focal length in mm refers to", default=36.0, min=1.0)
+
+    def invoke(self, context, event):
+        cam = context.scene.camera
+        if cam is not None and cam.type == "CAMERA":
+            try:
+                current = camera_module.read_camera(cam, context.scene)
+                self.focal_px = current["fx"]
+                self.cx, self.cy = current["cx"], current["cy"]
+                self.sensor_width = cam.data.sensor_width
+            except ValueError:
+                pass
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        scene = context.scene
+        if scene.camera is None or scene.camera.type != "CAMERA":
+            self.report({"ERROR"}, "No camera: import footage first (it creates one) or add a camera")
+            return {"CANCELLED"}
+        try:
+            camera = camera_module.read_camera(scene.camera, scene)
+            camera["fx"] = camera["fy"] = self.focal_px
+            camera["cx"] = self.cx if self.cx >= 0 else (camera["width"] - 1) / 2.0
+            camera["cy"] = self.cy if self.cy >= 0 else (camera["height"] - 1) / 2.0
+            from ..core import pose_math
+
+            params = pose_math.blender_camera_params(camera, sensor_width=self.sensor_width)
+            data = scene.camera.data
+            data.sensor_fit = params["sensor_fit"]
+            data.sensor_width = params["sensor_width"]
+            data.lens = params["lens"]
+            data.shift_x = params["shift_x"]
+            data.shift_y = params["shift_y"]
+        except ValueError as exc:
+            self.report({"ERROR"}, f"Camera: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Camera focal length {data.lens:.2f} mm on a {data.sensor_width:g} mm sensor")
+        return {"FINISHED"}
+
+
+class KAGAMI_OT_camera_from_shot(bpy.types.Operator, ImportHelper):
+    """Set the scene camera (intrinsics and placement) from the camera of a kagami-shot/1 file"""
+
+    bl_idname = "kagami.camera_from_shot"
+    bl_label = "Camera from Shot File"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def execute(self, context):
+        from ..core import shot_io
+
+        try:
+            with open(self.filepath, encoding="utf-8") as f:
+                shot = json.load(f)
+            shot_io.validate_camera(shot.get("camera"))
+            scene = context.scene
+            if scene.camera is None:
+                camera_module.create_camera(shot["camera"], scene=scene)
+            else:
+                camera_module.apply_camera(scene.camera, shot["camera"], scene)
+        except (OSError, ValueError) as exc:
+            self.report({"ERROR"}, f"{os.path.basename(self.filepath)}: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Camera set from {os.path.basename(self.filepath)}")
+        return {"FINISHED"}
+
+
+classes = (KAGAMI_OT_import_footage, KAGAMI_OT_set_camera_intrinsics, KAGAMI_OT_camera_from_shot)

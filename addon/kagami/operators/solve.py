@@ -1,0 +1,167 @@
+# The Solve operator (modal: the native solver runs in its own thread, Blender stays responsive,
+# progress bar and Esc) and the switch between the artist's keys and the solved motion.
+import time
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty
+
+from .. import native
+from ..blender import solve as solve_module
+from ..blender.solve import SolveError
+
+POLL_SECONDS = 0.1
+
+
+class KAGAMI_OT_solve(bpy.types.Operator):
+    """Solve the person's motion for every frame from the footage and the keyed poses; the result
+    is a new action on the rig (the keyed action is kept). Esc cancels"""
+
+    bl_idname = "kagami.solve"
+    bl_label = "Solve Motion"
+    bl_options = {"REGISTER", "UNDO"}
+
+    interpolate_only: BoolProperty(
+        name="Interpolate Only",
+        description="Only interpolate the keyframes with the solver's spline (no footage fitting)",
+        default=False,
+    )
+    # Scripts and tests run the operator without a window (execute waits for the job); this lets
+    # them exercise the same cancel path as Esc at a chosen point of the progress.
+    cancel_at_fraction: FloatProperty(options={"HIDDEN", "SKIP_SAVE"}, default=-1.0)
+
+    _session = None
+    _timer = None
+
+    # -- shared by the modal and the blocking path ----------------------------------------------
+    def _start(self, context):
+        try:
+            return solve_module.SolveSession(context, interpolate_only=self.interpolate_only)
+        except (native.NativeMissing, SolveError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return None
+
+    def _finish(self, context, session):
+        """Apply a finished job's motion in one step; returns the operator's result."""
+        state = session.state
+        if state["state"] == "cancelled":
+            self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
+            return {"CANCELLED"}
+        if state["state"] == "failed":
+            self.report({"ERROR"}, f"The solve failed: {state.get('message') or 'no reason given'}")
+            return {"CANCELLED"}
+        rig = bpy.data.objects.get(session.rig_name)
+        if rig is None:
+            self.report({"ERROR"}, f"The rig '{session.rig_name}' was deleted during the solve")
+            return {"CANCELLED"}
+        try:
+            motion = session.result()
+            action = solve_module.apply_motion(context, rig, motion, session.artist_action_name, session.frame_range)
+        except SolveError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        seconds = motion.get("report", {}).get("seconds")
+        took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
+        begin, end = session.frame_range
+        self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{session.artist_action_name}')")
+        return {"FINISHED"}
+
+    # -- blocking path (scripts, background mode) -----------------------------------------------
+    def execute(self, context):
+        session = self._start(context)
+        if session is None:
+            return {"CANCELLED"}
+        while True:
+            state = session.poll()
+            if state["state"] != "running":
+                break
+            if 0.0 <= self.cancel_at_fraction <= state.get("fraction", 0.0):
+                session.cancel()
+                self.cancel_at_fraction = -1.0
+            time.sleep(0.02)
+        return self._finish(context, session)
+
+    # -- modal path (the artist's click) --------------------------------------------------------
+    def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
+        session = self._start(context)
+        if session is None:
+            return {"CANCELLED"}
+        self._session = session
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(POLL_SECONDS, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._status(context, "starting")
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context, text):
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Kagami solve: {text} — Esc to cancel" if text else None)
+        if context.area is not None:
+            context.area.header_text_set(f"Kagami solve: {text}" if text else None)
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        self._status(context, None)
+
+    def modal(self, context, event):
+        session = self._session
+        if event.type == "ESC" and event.value == "PRESS":
+            session.cancel()
+            while session.poll()["state"] == "running":  # the job stops between iterations
+                time.sleep(0.01)
+            self._cleanup(context)
+            self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
+            return {"CANCELLED"}
+        if event.type != "TIMER" or event.timer is not self._timer:
+            return {"PASS_THROUGH"}
+        state = session.poll()
+        if state["state"] == "running":
+            fraction = float(state.get("fraction", 0.0))
+            context.window_manager.progress_update(int(round(100 * fraction)))
+            message = state.get("message") or "solving"
+            self._status(context, f"{100 * fraction:.0f}% {message}")
+            return {"RUNNING_MODAL"}
+        self._cleanup(context)
+        return self._finish(context, session)
+
+    def cancel(self, context):  # Blender closing the window mid-solve
+        if self._session is not None:
+            self._session.cancel()
+        self._cleanup(context)
+
+
+class KAGAMI_OT_show_action(bpy.types.Operator):
+    """Switch the rig between the artist's keyed action and the solved motion"""
+
+    bl_idname = "kagami.show_action"
+    bl_label = "Show Keys / Solved"
+    bl_options = {"REGISTER", "UNDO"}
+
+    which: EnumProperty(
+        name="Show",
+        description="Which action the rig plays",
+        items=(
+            ("KEYS", "Keys", "The artist's keyed action"),
+            ("SOLVED", "Solved", "The solver's motion"),
+        ),
+        default="SOLVED",
+    )
+
+    def execute(self, context):
+        try:
+            rig = solve_module.find_rig(context)
+            action = solve_module.show_action(rig, self.which)
+        except SolveError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"'{rig.name}' plays '{action.name}'")
+        return {"FINISHED"}
+
+
+classes = (KAGAMI_OT_solve, KAGAMI_OT_show_action)

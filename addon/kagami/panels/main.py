@@ -1,0 +1,118 @@
+# The "Kagami" tab of the 3D View sidebar, one panel per step: footage, body, keys and solve, files.
+import bpy
+
+from .. import native
+from ..blender import body as body_module
+from ..blender import solve as solve_module
+
+
+class KagamiPanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Kagami"
+
+
+def _rig(context):
+    obj = context.scene.kagami.rig or context.active_object
+    return obj if body_module.is_kagami_rig(obj) else None
+
+
+class KAGAMI_PT_footage(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_footage"
+    bl_label = "1. Footage and Camera"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kagami
+        if not native.available():
+            box = layout.box()
+            box.alert = True
+            box.label(text="Native module missing: solving is off", icon="ERROR")
+        layout.prop(settings, "footage_first_frame")
+        layout.operator("kagami.import_footage", icon="FILE_MOVIE")
+        if settings.footage_path:
+            layout.label(text=bpy.path.basename(settings.footage_path), icon="CHECKMARK")
+        cam = context.scene.camera
+        if cam is not None and cam.type == "CAMERA":
+            col = layout.column(align=True)
+            col.prop(cam.data, "lens")
+            col.prop(cam.data, "sensor_width")
+            layout.operator("kagami.set_camera_intrinsics", icon="CAMERA_DATA")
+        else:
+            layout.label(text="No scene camera", icon="INFO")
+        layout.operator("kagami.camera_from_shot", icon="IMPORT")
+
+
+class KAGAMI_PT_body(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_body"
+    bl_label = "2. Body"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kagami
+        col = layout.column(align=True)
+        col.prop(settings, "body_height")
+        col.prop(settings, "body_mass")
+        row = layout.row(align=True)
+        row.operator("kagami.create_body", icon="ARMATURE_DATA")
+        row.operator("kagami.body_from_shot", text="From Shot", icon="IMPORT")
+        layout.prop(settings, "rig")
+        rig = _rig(context)
+        if rig is None:
+            return
+        bone = rig.data.bones.active
+        if bone is not None:
+            box = layout.box()
+            box.label(text=f"Link: {bone.name}", icon="BONE_DATA")
+            box.label(text=f"Length {body_module.bone_length(rig, bone.name):.3f} m")
+            box.operator("kagami.set_link_length", icon="DRIVER_DISTANCE").bone = bone.name
+            col = box.column(align=True)
+            col.prop(bone, "kagami_radius")
+            col.prop(bone, "kagami_radius_tip")
+        row = layout.row(align=True)
+        row.operator("kagami.update_overlay", icon="MESH_CYLINDER")
+        row.operator("kagami.remove_overlay", icon="HIDE_ON")
+        layout.operator("kagami.store_body", icon="FILE_TICK")
+
+
+class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_solve"
+    bl_label = "3. Keys and Solve"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.kagami
+        rig = _rig(context)
+        layout.label(text="Pose the rig in Pose Mode, insert keys (I)", icon="KEYFRAME")
+        row = layout.row(align=True)
+        row.prop(settings, "use_sub_range")
+        sub = row.row(align=True)
+        sub.enabled = settings.use_sub_range
+        sub.prop(settings, "solve_start")
+        sub.prop(settings, "solve_end")
+        layout.operator("kagami.solve", icon="PLAY")
+        if rig is None:
+            return
+        showing = solve_module.showing(rig)
+        row = layout.row(align=True)
+        op = row.operator("kagami.show_action", text="Show Keys", depress=showing == "KEYS")
+        op.which = "KEYS"
+        op = row.operator("kagami.show_action", text="Show Solved", depress=showing == "SOLVED")
+        op.which = "SOLVED"
+        if "kagami_solve_error" in rig:
+            layout.prop(rig, '["kagami_solve_error"]', text="Solve Error")
+
+
+class KAGAMI_PT_files(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_files"
+    bl_label = "4. Shot and Motion Files"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("kagami.export_shot", icon="EXPORT")
+        layout.operator("kagami.import_motion", icon="IMPORT")
+        layout.operator("kagami.export_motion", icon="EXPORT")
+
+
+classes = (KAGAMI_PT_footage, KAGAMI_PT_body, KAGAMI_PT_solve, KAGAMI_PT_files)

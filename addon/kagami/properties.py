@@ -1,0 +1,93 @@
+# The add-on's settings: per scene (footage, body size, solve range) and per bone (the link's
+# cylinder radii the artist fits). Registered by register(), removed by unregister().
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+
+def _is_kagami_rig(_self, obj):
+    return obj.type == "ARMATURE" and bool(obj.get("kagami_body"))
+
+
+def _radius_changed(bone, context):
+    from .blender import overlay
+
+    rig = bone.id_data
+    for obj in context.scene.objects if context.scene else []:
+        if obj.type == "ARMATURE" and obj.data == rig:
+            overlay.update_for_bone(obj, bone.name)
+
+
+class KagamiSceneSettings(bpy.types.PropertyGroup):
+    footage_path: StringProperty(
+        name="Footage",
+        description="The imported movie, or the image-sequence pattern, the solver reads",
+        subtype="FILE_PATH",
+    )
+    footage_clip: PointerProperty(
+        name="Clip", type=bpy.types.MovieClip, description="The footage as a Blender movie clip"
+    )
+    footage_first_frame: IntProperty(
+        name="First Frame",
+        description="Scene frame showing the footage's first image",
+        default=1,
+        min=0,
+    )
+    body_height: FloatProperty(
+        name="Height",
+        description="Standing height of the person, for a new body rig",
+        default=1.75,
+        min=0.5,
+        max=2.5,
+        unit="LENGTH",
+    )
+    body_mass: FloatProperty(
+        name="Mass",
+        description="Body mass of the person in kilograms, for a new body rig",
+        default=70.0,
+        min=10.0,
+        max=250.0,
+    )
+    rig: PointerProperty(
+        name="Rig",
+        type=bpy.types.Object,
+        poll=_is_kagami_rig,
+        description="The Kagami body rig to solve (empty: the active object)",
+    )
+    use_sub_range: BoolProperty(
+        name="Sub-range",
+        description="Solve only the frames from Start to End instead of the scene's whole range",
+        default=False,
+    )
+    solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
+    solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)
+
+
+def register_properties():
+    bpy.types.Scene.kagami = PointerProperty(type=KagamiSceneSettings)
+    bpy.types.Bone.kagami_radius = FloatProperty(
+        name="Radius at Joint",
+        description="Radius of this link's cylinder at its joint, as the solver models the body",
+        default=0.05,
+        min=0.001,
+        max=1.0,
+        unit="LENGTH",
+        update=_radius_changed,
+    )
+    bpy.types.Bone.kagami_radius_tip = FloatProperty(
+        name="Radius at Tip",
+        description="Radius of this link's cylinder at its far end",
+        default=0.05,
+        min=0.001,
+        max=1.0,
+        unit="LENGTH",
+        update=_radius_changed,
+    )
+
+
+def unregister_properties():
+    del bpy.types.Bone.kagami_radius_tip
+    del bpy.types.Bone.kagami_radius
+    del bpy.types.Scene.kagami
+
+
+classes = (KagamiSceneSettings,)
