@@ -360,4 +360,14 @@ void finite_difference_state(const Model& model, const PoseT<T>& prev, const Pos
   }
 }
 
+// The model as a MuJoCo MJCF document (nested bodies named as the links, one joint per link
+// named as the link: freejoint / ball / hinge, none when fixed; explicit <inertial pos mass
+// fullinertia>; gravity = model.gravity; contacts off, no damping, armature or geoms), so
+// mj_inverse computes the same tau as rnea. Used by the MuJoCo tests and benchmarks.
+std::string model_to_mjcf(const Model& model);
+
+extern template struct DynamicsDataT<double>;
+extern template void rnea<double>(const Model&, DynamicsDataT<double>&, const VectorX<double>&,
+                                  const VectorX<double>&, const VectorX<double>&);
+
 }  // namespace kagami
