@@ -1,0 +1,1 @@
+# Ground-truth footage generator: BVH -> rendered shot, keyframes and true motion.

@@ -1,0 +1,226 @@
+# Procedural materials for the ground-truth person and set: clothes with woven patterns, folds and
+# seeded colour variation (the photometric term needs texture, as real clothing has), skin, hair.
+import colorsys
+import random
+
+import bpy
+
+# Texture coordinates: "Generated" (the undeformed mesh's bounding box) stays glued to the skin
+# while the armature deforms it; scaled by the mesh's rest size it is in metres.
+
+
+def _nodes(mat):
+    mat.use_nodes = True
+    nt = mat.node_tree
+    for n in list(nt.nodes):
+        nt.nodes.remove(n)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nt.nodes.new("ShaderNodeBsdfPrincipled")
+    nt.links.new(bsdf.outputs["BSDF"], out.inputs["Surface"])
+    return nt, bsdf
+
+
+def _metric_coords(nt, size):
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    mp = nt.nodes.new("ShaderNodeMapping")
+    mp.inputs["Scale"].default_value = size
+    nt.links.new(tc.outputs["Generated"], mp.inputs["Vector"])
+    return mp.outputs["Vector"]
+
+
+def _mix(nt, a, b, fac, blend="MIX"):
+    m = nt.nodes.new("ShaderNodeMixRGB")
+    m.blend_type = blend
+    _in(nt, m.inputs["Fac"], fac)
+    _in(nt, m.inputs["Color1"], a)
+    _in(nt, m.inputs["Color2"], b)
+    return m.outputs["Color"]
+
+
+def _in(nt, socket, value):
+    if isinstance(value, bpy.types.NodeSocket):
+        nt.links.new(value, socket)
+    else:
+        socket.default_value = value
+
+
+def _noise(nt, vec, scale, detail=4.0, distortion=0.0, roughness=0.55):
+    n = nt.nodes.new("ShaderNodeTexNoise")
+    n.inputs["Scale"].default_value = scale
+    n.inputs["Detail"].default_value = detail
+    n.inputs["Roughness"].default_value = roughness
+    n.inputs["Distortion"].default_value = distortion
+    nt.links.new(vec, n.inputs["Vector"])
+    return n
+
+
+def _ramp(nt, fac, lo, hi, c0=(0, 0, 0, 1), c1=(1, 1, 1, 1)):
+    r = nt.nodes.new("ShaderNodeValToRGB")
+    r.color_ramp.elements[0].position = lo
+    r.color_ramp.elements[0].color = c0
+    r.color_ramp.elements[1].position = hi
+    r.color_ramp.elements[1].color = c1
+    nt.links.new(fac, r.inputs["Fac"])
+    return r.outputs["Color"]
+
+
+def _folds(nt, vec, bsdf, colour, scale, strength, rng):
+    """Cloth folds: stretched low-frequency noise drives a bump and darkens the creases."""
+    stretch = nt.nodes.new("ShaderNodeMapping")
+    stretch.inputs["Scale"].default_value = (1.0, 1.0, rng.uniform(0.25, 0.45))
+    stretch.inputs["Rotation"].default_value = (0.0, 0.0, rng.uniform(0, 3.14))
+    nt.links.new(vec, stretch.inputs["Vector"])
+    fold = _noise(nt, stretch.outputs["Vector"], scale, detail=3.0, distortion=0.6)
+    crease = _ramp(nt, fold.outputs["Fac"], 0.35, 0.65, (0.55, 0.55, 0.55, 1), (1, 1, 1, 1))
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = strength
+    bump.inputs["Distance"].default_value = 0.02
+    nt.links.new(fold.outputs["Fac"], bump.inputs["Height"])
+    weave = _noise(nt, vec, 180.0, detail=2.0)
+    fine = _ramp(nt, weave.outputs["Fac"], 0.3, 0.7, (0.85, 0.85, 0.85, 1), (1, 1, 1, 1))
+    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    shaded = _mix(nt, colour, crease, 1.0, "MULTIPLY")
+    return _mix(nt, shaded, fine, 1.0, "MULTIPLY")
+
+
+def _hsv(h, s, v):
+    r, g, b = colorsys.hsv_to_rgb(h % 1.0, max(0.0, min(1.0, s)), max(0.0, min(1.0, v)))
+    return (r, g, b, 1.0)
+
+
+def _pattern(nt, vec, kind, c0, c1, rng):
+    if kind == "stripes":
+        w = nt.nodes.new("ShaderNodeTexWave")
+        w.wave_type = "BANDS"
+        w.bands_direction = "Z"
+        w.inputs["Scale"].default_value = rng.uniform(12.0, 22.0)
+        w.inputs["Distortion"].default_value = 0.0
+        nt.links.new(vec, w.inputs["Vector"])
+        return _mix(nt, c0, c1, _ramp(nt, w.outputs["Fac"], 0.45, 0.55))
+    if kind == "checks":
+        ch = nt.nodes.new("ShaderNodeTexChecker")
+        ch.inputs["Scale"].default_value = rng.uniform(14.0, 24.0)
+        ch.inputs["Color1"].default_value = c0
+        ch.inputs["Color2"].default_value = c1
+        nt.links.new(vec, ch.inputs["Vector"])
+        # a second, finer and rotated check gives a plaid
+        rot = nt.nodes.new("ShaderNodeMapping")
+        rot.inputs["Rotation"].default_value = (0.0, 0.0, 0.785)
+        nt.links.new(vec, rot.inputs["Vector"])
+        ch2 = nt.nodes.new("ShaderNodeTexChecker")
+        ch2.inputs["Scale"].default_value = 60.0
+        ch2.inputs["Color1"].default_value = (1, 1, 1, 1)
+        ch2.inputs["Color2"].default_value = (0.8, 0.8, 0.8, 1)
+        nt.links.new(rot.outputs["Vector"], ch2.inputs["Vector"])
+        return _mix(nt, ch.outputs["Color"], ch2.outputs["Color"], 1.0, "MULTIPLY")
+    # "print": blotchy two-colour print
+    n = _noise(nt, vec, rng.uniform(8.0, 14.0), detail=2.0, distortion=1.5)
+    return _mix(nt, c0, c1, _ramp(nt, n.outputs["Fac"], 0.48, 0.52))
+
+
+def clothing_materials(seed, size):
+    """Materials {"shirt", "trousers", "shoes", "skin", "hair"} with seeded colours and patterns.
+    size: the mesh's rest bounding-box size (m), to make texture scales metric."""
+    rng = random.Random(seed)
+    mats = {}
+
+    m = bpy.data.materials.new("kagami_shirt")
+    nt, bsdf = _nodes(m)
+    vec = _metric_coords(nt, size)
+    h = rng.random()
+    c0 = _hsv(h, rng.uniform(0.45, 0.8), rng.uniform(0.45, 0.8))
+    c1 = _hsv(h + rng.uniform(0.3, 0.6), rng.uniform(0.2, 0.6), rng.uniform(0.7, 0.95))
+    kind = rng.choice(["stripes", "checks", "print"])
+    base = _pattern(nt, vec, kind, c0, c1, rng)
+    nt.links.new(_folds(nt, vec, bsdf, base, 9.0, 0.35, rng), bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.85
+    m["kagami_pattern"] = kind
+    mats["shirt"] = m
+
+    m = bpy.data.materials.new("kagami_trousers")
+    nt, bsdf = _nodes(m)
+    vec = _metric_coords(nt, size)
+    tone = rng.choice([(0.62, 0.55, 0.35), (0.08, 0.1, 0.3), (0.0, 0.0, 0.25), (0.1, 0.35, 0.45)])
+    dark = _hsv(tone[0], tone[1], tone[2])
+    light = _hsv(tone[0], tone[1] * 0.7, min(1.0, tone[2] * 1.8 + 0.1))
+    twill = nt.nodes.new("ShaderNodeTexWave")
+    twill.wave_type = "BANDS"
+    twill.bands_direction = "DIAGONAL"
+    twill.inputs["Scale"].default_value = 90.0
+    nt.links.new(vec, twill.inputs["Vector"])
+    wash = _noise(nt, vec, 4.0, detail=3.0)
+    base = _mix(nt, dark, light, _ramp(nt, wash.outputs["Fac"], 0.3, 0.75))
+    base = _mix(nt, base, _ramp(nt, twill.outputs["Fac"], 0.2, 0.8, (0.8, 0.8, 0.8, 1)), 1.0, "MULTIPLY")
+    nt.links.new(_folds(nt, vec, bsdf, base, 7.0, 0.5, rng), bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.9
+    mats["trousers"] = m
+
+    m = bpy.data.materials.new("kagami_shoes")
+    nt, bsdf = _nodes(m)
+    vec = _metric_coords(nt, size)
+    c = _hsv(rng.random(), rng.uniform(0.0, 0.4), rng.uniform(0.05, 0.25))
+    n = _noise(nt, vec, 60.0)
+    nt.links.new(_mix(nt, c, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.6, 0.6, 0.6, 1)), 1.0, "MULTIPLY"),
+                 bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.5
+    mats["shoes"] = m
+
+    m = bpy.data.materials.new("kagami_skin")
+    nt, bsdf = _nodes(m)
+    vec = _metric_coords(nt, size)
+    skin = _hsv(rng.uniform(0.04, 0.08), rng.uniform(0.3, 0.55), rng.uniform(0.45, 0.9))
+    n = _noise(nt, vec, 40.0, detail=3.0)
+    nt.links.new(_mix(nt, skin, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.85, 0.8, 0.8, 1)), 1.0, "MULTIPLY"),
+                 bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.6
+    mats["skin"] = m
+
+    m = bpy.data.materials.new("kagami_hair")
+    nt, bsdf = _nodes(m)
+    vec = _metric_coords(nt, size)
+    hair = _hsv(rng.uniform(0.05, 0.1), rng.uniform(0.4, 0.8), rng.choice([0.04, 0.1, 0.25, 0.6]))
+    strands = nt.nodes.new("ShaderNodeMapping")
+    strands.inputs["Scale"].default_value = (1.0, 1.0, 0.08)
+    nt.links.new(vec, strands.inputs["Vector"])
+    n = _noise(nt, strands.outputs["Vector"], 120.0, detail=2.0)
+    nt.links.new(_mix(nt, hair, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.5, 0.5, 0.5, 1)), 1.0, "MULTIPLY"),
+                 bsdf.inputs["Base Color"])
+    bsdf.inputs["Roughness"].default_value = 0.45
+    mats["hair"] = m
+    return mats
+
+
+def plain_material(name, colour, pattern=None, scale=4.0, seed=0):
+    """A set material: flat colour, or a procedural "tiles", "bricks", "noise" or "checker" pattern."""
+    rng = random.Random(seed)
+    m = bpy.data.materials.new(name)
+    nt, bsdf = _nodes(m)
+    bsdf.inputs["Roughness"].default_value = 0.8
+    if pattern is None:
+        bsdf.inputs["Base Color"].default_value = colour
+        return m
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    vec = tc.outputs["Object"]
+    c2 = tuple(min(1.0, c * rng.uniform(0.5, 0.8)) for c in colour[:3]) + (1.0,)
+    if pattern == "bricks":
+        t = nt.nodes.new("ShaderNodeTexBrick")
+        t.inputs["Scale"].default_value = scale
+        t.inputs["Color1"].default_value = colour
+        t.inputs["Color2"].default_value = c2
+        t.inputs["Mortar"].default_value = (0.75, 0.75, 0.72, 1)
+        nt.links.new(vec, t.inputs["Vector"])
+        colour_out = t.outputs["Color"]
+    elif pattern == "checker" or pattern == "tiles":
+        t = nt.nodes.new("ShaderNodeTexChecker")
+        t.inputs["Scale"].default_value = scale
+        t.inputs["Color1"].default_value = colour
+        t.inputs["Color2"].default_value = c2
+        nt.links.new(vec, t.inputs["Vector"])
+        colour_out = t.outputs["Color"]
+    else:
+        n = _noise(nt, vec, scale, detail=6.0, distortion=0.5)
+        colour_out = _mix(nt, colour, c2, n.outputs["Fac"])
+    grain = _noise(nt, vec, scale * 25.0, detail=2.0)
+    nt.links.new(_mix(nt, colour_out, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.8, 0.8, 0.8, 1)), 1.0,
+                      "MULTIPLY"), bsdf.inputs["Base Color"])
+    return m
