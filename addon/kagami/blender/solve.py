@@ -104,11 +104,11 @@ class SolveSession:
     """One solve: shot written to a private folder, the native job running in its own thread."""
 
     def __init__(self, context, interpolate_only=False):
-        kn = native.require("SolveJob")
         self.folder = tempfile.mkdtemp(prefix="kagami-solve-")
         self.shot_path = os.path.join(self.folder, "shot.json")
         self.frame_range = solve_range(context)
         self.shot, rig, action = build_shot(context, self.shot_path, self.frame_range)
+        kn = native.require("SolveJob")
         self.rig_name = rig.name
         self.artist_action_name = action.name
         self.interpolate_only = interpolate_only

@@ -1,0 +1,251 @@
+# The artist's workflow on the sample shot, through the add-on's operators in a real Blender:
+# footage, camera, body, keys in Pose Mode, Solve; the solved action beats the keys alone against
+# the truth (scored by kagami-eval), the keyed action stays bit-for-bit unchanged (also after a
+# cancelled solve), a sub-range solves, and every failure is one clear message.
+import json
+import os
+import subprocess
+import sys
+
+import bpy
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import harness  # noqa: E402
+
+SAMPLE = os.environ.get("KAGAMI_SAMPLE") or next(
+    d for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
+    if os.path.isfile(os.path.join(d, "shot.json"))
+)
+SHOT = os.path.join(SAMPLE, "shot.json")
+TRUTH = os.path.join(SAMPLE, "truth.json")
+OUT = os.path.join(harness.BUILD_DIR, "test_addon_workflow")
+EVAL = os.path.join(harness.BUILD_DIR, "kagami-eval")
+# The artist picks rotation modes per bone; the solve must read them all.
+ARTIST_MODES = {"thigh_l": "XYZ", "shin_r": "ZXY", "upperarm_l": "AXIS_ANGLE", "head": "YZX"}
+STATE = {}
+
+
+def _shot():
+    with open(SHOT, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def _message(call):
+    try:
+        result = call()
+    except RuntimeError as exc:  # bpy.ops raises an operator's ERROR report as RuntimeError
+        return str(exc)
+    raise AssertionError(f"expected an error report, got {result}")
+
+
+def _key_poses(rig, keyframes):
+    """Pose the rig in Pose Mode and insert keys as an artist does (one channel per bone)."""
+    from kagami.blender import rig as rig_module
+
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="POSE")
+    for name, mode in ARTIST_MODES.items():
+        rig.pose.bones[name].rotation_mode = mode
+    root = rig_module.body_of(rig)["links"][0]["name"]
+    for key in keyframes:
+        bpy.context.scene.frame_set(key["frame"])
+        rig_module.set_pose(rig, key)
+        for pb in rig.pose.bones:
+            channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(pb.rotation_mode, "rotation_euler")
+            assert pb.keyframe_insert(channel, frame=key["frame"])
+            if pb.name == root:
+                assert pb.keyframe_insert("location", frame=key["frame"])
+    bpy.ops.object.mode_set(mode="OBJECT")
+    bpy.context.scene.frame_set(keyframes[0]["frame"])
+
+
+def _scene_state(rig):
+    """Everything a solve may touch, exactly: the actions' keys, what the rig plays, its modes."""
+    from kagami.blender import fcurves
+
+    return (
+        {a.name: fcurves.snapshot(a) for a in bpy.data.actions},
+        rig.animation_data.action.name,
+        {pb.name: pb.rotation_mode for pb in rig.pose.bones},
+        sorted(rig.keys()),
+        bpy.context.scene.frame_current,
+    )
+
+
+def _score(motion_path):
+    out = subprocess.run([EVAL, "--shot", SHOT, "--truth", TRUTH, motion_path, "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)[motion_path]
+
+
+def _prepare_scene():
+    """Footage, camera and body from the sample, the sample's keyframes keyed in Pose Mode."""
+    shot = _shot()
+    harness.empty_scene()
+    scene = bpy.context.scene
+    scene.kagami.footage_first_frame = shot["first_frame"]
+    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
+    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
+    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
+    rig = bpy.context.active_object
+    _key_poses(rig, shot["keyframes"])
+    return shot, rig
+
+
+def test_1_footage_camera_body():
+    from kagami.blender import body as body_module
+    from kagami.blender import camera as camera_module
+    from kagami.blender import overlay
+
+    shot = _shot()
+    harness.empty_scene()
+    scene = bpy.context.scene
+    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
+    cam = shot["camera"]
+    # the scene follows the footage: range, fps, resolution; a camera shows it as background
+    assert (scene.frame_start, scene.frame_end) == (shot["first_frame"], shot["first_frame"] + len(json.load(open(TRUTH))["frames"]) - 1)
+    assert abs(scene.render.fps / scene.render.fps_base - shot["fps"]) < 1e-6
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (cam["width"], cam["height"])
+    bg = scene.camera.data.background_images[0]
+    assert scene.camera.data.show_background_images and bg.source == "MOVIE_CLIP" and bg.clip is not None
+    # known intrinsics by value, then the whole camera from the shot file
+    assert bpy.ops.kagami.set_camera_intrinsics(focal_px=cam["fx"], cx=cam["cx"], cy=cam["cy"]) == {"FINISHED"}
+    got = camera_module.read_camera(scene.camera, scene)
+    assert abs(got["fx"] - cam["fx"]) < 1e-3 and abs(got["cx"] - cam["cx"]) < 1e-3 and abs(got["cy"] - cam["cy"]) < 1e-3
+    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
+    got = camera_module.read_camera(scene.camera, scene)
+    assert np.allclose(got["world_to_camera"], cam["world_to_camera"], atol=1e-5)
+    # a body from height and mass, fitted link by link to the shot's body, is the shot's body
+    assert bpy.ops.kagami.create_body(height=1.75, mass=70.0) == {"FINISHED"}
+    rig = bpy.context.active_object
+    assert len(overlay.overlay_objects(rig)) == len(shot["body"]["links"])
+    target = {l["name"]: l for l in shot["body"]["links"]}
+    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
+    rig = bpy.context.active_object
+    assert body_module.body_from_rig(rig) == shot["body"], "an untouched rig gives back its body exactly"
+    forearm = "forearm_l"
+    old_hand = np.array(rig.data.bones["hand_l"].head_local)
+    old_tip = np.array(rig.data.bones[forearm].tail_local)
+    new_length = float(np.linalg.norm(target[forearm]["tip"])) * 1.1
+    assert bpy.ops.kagami.set_link_length(bone=forearm, length=new_length) == {"FINISHED"}
+    rig.data.bones[forearm].kagami_radius = 0.05
+    assert bpy.ops.kagami.store_body() == {"FINISHED"}
+    fitted = {l["name"]: l for l in body_module.body_from_rig(rig)["links"]}
+    assert abs(np.linalg.norm(fitted[forearm]["tip"]) - new_length) < 1e-4
+    assert abs(fitted[forearm]["radii"][0] - 0.05) < 1e-6
+    moved = np.array(rig.data.bones["hand_l"].head_local) - old_hand
+    assert np.allclose(moved, np.array(rig.data.bones[forearm].tail_local) - old_tip, atol=1e-5), "the hand follows the forearm's tip"
+    cylinder = next(o for o in overlay.overlay_objects(rig) if o["kagami_link"] == forearm)
+    ys = [v.co.y for v in cylinder.data.vertices]
+    assert abs(max(ys) - new_length) < 1e-4, "the overlay cylinder follows the fitted length"
+
+
+def test_2_keys_solve_beats_keys_alone():
+    from kagami.blender import fcurves
+
+    shot, rig = _prepare_scene()
+    scene = bpy.context.scene
+    artist = rig.animation_data.action
+    assert fcurves.key_frames(rig, artist) == [k["frame"] for k in shot["keyframes"]]
+    before = fcurves.snapshot(artist)
+    keys_path = os.path.join(OUT, "keys.json")
+    assert bpy.ops.kagami.export_motion(filepath=keys_path, which="KEYS") == {"FINISHED"}
+    assert bpy.ops.kagami.solve() == {"FINISHED"}
+    solved = rig.animation_data.action
+    assert solved != artist and solved.name == f"{rig.name}.solved"
+    assert fcurves.snapshot(artist) == before, "the artist's action changed"
+    assert artist.name in bpy.data.actions and rig["kagami_artist_action"] == artist.name
+    errors = solved.fcurves.find('["kagami_solve_error"]')
+    assert errors is not None and len(errors.keyframe_points) == scene.frame_end - scene.frame_start + 1
+    solved_path = os.path.join(OUT, "solved.json")
+    assert bpy.ops.kagami.export_motion(filepath=solved_path, which="SOLVED") == {"FINISHED"}
+    keys_score, solved_score = _score(keys_path), _score(solved_path)
+    STATE["scores"] = (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
+    print(f"SCORE keys-only MPJPE {keys_score['mpjpe_mm']:.1f} mm, 2-D {keys_score['error_2d_px']:.2f} px; "
+          f"solved MPJPE {solved_score['mpjpe_mm']:.1f} mm, 2-D {solved_score['error_2d_px']:.2f} px", flush=True)
+    assert solved_score["mpjpe_mm"] < 0.8 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
+    # a cancelled solve leaves everything exactly as it was
+    state = _scene_state(rig)
+    assert bpy.ops.kagami.solve(cancel_at_fraction=0.0) == {"CANCELLED"}
+    assert _scene_state(rig) == state, "a cancelled solve changed the scene"
+    # back to the keys with one click, and the keys are still the artist's
+    assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
+    assert rig.animation_data.action == artist and fcurves.snapshot(artist) == before
+    assert all(rig.pose.bones[n].rotation_mode == m for n, m in ARTIST_MODES.items())
+    # solving again from the keys replaces the solved action; a sub-range solves only its frames
+    frames = [k["frame"] for k in shot["keyframes"]]
+    scene.kagami.use_sub_range = True
+    scene.kagami.solve_start, scene.kagami.solve_end = frames[1], frames[-1]
+    assert bpy.ops.kagami.solve() == {"FINISHED"}
+    sub = rig.animation_data.action
+    curve = sub.fcurves.find(f'pose.bones["{rig.pose.bones[0].name}"].location', index=0)
+    keyed = [kp.co[0] for kp in curve.keyframe_points]
+    assert min(keyed) >= frames[1] and max(keyed) <= frames[-1], keyed
+    assert fcurves.snapshot(artist) == before
+    assert [a.name for a in bpy.data.actions if a.get("kagami_solved_from") is not None] == [sub.name]
+    scene.kagami.use_sub_range = False
+
+
+def test_3_export_shot_matches_the_sample():
+    shot, rig = _prepare_scene()
+    path = os.path.join(OUT, "exported_shot.json")
+    assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+    with open(path, encoding="utf-8") as f:
+        exported = json.load(f)
+    assert exported["format"] == "kagami-shot/1" and exported["frames"] == shot["frames"]
+    assert os.path.samefile(os.path.join(os.path.dirname(path), exported["footage"]), os.path.join(SAMPLE, shot["footage"]))
+    assert exported["body"] == shot["body"]
+    assert [k["frame"] for k in exported["keyframes"]] == [k["frame"] for k in shot["keyframes"]]
+    for got, want in zip(exported["keyframes"], shot["keyframes"]):
+        assert np.allclose(got["root_position"], want["root_position"], atol=1e-5)
+        for name, q in want["rotations"].items():
+            assert abs(abs(np.dot(got["rotations"][name], q)) - 1) < 1e-5, name
+    from kagami import native
+
+    kn = native.require("load_shot")
+    assert kn.load_shot(path)["frames"] == shot["frames"]
+
+
+def test_4_each_failure_is_one_clear_message():
+    shot = _shot()
+    # no footage
+    harness.empty_scene()
+    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
+    rig = bpy.context.active_object
+    _key_poses(rig, shot["keyframes"][:2])
+    message = _message(lambda: bpy.ops.kagami.solve())
+    assert "No footage" in message and "Traceback" not in message, message
+    # no camera
+    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
+    camera = bpy.context.scene.camera
+    bpy.data.objects.remove(camera)
+    message = _message(lambda: bpy.ops.kagami.solve())
+    assert "No camera" in message, message
+    # fewer than two keyframes
+    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
+    fc = rig.animation_data.action.fcurves
+    for curve in fc:
+        curve.keyframe_points.remove(curve.keyframe_points[-1])
+    message = _message(lambda: bpy.ops.kagami.solve())
+    assert "Fewer than two keyframes" in message, message
+    # a rig not from Kagami
+    arm = bpy.data.objects.new("SomeoneElsesRig", bpy.data.armatures.new("SomeoneElsesRig"))
+    bpy.context.scene.collection.objects.link(arm)
+    bpy.context.scene.kagami.rig = None
+    bpy.context.view_layer.objects.active = arm
+    message = _message(lambda: bpy.ops.kagami.solve())
+    assert "'SomeoneElsesRig' is not a rig from Kagami" in message, message
+    # a shot file that is not one
+    bad = os.path.join(OUT, "not_a_shot.json")
+    with open(bad, "w") as f:
+        f.write("{}")
+    message = _message(lambda: bpy.ops.kagami.body_from_shot(filepath=bad))
+    assert "not_a_shot.json: body" in message, message
+
+
+harness.install_addon()
+harness.enable_addon()
+os.makedirs(OUT, exist_ok=True)
+harness.run(globals())
