@@ -1,11 +1,126 @@
 // kagami-solve: solves a shot file into a motion file (DESIGN.md command-line contract).
+#include <atomic>
+#include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <cstring>
+#include <string>
 
+#include "kagami/footage.hpp"
+#include "kagami/motion.hpp"
+#include "kagami/shot.hpp"
+#include "kagami/solver.hpp"
 #include "kagami/version.hpp"
 
+namespace {
+
+std::atomic<bool> interrupted{false};
+void on_signal(int) { interrupted = true; }
+
+void usage(FILE* out) {
+  std::fprintf(out,
+               "usage: kagami-solve SHOT -o MOTION [--interpolate-only] [--mode default|paper]\n"
+               "                    [--set KEY=JSON]... [--quiet]\n"
+               "Solves the person's motion in a kagami-shot/1 file into a kagami-motion/1 file.\n"
+               "  --interpolate-only  write the keyframe spline alone (the baseline)\n"
+               "  --mode              solver preset (default: the shot's, else \"default\")\n"
+               "  --set KEY=JSON      override one solver setting, e.g. --set alpha=1e-6\n"
+               "Progress (level, iteration, cost) goes to stderr.\n");
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
-  (void)argc;
-  (void)argv;
-  std::fprintf(stderr, "kagami-solve %s: the solver is not built yet\n", kagami::version());
-  return 2;
+  std::string shot_path, motion_path, mode;
+  bool interpolate_only = false, quiet = false;
+  nlohmann::json overrides = nlohmann::json::object();
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "-h" || a == "--help") {
+      usage(stdout);
+      return 0;
+    } else if (a == "--version") {
+      std::printf("kagami-solve %s\n", kagami::version());
+      return 0;
+    } else if (a == "-o" || a == "--output") {
+      if (++i >= argc) {
+        std::fprintf(stderr, "kagami-solve: %s needs a file name\n", a.c_str());
+        return 2;
+      }
+      motion_path = argv[i];
+    } else if (a == "--interpolate-only") {
+      interpolate_only = true;
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (a == "--mode") {
+      if (++i >= argc) {
+        std::fprintf(stderr, "kagami-solve: --mode needs default or paper\n");
+        return 2;
+      }
+      mode = argv[i];
+    } else if (a == "--set") {
+      const std::string kv = ++i < argc ? argv[i] : "";
+      const size_t eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        std::fprintf(stderr, "kagami-solve: --set needs KEY=JSON, got '%s'\n", kv.c_str());
+        return 2;
+      }
+      try {
+        overrides[kv.substr(0, eq)] = nlohmann::json::parse(kv.substr(eq + 1));
+      } catch (const std::exception&) {
+        overrides[kv.substr(0, eq)] = kv.substr(eq + 1);  // a bare word: a string setting
+      }
+    } else if (!a.empty() && a[0] == '-') {
+      std::fprintf(stderr, "kagami-solve: unknown option '%s' (see --help)\n", a.c_str());
+      return 2;
+    } else if (shot_path.empty()) {
+      shot_path = a;
+    } else {
+      std::fprintf(stderr, "kagami-solve: more than one shot file given ('%s')\n", a.c_str());
+      return 2;
+    }
+  }
+  if (shot_path.empty() || motion_path.empty()) {
+    usage(stderr);
+    return 2;
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  try {
+    const kagami::Shot shot = kagami::load_shot(shot_path);
+    const kagami::SolverSettings settings = kagami::resolve_settings(shot, mode, overrides);
+    kagami::SolveOptions options;
+    options.interpolate_only = interpolate_only;
+    options.cancel = &interrupted;
+    int last_level = -2, last_sweep = -2, last_pyramid = -2;
+    if (!quiet) {
+      options.progress = [&](const kagami::SolveProgress& p) {
+        if (p.stage == "solve") {
+          if (p.level != last_level || p.sweep != last_sweep || p.pyramid != last_pyramid) {
+            std::fprintf(stderr, "pyramid %d sweep %d level %d\n", p.pyramid, p.sweep, p.level);
+            last_level = p.level;
+            last_sweep = p.sweep;
+            last_pyramid = p.pyramid;
+          }
+          std::fprintf(stderr, "  level %d iteration %d cost %.6g (%3.0f%%)\n", p.level,
+                       p.iteration, p.cost, 100 * p.fraction);
+        } else if (p.stage == "footage" && p.fraction == 0) {
+          std::fprintf(stderr, "reading footage %s\n", shot.footage_path.c_str());
+        }
+      };
+    }
+    const kagami::Motion motion = kagami::solve_motion(shot, settings, options);
+    kagami::write_motion(motion_path, shot.body, motion);
+    if (!quiet) {
+      std::fprintf(stderr, "wrote %s: %zu frames in %.2f s\n", motion_path.c_str(),
+                   motion.frames.size(), motion.report.value("seconds", 0.0));
+    }
+    return 0;
+  } catch (const kagami::Cancelled&) {
+    std::fprintf(stderr, "kagami-solve: cancelled; %s not written\n", motion_path.c_str());
+    return 130;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 1;
+  }
 }

@@ -1,0 +1,78 @@
+// The shot file (kagami-shot/1): footage, camera, body, artist keyframes and solver settings,
+// read and validated with one-line errors naming the file, the field and what is wrong.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "kagami/body.hpp"
+#include "kagami/camera.hpp"
+#include "kagami/pose.hpp"
+#include "kagami/spline.hpp"
+
+namespace kagami {
+
+struct ShotError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Every setting of the shot's "solver" block (docs/solver.md documents each with its default).
+// A mode is a preset: "paper" is the paper-faithful configuration (METHOD.md §4), "default"
+// Kagami's best configuration on the benchmark; keys in the block override the preset.
+struct SolverSettings {
+  std::string mode = "default";
+  TangentRule tangents = TangentRule::CatmullRom;  // initial spline tangents ("catmull_rom"/"paper")
+  double alpha = 1e-5;          // torque term weight (eq. 16), per (N m)^2
+  double beta = 1.0;            // frame-to-frame photometric term weight (eq. 16)
+  double anchor = 1.0;          // weight of the term tying appearance to the nearest keyframe image
+  int anchor_keys = 1;          // 1: the nearest keyframe anchors a frame; 2: both neighbours
+  double tukey_sigma = 0.1;     // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
+  bool subtree_points = true;   // a level's problem also sees its descendants' points (carried
+                                // rigidly), so the pelvis is fitted with the whole body
+  int carried_points = 96;      // at most this many descendants' points per link and level
+  int knot_spacing = 5;         // extra free knots every this many frames between keys; 0 = none
+  int sweeps = 2;               // level-by-level passes (visibility recomputed before each)
+  std::vector<int> pyramid = {2, 1};  // image pyramid levels to fit on, coarse to fine (0 = full)
+  int points_per_link = 32;     // surface sample points per link cylinder
+  int max_iterations = 12;      // Levenberg-Marquardt iterations per level, sweep and pyramid level
+  double blur = 1.0;            // Gaussian blur (pixels of the pyramid level) before sampling
+  double min_facing = 0.3;      // a point is used when its normal faces the camera by this cosine
+  int threads = 2;              // Ceres threads
+  double quaternion_norm = 1e-3;  // weight keeping free quaternion knots near unit length
+};
+
+// The preset of a mode ("default" or "paper"); throws ShotError naming `where` otherwise.
+SolverSettings settings_for_mode(const std::string& mode, const std::string& where = "mode");
+// Applies a "solver" block on top of `settings`: unknown keys and bad values are errors
+// ("shot.json: solver.sweeps: must be an integer >= 1"). A "mode" key is applied first.
+void apply_solver_block(SolverSettings& settings, const nlohmann::json& block,
+                        const std::string& where);
+nlohmann::json settings_to_json(const SolverSettings& settings);
+
+struct Shot {
+  std::string path;          // the shot file as given
+  std::string footage_path;  // resolved against the shot file's folder
+  int first_frame = 1;       // frame number of the footage's first image
+  int frame_begin = 1, frame_end = 1;  // inclusive range to solve
+  double fps = 30;
+  Camera camera;
+  Model body;
+  std::vector<Keyframe> keyframes;  // sorted by frame, at least two, inside the range
+  nlohmann::json solver_block = nlohmann::json::object();  // the file's "solver" object
+  SolverSettings settings;  // the block applied on its mode's preset
+};
+
+// Reads and validates a shot file; throws ShotError with one line "FILE: FIELD: what is wrong".
+Shot load_shot(const std::string& path);
+// The same from a parsed document; `path` names it in messages and anchors relative paths.
+Shot shot_from_json(const nlohmann::json& document, const std::string& path);
+// The settings a solve uses: `mode` (empty: the block's own or "default") as the preset, then the
+// shot's solver block, then `overrides` (the same keys, e.g. from Python).
+SolverSettings resolve_settings(const Shot& shot, const std::string& mode,
+                                const nlohmann::json& overrides = nlohmann::json::object());
+// The shot as a kagami-shot/1 document (paths as resolved), e.g. to write a re-keyed copy.
+nlohmann::json shot_to_json(const Shot& shot);
+
+}  // namespace kagami

@@ -1,0 +1,38 @@
+// The motion solver (paper §4, METHOD.md): the keyframe spline's control points optimised
+// against joint torques (alpha) and brightness constancy along the model's motion (beta), level
+// by level from the pelvis outwards, with Kagami's additions set by SolverSettings.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <string>
+
+#include "kagami/motion.hpp"
+#include "kagami/shot.hpp"
+
+namespace kagami {
+
+// What the solver is doing, for progress displays.
+struct SolveProgress {
+  std::string stage;      // "footage", "solve", "finish"
+  int pyramid = -1;       // image pyramid level being fitted
+  int sweep = -1;         // level-by-level pass
+  int level = -1;         // tree level being solved (0 = pelvis)
+  int iteration = -1;     // Levenberg-Marquardt iteration within the level
+  double cost = 0;        // current cost of the level's problem
+  double fraction = 0;    // 0-1 estimate of the whole solve
+};
+
+struct SolveOptions {
+  bool interpolate_only = false;  // the keyframe spline alone (the baseline)
+  std::function<void(const SolveProgress&)> progress;  // called from the solving thread
+  const std::atomic<bool>* cancel = nullptr;  // when set to true, solve_motion throws Cancelled
+};
+
+// Solves a shot. The motion holds every frame of the shot's range, the optimised spline, the
+// per-frame photometric error (mean |delta intensity| after the solve, 0-1 scale) and a report
+// (seconds, iterations, per level the initial and final cost of every term). Throws Cancelled
+// (footage.hpp) when cancelled, FootageError when the footage cannot be decoded.
+Motion solve_motion(const Shot& shot, const SolverSettings& settings, const SolveOptions& options);
+
+}  // namespace kagami

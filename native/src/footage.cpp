@@ -1,0 +1,193 @@
+// Decoding the shot's footage (video or image sequence) to float grey pyramids.
+#include "kagami/footage.hpp"
+
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+#include <regex>
+
+namespace kagami {
+
+namespace {
+
+bool file_exists(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+// "%d", "%04d" or a run of '#': the position and length of the number field in a pattern.
+bool find_number_field(const std::string& path, size_t* pos, size_t* len, int* width) {
+  static const std::regex printf_field("%0?([0-9]*)d");
+  std::smatch m;
+  if (std::regex_search(path, m, printf_field)) {
+    *pos = static_cast<size_t>(m.position(0));
+    *len = static_cast<size_t>(m.length(0));
+    *width = m[1].length() ? std::stoi(m[1].str()) : 0;
+    return true;
+  }
+  const size_t hash = path.find('#');
+  if (hash != std::string::npos) {
+    size_t end = hash;
+    while (end < path.size() && path[end] == '#') ++end;
+    *pos = hash;
+    *len = end - hash;
+    *width = static_cast<int>(end - hash);
+    return true;
+  }
+  return false;
+}
+
+// Number of the sequence's image 0: the file numbered first_frame when it exists (Blender
+// writes frame 1 as 0001.png), else the lowest of 0..9 that exists; -1 when there is none.
+int sequence_start(const std::string& pattern, int first_frame) {
+  if (file_exists(sequence_file(pattern, first_frame))) return first_frame;
+  for (int n = 0; n < 10; ++n) {
+    if (file_exists(sequence_file(pattern, n))) return n;
+  }
+  return -1;
+}
+
+cv::Mat to_grey_float(const cv::Mat& image) {
+  cv::Mat grey;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  } else {
+    grey = image;
+  }
+  cv::Mat out;
+  const double scale = grey.depth() == CV_16U ? 1.0 / 65535.0 : grey.depth() == CV_8U ? 1.0 / 255.0 : 1.0;
+  grey.convertTo(out, CV_32F, scale);
+  return out;
+}
+
+}  // namespace
+
+bool is_image_sequence(const std::string& path) {
+  size_t pos, len;
+  int width;
+  return find_number_field(path, &pos, &len, &width);
+}
+
+std::string sequence_file(const std::string& pattern, int number) {
+  size_t pos, len;
+  int width;
+  if (!find_number_field(pattern, &pos, &len, &width)) return pattern;
+  std::string digits = std::to_string(number);
+  if (static_cast<int>(digits.size()) < width) digits.insert(0, width - digits.size(), '0');
+  return pattern.substr(0, pos) + digits + pattern.substr(pos + len);
+}
+
+FootageInfo probe_footage(const std::string& path, int first_frame, const std::string& where) {
+  FootageInfo info;
+  if (is_image_sequence(path)) {
+    info.image_sequence = true;
+    const int start = sequence_start(path, first_frame);
+    if (start < 0) {
+      throw FootageError(where + ": no image of the sequence '" + path + "' exists (tried " +
+                         sequence_file(path, 0) + " .. " + sequence_file(path, 9) + ")");
+    }
+    const cv::Mat first = cv::imread(sequence_file(path, start), cv::IMREAD_UNCHANGED);
+    if (first.empty()) {
+      throw FootageError(where + ": '" + sequence_file(path, start) + "' is not a readable image");
+    }
+    info.width = first.cols;
+    info.height = first.rows;
+    int n = start;
+    while (file_exists(sequence_file(path, n))) ++n;
+    info.image_count = n - start;
+    return info;
+  }
+  if (!file_exists(path)) throw FootageError(where + ": '" + path + "' does not exist");
+  cv::VideoCapture capture(path);
+  if (!capture.isOpened()) {
+    throw FootageError(where + ": '" + path + "' is not a video OpenCV can read");
+  }
+  info.width = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_WIDTH));
+  info.height = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_HEIGHT));
+  info.image_count = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_COUNT));
+  if (info.width <= 0 || info.height <= 0) {
+    throw FootageError(where + ": '" + path + "' has no readable video stream");
+  }
+  return info;
+}
+
+Footage read_footage(const std::string& path, int first_frame, int frame_begin, int frame_end,
+                     int max_level, const std::atomic<bool>* cancel,
+                     const std::function<void(double)>& progress) {
+  Footage footage;
+  footage.frame_begin = frame_begin;
+  footage.frame_end = frame_end;
+  const int count = frame_end - frame_begin + 1;
+  if (count < 1) throw FootageError(path + ": empty frame range");
+  footage.levels.assign(max_level + 1, std::vector<cv::Mat>(count));
+
+  auto store = [&](int index, const cv::Mat& image) {
+    if (image.empty()) {
+      throw FootageError(path + ": frame " + std::to_string(frame_begin + index) +
+                         " could not be decoded");
+    }
+    cv::Mat grey = to_grey_float(image);
+    if (index == 0) {
+      footage.width = grey.cols;
+      footage.height = grey.rows;
+    } else if (grey.cols != footage.width || grey.rows != footage.height) {
+      throw FootageError(path + ": frame " + std::to_string(frame_begin + index) + " is " +
+                         std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                         ", the others " + std::to_string(footage.width) + "x" +
+                         std::to_string(footage.height));
+    }
+    footage.levels[0][index] = grey;
+    for (int l = 1; l <= max_level; ++l) {
+      cv::pyrDown(footage.levels[l - 1][index], footage.levels[l][index]);
+    }
+    if (progress) progress(double(index + 1) / count);
+  };
+  auto check_cancel = [&] {
+    if (cancel && cancel->load()) throw Cancelled();
+  };
+
+  if (is_image_sequence(path)) {
+    const int start = sequence_start(path, first_frame);
+    if (start < 0) throw FootageError(path + ": no image of the sequence exists");
+    for (int i = 0; i < count; ++i) {
+      check_cancel();
+      const std::string file = sequence_file(path, start + (frame_begin + i - first_frame));
+      if (!file_exists(file)) {
+        throw FootageError(path + ": frame " + std::to_string(frame_begin + i) + " ('" + file +
+                           "') does not exist");
+      }
+      store(i, cv::imread(file, cv::IMREAD_UNCHANGED));
+    }
+    return footage;
+  }
+
+  cv::VideoCapture capture(path);
+  if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
+  int index = 0;  // footage image index of the next decoded image
+  cv::Mat image;
+  const int skip = frame_begin - first_frame;
+  while (index < skip) {
+    check_cancel();
+    if (!capture.grab()) {
+      throw FootageError(path + ": the video ends after " + std::to_string(index) +
+                         " images, before frame " + std::to_string(frame_begin));
+    }
+    ++index;
+  }
+  for (int i = 0; i < count; ++i) {
+    check_cancel();
+    if (!capture.read(image)) {
+      throw FootageError(path + ": the video ends after " + std::to_string(skip + i) +
+                         " images, before frame " + std::to_string(frame_begin + i));
+    }
+    store(i, image);
+  }
+  return footage;
+}
+
+}  // namespace kagami

@@ -1,0 +1,681 @@
+// The motion solver: spline control points against torques and brightness constancy, level by
+// level (paper §4.4 eq. 16), with Kagami's additions (free knots, keyframe anchors, subtree
+// points, sweeps, coarse-to-fine) switched by SolverSettings.
+#include "kagami/solver.hpp"
+
+#include <ceres/ceres.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "kagami/footage.hpp"
+#include "kagami/kinematics.hpp"
+#include "kagami/photometric.hpp"
+#include "kagami/torque.hpp"
+
+namespace kagami {
+
+namespace {
+
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// One track of the solver's spline, its control points as Ceres parameter blocks: per knot a
+// value block and tangent blocks (one shared block when the tangents are tied, i.e. C1).
+struct Track {
+  int dim = 0;
+  bool tied = true;
+  std::vector<std::vector<double>> value, tin, tout;
+  double* in(int k) { return tied ? tout[k].data() : tin[k].data(); }
+  const double* in(int k) const { return tied ? tout[k].data() : tin[k].data(); }
+  double* out(int k) { return tout[k].data(); }
+  const double* out(int k) const { return tout[k].data(); }
+};
+
+struct Spline {
+  std::vector<int> knots;
+  std::vector<char> is_key;
+  Track position;
+  std::vector<Track> rotation;
+
+  int knot_count() const { return static_cast<int>(knots.size()); }
+  // Segment [knots[k], knots[k+1]] holding frame (the one starting at it when on a knot).
+  int segment(int frame) const {
+    const auto it = std::upper_bound(knots.begin(), knots.end(), frame);
+    int k = static_cast<int>(it - knots.begin()) - 1;
+    return std::clamp(k, 0, knot_count() - 2);
+  }
+  void evaluate(const Track& t, int frame, double* out) const {
+    const int k = segment(frame);
+    hermite_segment<double>(knots[k], knots[k + 1], t.value[k].data(), t.out(k),
+                            t.value[k + 1].data(), t.in(k + 1), t.dim, frame, out);
+  }
+  Pose pose(const Model& model, int frame) const {
+    Pose pose;
+    double x[4];
+    evaluate(position, frame, x);
+    pose.root_position = Eigen::Vector3d(x[0], x[1], x[2]);
+    pose.rotations.resize(model.size());
+    for (int l = 0; l < model.size(); ++l) {
+      evaluate(rotation[l], frame, x);
+      const Link& link = model.links[l];
+      Eigen::Quaterniond q(x[0], x[1], x[2], x[3]);
+      if (link.joint == JointType::Hinge) {
+        const double s = x[1] * link.axis(0) + x[2] * link.axis(1) + x[3] * link.axis(2);
+        q = Eigen::Quaterniond(x[0], s * link.axis(0), s * link.axis(1), s * link.axis(2));
+      }
+      const double n = q.norm();
+      pose.rotations[l] = n > 1e-12 ? Eigen::Quaterniond(q.coeffs() / n) : Eigen::Quaterniond::Identity();
+    }
+    return pose;
+  }
+  HermiteTrack hermite(const Track& t) const {
+    HermiteTrack h;
+    const int K = knot_count();
+    h.knots.assign(knots.begin(), knots.end());
+    h.value.resize(K, t.dim);
+    h.tangent_in.resize(K, t.dim);
+    h.tangent_out.resize(K, t.dim);
+    for (int k = 0; k < K; ++k) {
+      for (int d = 0; d < t.dim; ++d) {
+        h.value(k, d) = t.value[k][d];
+        h.tangent_in(k, d) = t.in(k)[d];
+        h.tangent_out(k, d) = t.out(k)[d];
+      }
+    }
+    return h;
+  }
+  MotionSpline motion_spline() const {
+    MotionSpline s;
+    s.root_position = hermite(position);
+    for (const Track& t : rotation) s.rotation.push_back(hermite(t));
+    return s;
+  }
+};
+
+// Knots: the keyframes, the ends of the range, and (knot_spacing > 0) free knots between.
+std::vector<int> solver_knots(const Shot& shot, int spacing, std::vector<char>* is_key) {
+  std::set<int> keys;
+  for (const Keyframe& k : shot.keyframes) keys.insert(k.frame);
+  std::vector<int> anchors(keys.begin(), keys.end());
+  if (anchors.front() > shot.frame_begin) anchors.insert(anchors.begin(), shot.frame_begin);
+  if (anchors.back() < shot.frame_end) anchors.push_back(shot.frame_end);
+  std::vector<int> knots;
+  for (size_t i = 0; i + 1 < anchors.size(); ++i) {
+    knots.push_back(anchors[i]);
+    const int gap = anchors[i + 1] - anchors[i];
+    if (spacing > 0) {
+      const int pieces = std::max(1, static_cast<int>(std::lround(double(gap) / spacing)));
+      for (int p = 1; p < pieces; ++p) {
+        const int f = anchors[i] + static_cast<int>(std::lround(double(gap) * p / pieces));
+        if (f > knots.back() && f < anchors[i + 1]) knots.push_back(f);
+      }
+    }
+  }
+  knots.push_back(anchors.back());
+  is_key->assign(knots.size(), 0);
+  for (size_t i = 0; i < knots.size(); ++i) (*is_key)[i] = keys.count(knots[i]) ? 1 : 0;
+  return knots;
+}
+
+Track track_from(const HermiteTrack& h, const std::vector<int>& knots,
+                 const std::vector<char>& is_key, bool tied) {
+  Track t;
+  t.dim = h.dim();
+  t.tied = tied;
+  const int K = static_cast<int>(knots.size());
+  t.value.assign(K, std::vector<double>(t.dim));
+  t.tin.assign(K, std::vector<double>(t.dim));
+  t.tout.assign(K, std::vector<double>(t.dim));
+  for (int k = 0; k < K; ++k) {
+    const auto it = std::find(h.knots.begin(), h.knots.end(), double(knots[k]));
+    if (is_key[k] && it != h.knots.end()) {
+      const int j = static_cast<int>(it - h.knots.begin());
+      for (int d = 0; d < t.dim; ++d) {
+        t.value[k][d] = h.value(j, d);
+        t.tin[k][d] = h.tangent_in(j, d);
+        t.tout[k][d] = h.tangent_out(j, d);
+        if (tied) t.tout[k][d] = 0.5 * (h.tangent_in(j, d) + h.tangent_out(j, d));
+      }
+    } else {
+      std::vector<double> d1(t.dim);
+      h.evaluate(knots[k], t.value[k].data(), d1.data());
+      t.tin[k] = d1;
+      t.tout[k] = d1;
+    }
+  }
+  return t;
+}
+
+// Per frame: the pose, its kinematics and the link-id z-buffer at the fitted pyramid level.
+struct FrameView {
+  Pose pose;
+  Kinematics kin;
+  LinkIdBuffer ids;
+};
+
+class LevelCallback : public ceres::IterationCallback {
+ public:
+  explicit LevelCallback(std::function<bool(const ceres::IterationSummary&)> f) : f_(std::move(f)) {}
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
+    return f_(s) ? ceres::SOLVER_CONTINUE : ceres::SOLVER_ABORT;
+  }
+
+ private:
+  std::function<bool(const ceres::IterationSummary&)> f_;
+};
+
+class MotionSolver {
+ public:
+  MotionSolver(const Shot& shot, const SolverSettings& settings, const SolveOptions& options)
+      : shot_(shot), model_(shot.body), s_(settings), opt_(options) {
+    model_no_gravity_ = model_;
+    model_no_gravity_.gravity.setZero();
+    begin_ = shot.frame_begin;
+    end_ = shot.frame_end;
+    for (const Keyframe& k : shot.keyframes) key_frames_.push_back(k.frame);
+  }
+
+  Motion run() {
+    const Clock::time_point start = Clock::now();
+    const MotionSpline initial = make_keyframe_spline(model_, shot_.keyframes, s_.tangents);
+    if (opt_.interpolate_only) {
+      Motion m = motion_from_keyframe_spline(initial);
+      m.report = {{"seconds", seconds_since(start)},
+                  {"interpolate_only", true},
+                  {"tangents", settings_to_json(s_)["tangents"]}};
+      return m;
+    }
+    build_spline(initial);
+    points_ = link_surface_points(model_, s_.points_per_link);
+    levels_.assign(model_.max_level() + 1, {});
+    for (int l = 0; l < model_.size(); ++l) {
+      if (model_.links[l].joint != JointType::Fixed) levels_[model_.links[l].level].push_back(l);
+    }
+
+    // Footage.
+    const int max_pyramid = *std::max_element(s_.pyramid.begin(), s_.pyramid.end());
+    report_progress("footage", -1, -1, -1, -1, 0, 0);
+    const Clock::time_point t_footage = Clock::now();
+    footage_ = read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid,
+                            opt_.cancel, [&](double f) {
+                              report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f);
+                            });
+    const double footage_seconds = seconds_since(t_footage);
+
+    total_units_ = 0;
+    for (size_t p = 0; p < s_.pyramid.size(); ++p) {
+      for (int sw = 0; sw < s_.sweeps; ++sw) {
+        for (const auto& level : levels_) {
+          if (!level.empty()) total_units_ += s_.max_iterations + 1;
+        }
+      }
+    }
+    json level_reports = json::array();
+    int iterations = 0;
+    for (int pyramid : s_.pyramid) {
+      prepare_images(pyramid);
+      for (int sweep = 0; sweep < s_.sweeps; ++sweep) {
+        for (int r = 0; r < static_cast<int>(levels_.size()); ++r) {
+          if (levels_[r].empty()) continue;
+          json rep = solve_level(pyramid, sweep, r);
+          iterations += rep["iterations"].get<int>();
+          level_reports.push_back(rep);
+        }
+      }
+    }
+
+    // Per-frame photometric error on the finest fitted level.
+    report_progress("finish", -1, -1, -1, -1, 0, 0.99);
+    compute_views();
+    Motion motion;
+    motion.fps = shot_.fps;
+    for (int f = begin_; f <= end_; ++f) {
+      MotionFrame mf;
+      mf.frame = f;
+      mf.pose = views_[f - begin_].pose;
+      mf.error = frame_error(f);
+      motion.frames.push_back(mf);
+    }
+    motion.spline = spline_.motion_spline();
+    compute_joints(model_, motion);
+    motion.report = {{"seconds", seconds_since(start)},
+                     {"footage_seconds", footage_seconds},
+                     {"frames", end_ - begin_ + 1},
+                     {"iterations", iterations},
+                     {"settings", settings_to_json(s_)},
+                     {"knots", spline_.knot_count()},
+                     {"levels", level_reports}};
+    return motion;
+  }
+
+ private:
+  void check_cancel() const {
+    if (opt_.cancel && opt_.cancel->load()) throw Cancelled();
+  }
+
+  void report_progress(const char* stage, int pyramid, int sweep, int level, int iteration,
+                       double cost, double fraction) const {
+    check_cancel();
+    if (!opt_.progress) return;
+    SolveProgress p;
+    p.stage = stage;
+    p.pyramid = pyramid;
+    p.sweep = sweep;
+    p.level = level;
+    p.iteration = iteration;
+    p.cost = cost;
+    p.fraction = fraction;
+    opt_.progress(p);
+  }
+
+  Motion motion_from_keyframe_spline(const MotionSpline& spline) const {
+    Motion m;
+    m.fps = shot_.fps;
+    for (int f = begin_; f <= end_; ++f) {
+      MotionFrame mf;
+      mf.frame = f;
+      mf.pose = spline.evaluate(model_, f);
+      m.frames.push_back(mf);
+    }
+    m.spline = spline;
+    compute_joints(model_, m);
+    return m;
+  }
+
+  void build_spline(const MotionSpline& initial) {
+    spline_.knots = solver_knots(shot_, s_.knot_spacing, &spline_.is_key);
+    const bool tied = s_.tangents == TangentRule::CatmullRom;
+    spline_.position = track_from(initial.root_position, spline_.knots, spline_.is_key, tied);
+    spline_.rotation.clear();
+    for (const HermiteTrack& h : initial.rotation) {
+      spline_.rotation.push_back(track_from(h, spline_.knots, spline_.is_key, tied));
+    }
+  }
+
+  void prepare_images(int pyramid) {
+    camera_ = pyramid_camera(shot_.camera, pyramid);
+    images_.clear();
+    for (int f = begin_; f <= end_; ++f) {
+      check_cancel();
+      cv::Mat img = footage_.image(pyramid, f);
+      if (s_.blur > 0) {
+        cv::Mat blurred;
+        cv::GaussianBlur(img, blurred, cv::Size(), s_.blur);
+        img = blurred;
+      }
+      images_.push_back(std::make_unique<ImageSampler>(img));
+    }
+  }
+
+  void compute_views() {
+    views_.resize(end_ - begin_ + 1);
+    for (int f = begin_; f <= end_; ++f) {
+      FrameView& v = views_[f - begin_];
+      v.pose = spline_.pose(model_, f);
+      forward_kinematics(model_, v.pose, v.kin);
+      render_link_ids(model_, camera_, v.kin, v.ids);
+    }
+  }
+
+  const ImageSampler& image(int f) const { return *images_[f - begin_]; }
+
+  // Points carried by link l at this level, each as (owner link, point index): its own and
+  // (subtree_points) its descendants', these thinned evenly to at most carried_points.
+  std::vector<std::pair<int, int>> carried_points(int l) const {
+    std::vector<std::pair<int, int>> own, others;
+    for (int i = 0; i < static_cast<int>(points_[l].size()); ++i) own.push_back({l, i});
+    if (s_.subtree_points) {
+      for (int d = l + 1; d < model_.size(); ++d) {
+        bool in_subtree = false;
+        for (int a = model_.links[d].parent; a >= 0 && !in_subtree; a = model_.links[a].parent)
+          in_subtree = a == l;
+        if (!in_subtree) continue;
+        for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) others.push_back({d, i});
+      }
+    }
+    const size_t budget = static_cast<size_t>(s_.carried_points);
+    if (others.size() > budget) {
+      std::vector<std::pair<int, int>> thinned;
+      for (size_t j = 0; j < budget; ++j) thinned.push_back(others[j * others.size() / budget]);
+      others.swap(thinned);
+    }
+    own.insert(own.end(), others.begin(), others.end());
+    return own;
+  }
+
+  // The keyframes whose images anchor frame f, with weights: the nearest one (anchor_keys 1,
+  // weight 1), or the nearest before and after (anchor_keys 2, weights falling linearly from 1
+  // at the key to 0 at the other key).
+  std::vector<std::pair<int, double>> anchors_of(int f) const {
+    std::vector<std::pair<int, double>> out;
+    const auto it = std::lower_bound(key_frames_.begin(), key_frames_.end(), f);
+    if (it != key_frames_.end() && *it == f) return out;  // a keyframe anchors itself exactly
+    const int next = it != key_frames_.end() ? *it : -1;
+    const int prev = it != key_frames_.begin() ? *(it - 1) : -1;
+    if (s_.anchor_keys == 1) {
+      if (prev >= 0 && (next < 0 || f - prev <= next - f)) {
+        out.push_back({prev, 1.0});
+      } else if (next >= 0) {
+        out.push_back({next, 1.0});
+      }
+      return out;
+    }
+    const double gap = (prev >= 0 && next >= 0) ? double(next - prev)
+                       : prev >= 0              ? double(end_ - prev + 1)
+                                                : double(next - begin_ + 1);
+    if (prev >= 0) out.push_back({prev, 1.0 - (f - prev) / gap});
+    if (next >= 0) out.push_back({next, 1.0 - (next - f) / gap});
+    return out;
+  }
+
+  json solve_level(int pyramid, int sweep, int r) {
+    const Clock::time_point t0 = Clock::now();
+    check_cancel();
+    compute_views();
+    ceres::Problem problem;
+    std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids;
+    const double point_weight = 1.0 / std::max(1, s_.points_per_link);
+    const double margin = 2.0;
+    const int frames = end_ - begin_ + 1;
+
+    for (int l : levels_[r]) {
+      const Link& link = model_.links[l];
+      const bool root = link.parent < 0;
+      Track& rot = spline_.rotation[l];
+      Track& pos = spline_.position;
+      const auto carried = carried_points(l);
+      // Visibility and the point in l's frame, per frame.
+      std::vector<std::vector<char>> visible(frames, std::vector<char>(carried.size(), 0));
+      std::vector<std::vector<Eigen::Vector3d>> local(frames,
+                                                       std::vector<Eigen::Vector3d>(carried.size()));
+      std::vector<std::vector<Eigen::Vector2d>> pixel(frames,
+                                                       std::vector<Eigen::Vector2d>(carried.size()));
+      for (int fi = 0; fi < frames; ++fi) {
+        const FrameView& v = views_[fi];
+        const Eigen::Matrix3d& Rl = v.kin.rotation[l];
+        const Eigen::Vector3d& pl = v.kin.joint[l];
+        for (size_t c = 0; c < carried.size(); ++c) {
+          const auto [d, i] = carried[c];
+          double u, vv;
+          if (!point_visible(model_, camera_, v.kin, v.ids, d, points_[d][i], s_.min_facing,
+                             margin, &u, &vv))
+            continue;
+          visible[fi][c] = 1;
+          pixel[fi][c] = Eigen::Vector2d(u, vv);
+          const Eigen::Vector3d x = v.kin.joint[d] + v.kin.rotation[d] * points_[d][i].rest;
+          local[fi][c] = Rl.transpose() * (x - pl);
+        }
+      }
+      auto base_at = [&](int fi) {
+        if (root) return link_base(camera_, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+        const FrameView& v = views_[fi];
+        return link_base(camera_, v.kin.rotation[link.parent], v.kin.joint[l]);
+      };
+      auto seg_at = [&](int k, int f) {
+        SegmentAt s;
+        s.t0 = spline_.knots[k];
+        s.t1 = spline_.knots[k + 1];
+        s.frame = f;
+        return s;
+      };
+      auto blocks_of = [&](int k) {
+        std::vector<double*> b;
+        if (root) {
+          b = {pos.value[k].data(), pos.out(k), pos.value[k + 1].data(), pos.in(k + 1)};
+        }
+        for (double* p : {rot.value[k].data(), rot.out(k), rot.value[k + 1].data(), rot.in(k + 1)})
+          b.push_back(p);
+        return b;
+      };
+      auto add_photo = [&](ceres::CostFunction* cost, double weight, const std::vector<double*>& b,
+                           std::vector<ceres::ResidualBlockId>& ids) {
+        ceres::LossFunction* loss = new ceres::ScaledLoss(new ceres::TukeyLoss(s_.tukey_sigma),
+                                                          weight, ceres::TAKE_OWNERSHIP);
+        ids.push_back(problem.AddResidualBlock(cost, loss, b));
+      };
+
+      // Brightness constancy between consecutive frames.
+      if (s_.beta > 0) {
+        for (int f = begin_ + 1; f <= end_; ++f) {
+          const int fa = f - 1 - begin_, fb = f - begin_;
+          const int k = spline_.segment(f - 1);
+          const auto b = blocks_of(k);
+          for (size_t c = 0; c < carried.size(); ++c) {
+            if (!visible[fa][c] || !visible[fb][c]) continue;
+            if (root) {
+              auto* fn = new RootPairPhotometricCost{local[fa][c], local[fb][c], base_at(fa),
+                                                     seg_at(k, f - 1),
+                                                     seg_at(k, f), &camera_, &image(f - 1),
+                                                     &image(f)};
+              add_photo(new ceres::AutoDiffCostFunction<RootPairPhotometricCost, 1, 3, 3, 3, 3, 4,
+                                                        4, 4, 4>(fn),
+                        s_.beta * point_weight, b, photo_ids);
+            } else {
+              auto* fn = new LinkPairPhotometricCost{&link, local[fa][c], local[fb][c],
+                                                     base_at(fa), base_at(fb), seg_at(k, f - 1),
+                                                     seg_at(k, f), &camera_, &image(f - 1),
+                                                     &image(f)};
+              add_photo(new ceres::AutoDiffCostFunction<LinkPairPhotometricCost, 1, 4, 4, 4, 4>(fn),
+                        s_.beta * point_weight, b, photo_ids);
+            }
+          }
+        }
+      }
+      // Appearance tied to the nearest keyframes' images.
+      if (s_.anchor > 0) {
+        for (int f = begin_; f <= end_; ++f) {
+          const int fb = f - begin_;
+          const int k = spline_.segment(f);
+          const auto b = blocks_of(k);
+          for (const auto& [key, w] : anchors_of(f)) {
+            if (w <= 0) continue;
+            const int fk = key - begin_;
+            for (size_t c = 0; c < carried.size(); ++c) {
+              if (!visible[fk][c] || !visible[fb][c]) continue;
+              const double target = image(key).sample(pixel[fk][c].x(), pixel[fk][c].y());
+              if (root) {
+                auto* fn = new RootAnchorPhotometricCost{local[fb][c], base_at(fb), seg_at(k, f),
+                                                         &camera_, &image(f), target};
+                add_photo(new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3,
+                                                          4, 4, 4, 4>(fn),
+                          s_.anchor * w * point_weight, b, anchor_ids);
+              } else {
+                auto* fn = new LinkAnchorPhotometricCost{&link, local[fb][c], base_at(fb),
+                                                         seg_at(k, f), &camera_, &image(f), target};
+                add_photo(new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(fn),
+                          s_.anchor * w * point_weight, b, anchor_ids);
+              }
+            }
+          }
+        }
+      }
+      // Joint torques by inverse dynamics over frame triples.
+      if (s_.alpha > 0) {
+        for (int f = begin_ + 1; f < end_; ++f) {
+          auto* fn = new LinkTorqueCost;
+          fn->model = root ? &model_no_gravity_ : &model_;
+          fn->link = l;
+          fn->H = 1.0 / shot_.fps;
+          fn->weight = std::sqrt(s_.alpha);
+          std::vector<double*> blocks;
+          std::vector<int> sizes;
+          auto index_of = [&](double* p, int size) {
+            const auto it = std::find(blocks.begin(), blocks.end(), p);
+            if (it != blocks.end()) return static_cast<int>(it - blocks.begin());
+            blocks.push_back(p);
+            sizes.push_back(size);
+            return static_cast<int>(blocks.size()) - 1;
+          };
+          for (int i = 0; i < 3; ++i) {
+            const int fi = f - 1 + i;
+            fn->poses[i] = views_[fi - begin_].pose;
+            const int k = spline_.segment(fi);
+            TrackAt& ra = fn->rotation[i];
+            ra.t0 = spline_.knots[k];
+            ra.t1 = spline_.knots[k + 1];
+            ra.frame = fi;
+            ra.p0 = index_of(rot.value[k].data(), 4);
+            ra.m0 = index_of(rot.out(k), 4);
+            ra.p1 = index_of(rot.value[k + 1].data(), 4);
+            ra.m1 = index_of(rot.in(k + 1), 4);
+            if (root) {
+              TrackAt& pa = fn->position[i];
+              pa = ra;
+              pa.p0 = index_of(pos.value[k].data(), 3);
+              pa.m0 = index_of(pos.out(k), 3);
+              pa.p1 = index_of(pos.value[k + 1].data(), 3);
+              pa.m1 = index_of(pos.in(k + 1), 3);
+            }
+          }
+          const int nres = fn->residual_count();
+          if (nres == 0) {
+            delete fn;
+            continue;
+          }
+          auto* cost = new ceres::DynamicAutoDiffCostFunction<LinkTorqueCost, 8>(fn);
+          for (int size : sizes) cost->AddParameterBlock(size);
+          cost->SetNumResiduals(nres);
+          torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, blocks));
+        }
+      }
+      // Free quaternion knots stay near unit length.
+      for (int k = 0; k < spline_.knot_count(); ++k) {
+        if (spline_.is_key[k] || !problem.HasParameterBlock(rot.value[k].data())) continue;
+        norm_ids.push_back(problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<QuaternionNormCost, 1, 4>(
+                new QuaternionNormCost{std::sqrt(s_.quaternion_norm)}),
+            nullptr, rot.value[k].data()));
+      }
+      // The artist's keyframe values never move; only handles and free knots do.
+      for (int k = 0; k < spline_.knot_count(); ++k) {
+        if (!spline_.is_key[k]) continue;
+        if (problem.HasParameterBlock(rot.value[k].data()))
+          problem.SetParameterBlockConstant(rot.value[k].data());
+        if (root && problem.HasParameterBlock(pos.value[k].data()))
+          problem.SetParameterBlockConstant(pos.value[k].data());
+      }
+    }
+
+    json rep = {{"pyramid", pyramid}, {"sweep", sweep}, {"level", r}};
+    json names = json::array();
+    for (int l : levels_[r]) names.push_back(model_.links[l].name);
+    rep["links"] = names;
+    rep["residuals"] = {{"photometric", photo_ids.size()},
+                        {"anchor", anchor_ids.size()},
+                        {"torque", torque_ids.size()}};
+    auto term_costs = [&]() {
+      auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
+        if (ids.empty()) return 0.0;
+        ceres::Problem::EvaluateOptions eo;
+        eo.residual_blocks = ids;
+        eo.num_threads = s_.threads;
+        double c = 0;
+        problem.Evaluate(eo, &c, nullptr, nullptr, nullptr);
+        return c;
+      };
+      const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
+                   n = cost_of(norm_ids);
+      return json{{"photometric", p}, {"anchor", a}, {"torque", t}, {"norm", n},
+                  {"total", p + a + t + n}};
+    };
+    if (problem.NumResidualBlocks() == 0) {
+      rep["iterations"] = 0;
+      rep["initial"] = rep["final"] = json{{"total", 0.0}};
+      rep["seconds"] = seconds_since(t0);
+      done_units_ += s_.max_iterations + 1;
+      return rep;
+    }
+    rep["initial"] = term_costs();
+
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    options.max_num_iterations = s_.max_iterations;
+    options.num_threads = s_.threads;
+    options.logging_type = ceres::SILENT;
+    options.minimizer_progress_to_stdout = false;
+    options.function_tolerance = 1e-5;
+    const int units_before = done_units_;
+    LevelCallback callback([&](const ceres::IterationSummary& it) {
+      if (opt_.cancel && opt_.cancel->load()) return false;
+      done_units_ = units_before + std::min(it.iteration + 1, s_.max_iterations + 1);
+      if (opt_.progress) {
+        SolveProgress p;
+        p.stage = "solve";
+        p.pyramid = pyramid;
+        p.sweep = sweep;
+        p.level = r;
+        p.iteration = it.iteration;
+        p.cost = it.cost;
+        p.fraction = 0.1 + 0.89 * double(done_units_) / std::max(1, total_units_);
+        opt_.progress(p);
+      }
+      return true;
+    });
+    options.callbacks.push_back(&callback);
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &problem, &summary);
+    check_cancel();
+    done_units_ = units_before + s_.max_iterations + 1;
+    rep["final"] = term_costs();
+    rep["iterations"] = static_cast<int>(summary.iterations.size()) - 1;
+    rep["termination"] = ceres::TerminationTypeToString(summary.termination_type);
+    rep["seconds"] = seconds_since(t0);
+    return rep;
+  }
+
+  // Mean |delta intensity| of the visible surface points between f and its neighbour.
+  double frame_error(int f) const {
+    const int g = f > begin_ ? f - 1 : f + 1;
+    if (g < begin_ || g > end_) return std::numeric_limits<double>::quiet_NaN();
+    const FrameView& vf = views_[f - begin_];
+    const FrameView& vg = views_[g - begin_];
+    double sum = 0;
+    int n = 0;
+    for (int l = 0; l < model_.size(); ++l) {
+      for (const SurfacePoint& p : points_[l]) {
+        double uf, vf_, ug, vg_;
+        if (!point_visible(model_, camera_, vf.kin, vf.ids, l, p, s_.min_facing, 2.0, &uf, &vf_))
+          continue;
+        if (!point_visible(model_, camera_, vg.kin, vg.ids, l, p, s_.min_facing, 2.0, &ug, &vg_))
+          continue;
+        sum += std::abs(image(f).sample(uf, vf_) - image(g).sample(ug, vg_));
+        ++n;
+      }
+    }
+    return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+  }
+
+  const Shot& shot_;
+  const Model& model_;
+  Model model_no_gravity_;
+  SolverSettings s_;
+  SolveOptions opt_;
+  int begin_ = 0, end_ = 0;
+  std::vector<int> key_frames_;
+  Spline spline_;
+  std::vector<std::vector<SurfacePoint>> points_;
+  std::vector<std::vector<int>> levels_;
+  Footage footage_;
+  Camera camera_;
+  std::vector<std::unique_ptr<ImageSampler>> images_;
+  std::vector<FrameView> views_;
+  int total_units_ = 1, done_units_ = 0;
+};
+
+}  // namespace
+
+Motion solve_motion(const Shot& shot, const SolverSettings& settings, const SolveOptions& options) {
+  MotionSolver solver(shot, settings, options);
+  return solver.run();
+}
+
+}  // namespace kagami

@@ -1,0 +1,177 @@
+// Test data for the solver tests: textured cylinders rendered with OpenCV from a known motion of
+// a body (a walk-like swing), written as a shot (image sequence) with its true motion.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+
+#include "kagami/body.hpp"
+#include "kagami/camera.hpp"
+#include "kagami/kinematics.hpp"
+#include "kagami/motion.hpp"
+#include "kagami/pose.hpp"
+
+namespace kagami::testing {
+
+inline Eigen::Quaterniond axis_rotation(const Eigen::Vector3d& axis, double angle) {
+  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis.normalized()));
+}
+
+// A walk-like motion of the default body (facing -Y): legs and arms swing about X, knees and
+// elbows bend, the pelvis drifts sideways, bobs and turns.
+inline Pose synthetic_pose(const Model& model, int frame, double period = 40.0) {
+  const double w = 2 * M_PI * frame / period;
+  Pose pose = identity_pose(model);
+  pose.root_position = Eigen::Vector3d(0.25 * std::sin(w * 0.25), 0.1 * std::sin(w * 0.15),
+                                       0.93 + 0.02 * std::cos(2 * w));
+  pose.rotations[0] = axis_rotation(Eigen::Vector3d::UnitZ(), 0.35 * std::sin(w * 0.2));
+  auto set = [&](const char* name, const Eigen::Quaterniond& q) {
+    const int l = model.find(name);
+    if (l >= 0) pose.rotations[l] = q;
+  };
+  const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(),
+                        Z = Eigen::Vector3d::UnitZ();
+  set("thigh_l", axis_rotation(X, 0.45 * std::sin(w)));
+  set("thigh_r", axis_rotation(X, -0.45 * std::sin(w)));
+  set("shin_l", axis_rotation(X, -0.35 * (1 - std::cos(w + 0.8))));
+  set("shin_r", axis_rotation(X, -0.35 * (1 + std::cos(w + 0.8))));
+  set("upperarm_l", axis_rotation(X, -0.4 * std::sin(w)) * axis_rotation(Y, 0.15));
+  set("upperarm_r", axis_rotation(X, 0.4 * std::sin(w)) * axis_rotation(Y, -0.15));
+  set("forearm_l", axis_rotation(X, 0.3 + 0.25 * std::sin(w + 0.5)));
+  set("forearm_r", axis_rotation(X, 0.3 - 0.25 * std::sin(w + 0.5)));
+  set("spine", axis_rotation(Z, 0.15 * std::sin(w)) * axis_rotation(X, 0.05 * std::sin(2 * w)));
+  set("chest", axis_rotation(Z, 0.12 * std::sin(w + 0.3)));
+  set("head", axis_rotation(Z, 0.2 * std::sin(w * 0.5)));
+  return pose;
+}
+
+inline Camera synthetic_camera(int width, int height) {
+  Camera c;
+  c.width = width;
+  c.height = height;
+  c.fx = c.fy = 1.25 * width;
+  c.cx = (width - 1) / 2.0;
+  c.cy = (height - 1) / 2.0;
+  c.world_to_camera << 1, 0, 0, 0, 0, 0, -1, 0.95, 0, 1, 0, 5, 0, 0, 0, 1;
+  return c;
+}
+
+// Albedo of a link's surface at axial fraction s and angle phi (a smooth, non-repeating pattern).
+inline double synthetic_texture(int link, double s, double phi, double length) {
+  const double a = s * length * 40;  // about 40 units per metre along the link
+  return 0.5 + 0.18 * std::sin(3 * phi + 1.7 * link) + 0.14 * std::sin(a + 2 * phi + link) +
+         0.1 * std::sin(0.37 * a * (1 + 0.1 * link) - 5 * phi);
+}
+
+// Renders the posed cylinders (ray against each link's axis, as the solver's model) on a
+// textured static background; an optional occluder is a vertical textured bar at column
+// occluder_u (pixels, < 0: none).
+inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const Pose& pose,
+                                double occluder_u = -1) {
+  Kinematics kin;
+  forward_kinematics(model, pose, kin);
+  cv::Mat image(camera.height, camera.width, CV_8U);
+  std::vector<float> depth(static_cast<size_t>(camera.width) * camera.height, 1e30f);
+  for (int y = 0; y < camera.height; ++y) {
+    for (int x = 0; x < camera.width; ++x) {
+      const double g = 0.35 + 0.12 * std::sin(x * 0.11) * std::sin(y * 0.07) +
+                       0.08 * std::sin((x + 2 * y) * 0.031);
+      image.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255 * g);
+    }
+  }
+  for (int l = 0; l < model.size(); ++l) {
+    const Link& link = model.links[l];
+    const double length = link.tip.norm();
+    if (length < 1e-6) continue;
+    const Eigen::Vector3d axis_rest = link.tip / length;
+    const Eigen::Vector3d e1 = axis_rest.unitOrthogonal(), e2 = axis_rest.cross(e1);
+    const Eigen::Matrix3d Rc = camera.world_to_camera.topLeftCorner<3, 3>();
+    const Eigen::Vector3d a = camera.to_camera(kin.joint[l]);
+    const Eigen::Vector3d b = camera.to_camera(kin.tip[l]);
+    const Eigen::Vector3d e = b - a;
+    const double ee = e.dot(e);
+    const double r0 = link.radius_joint, r1 = link.radius_tip;
+    for (int y = 0; y < camera.height; ++y) {
+      for (int x = 0; x < camera.width; ++x) {
+        const Eigen::Vector3d d((x - camera.cx) / camera.fx, (y - camera.cy) / camera.fy, 1.0);
+        const double dd = d.dot(d), de = d.dot(e), da = d.dot(a), ea = e.dot(a);
+        const double den = dd * ee - de * de;
+        double t = den > 1e-12 ? (de * da - dd * ea) / den : 0.0;
+        if (t < 0 || t > 1) continue;  // open-ended cylinders
+        const Eigen::Vector3d c = a + t * e;
+        const double s = d.dot(c) / dd;
+        const double dist2 = (s * d - c).squaredNorm();
+        const double r = r0 + t * (r1 - r0);
+        if (s <= 0 || dist2 >= r * r) continue;
+        const double sf = s - std::sqrt((r * r - dist2) / dd);
+        const float z = static_cast<float>(sf * d.z());
+        float& zb = depth[static_cast<size_t>(y) * camera.width + x];
+        if (z >= zb) continue;
+        zb = z;
+        // Surface point in the link's rest frame -> texture coordinates.
+        const Eigen::Vector3d pc = sf * d;
+        const Eigen::Vector3d pw = Rc.transpose() * (pc - camera.world_to_camera.topRightCorner<3, 1>());
+        const Eigen::Vector3d local = kin.rotation[l].transpose() * (pw - kin.joint[l]);
+        const double sa = local.dot(axis_rest) / length;
+        const double phi = std::atan2(local.dot(e2), local.dot(e1));
+        image.at<uint8_t>(y, x) =
+            cv::saturate_cast<uint8_t>(255 * synthetic_texture(l, sa, phi, length));
+      }
+    }
+  }
+  if (occluder_u >= 0) {
+    const int half = camera.width / 16;
+    for (int y = 0; y < camera.height; ++y) {
+      for (int x = std::max(0, int(occluder_u) - half);
+           x < std::min(camera.width, int(occluder_u) + half); ++x) {
+        image.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255 * (0.6 + 0.2 * std::sin(y * 0.3)));
+      }
+    }
+  }
+  return image;
+}
+
+// Writes DIR/frames/%04d.png (frames 1..frames), DIR/truth.json and DIR/shot.json with
+// keyframes every key_every frames (and the last frame). Returns the shot path.
+inline std::string write_synthetic_clip(const std::string& dir, int frames, int width, int height,
+                                        int key_every, const nlohmann::json& solver = {}) {
+  namespace fs = std::filesystem;
+  fs::create_directories(dir + "/frames");
+  const Model model = default_body();
+  const Camera camera = synthetic_camera(width, height);
+  Motion truth;
+  truth.fps = 30;
+  nlohmann::json keys = nlohmann::json::array();
+  for (int f = 1; f <= frames; ++f) {
+    MotionFrame mf;
+    mf.frame = f;
+    mf.pose = synthetic_pose(model, f);
+    truth.frames.push_back(mf);
+    char name[64];
+    std::snprintf(name, sizeof name, "/frames/%04d.png", f);
+    cv::imwrite(dir + name, render_synthetic(model, camera, mf.pose));
+    if ((f - 1) % key_every == 0 || f == frames) {
+      nlohmann::json k = pose_to_json(model, mf.pose);
+      k["frame"] = f;
+      keys.push_back(k);
+    }
+  }
+  compute_joints(model, truth);
+  write_motion(dir + "/truth.json", model, truth);
+  nlohmann::json shot = {{"format", "kagami-shot/1"},
+                         {"footage", "frames/%04d.png"},
+                         {"first_frame", 1},
+                         {"frames", {1, frames}},
+                         {"fps", 30},
+                         {"camera", camera_to_json(camera)},
+                         {"body", body_to_json(model)},
+                         {"keyframes", keys},
+                         {"solver", solver.is_null() ? nlohmann::json::object() : solver}};
+  write_json_atomically(dir + "/shot.json", shot);
+  return dir + "/shot.json";
+}
+
+}  // namespace kagami::testing
