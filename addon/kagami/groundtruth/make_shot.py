@@ -41,6 +41,12 @@ from kagami.core import pose_math, retarget  # noqa: E402
 from kagami.groundtruth import makehuman, materials  # noqa: E402
 
 TRUTH_TOLERANCE_M = 1e-4  # posed rig vs contract FK
+GARMENTS = {  # --clothes: MakeHuman garment files (CC0) in <assets>/clothes
+    "casual": "male_casualsuit02",  # T-shirt and jeans
+    "casual2": "female_casualsuit01",
+    "suit": "male_elegantsuit01",
+    "blouse-skirt": "female_elegantsuit01",
+}
 
 
 class ShotOptionError(ValueError):
@@ -77,6 +83,9 @@ def parse_args(argv):
     p.add_argument("--background", choices=["plate", "clutter", "none"], default="plate",
                    help="plate: floor and wall; clutter: plus random objects; none: transparent (alpha)")
     p.add_argument("--body-mesh", choices=["makehuman"], default="makehuman")
+    p.add_argument("--clothes", choices=sorted(GARMENTS) + ["paint"], default="casual",
+                   help="MakeHuman garment fitted to the body (procedural textures), or paint: "
+                   "clothes as textured regions of the skin only")
     p.add_argument("--assets", default=None, help="MakeHuman asset folder (default ../shared/assets/makehuman)")
     p.add_argument("--mass", type=float, default=70.0, help="body mass (kg) for the link masses")
     p.add_argument("--keep-frames", action="store_true", help="keep the rendered PNG frames in DIR/frames")
@@ -136,27 +145,25 @@ def reset_scene(args):
     return scene
 
 
-def build_body_mesh(mh, rig, scene):
-    """The MakeHuman body skinned to the rig: a vertex group per link, Armature modifier, smooth."""
-    mesh = bpy.data.meshes.new("kagami_person")
-    mesh.from_pydata(mh.vertices.tolist(), [], mh.faces)
+def skinned_mesh(name, vertices, faces, face_uvs, weights, rig, scene):
+    """A smooth mesh skinned to the rig: a vertex group per link, an Armature modifier."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata(np.asarray(vertices).tolist(), [], faces)
     mesh.update()
     uv = mesh.uv_layers.new(name="UVMap")
-    k = 0
-    for poly, corners in zip(mesh.polygons, mh.face_uvs):
+    for poly, corners in zip(mesh.polygons, face_uvs):
         for li, c in zip(poly.loop_indices, corners):
             uv.data[li].uv = c
-        k += 1
     for poly in mesh.polygons:
         poly.use_smooth = True
-    obj = bpy.data.objects.new("kagami_person", mesh)
+    obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
-    for li, name in enumerate(retarget.LINKS_17):
-        vg = obj.vertex_groups.new(name=name)
-        col = mh.weights[:, li]
-        for w in np.unique(np.round(col[col > 1e-4], 3)):
-            idx = np.where(np.abs(np.round(col, 3) - w) < 1e-9)[0]
-            vg.add(idx.tolist(), float(w), "REPLACE")
+    q = np.round(weights, 3)
+    for li, link in enumerate(retarget.LINKS_17):
+        vg = obj.vertex_groups.new(name=link)
+        col = q[:, li]
+        for w in np.unique(col[col > 1e-4]):
+            vg.add(np.where(col == w)[0].tolist(), float(w), "REPLACE")
     obj.parent = rig
     mod = obj.modifiers.new("Armature", "ARMATURE")
     mod.object = rig
@@ -164,6 +171,40 @@ def build_body_mesh(mh, rig, scene):
     sub = obj.modifiers.new("Subsurf", "SUBSURF")
     sub.levels = 0
     sub.render_levels = 1
+    return obj
+
+
+def build_body_mesh(mh, rig, scene):
+    return skinned_mesh("kagami_person", mh.vertices, mh.faces, mh.face_uvs, mh.weights, rig, scene)
+
+
+def build_garment(garment, rig, scene, seed):
+    """The fitted MakeHuman garment, skinned like the body; its upper piece takes the shirt
+    material, the lower the trousers (the garments are two connected pieces: top and bottom)."""
+    obj = skinned_mesh("kagami_" + garment.name, garment.vertices, garment.faces, garment.face_uvs,
+                       garment.weights, rig, scene)
+    v = garment.vertices
+    mats = materials.clothing_materials(seed, tuple(float(x) for x in (v.max(0) - v.min(0))))
+    obj.data.materials.append(mats["shirt"])
+    obj.data.materials.append(mats["trousers"])
+    parent = np.arange(len(v))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for face in garment.faces:
+        r = find(face[0])
+        for i in face[1:]:
+            parent[find(i)] = r
+    roots = np.array([find(i) for i in range(len(v))])
+    pieces = {r: v[roots == r][:, 2].mean() for r in np.unique(roots)}
+    lowest = min(pieces.values())
+    index = [0 if len(pieces) == 1 or pieces[roots[face[0]]] > lowest else 1 for face in garment.faces]
+    obj.data.polygons.foreach_set("material_index", index)
+    obj.data.update()
     return obj
 
 
@@ -215,7 +256,7 @@ def assign_clothes(obj, mh, seed):
 
 def add_lights(scene, target, args, frames):
     key_data = bpy.data.lights.new("kagami_key", "SUN")
-    key_data.energy = 3.5
+    key_data.energy = 2.6
     key_data.angle = math.radians(8.0)
     key = bpy.data.objects.new("kagami_key", key_data)
     key.rotation_euler = (math.radians(50), 0.0, math.radians(35 + args.camera_azimuth))
@@ -233,8 +274,8 @@ def add_lights(scene, target, args, frames):
         # A cloud passes: the key dims to a quarter and warms between 30 % and 70 % of the clip.
         f0, f1 = frames[0], frames[-1]
         span = max(1, f1 - f0)
-        for frac, energy, colour in ((0.0, 3.5, (1, 1, 1)), (0.3, 3.5, (1, 1, 1)), (0.45, 0.9, (1, 0.8, 0.6)),
-                                     (0.6, 0.9, (1, 0.8, 0.6)), (0.75, 3.5, (1, 1, 1)), (1.0, 3.5, (1, 1, 1))):
+        for frac, energy, colour in ((0.0, 2.6, (1, 1, 1)), (0.3, 2.6, (1, 1, 1)), (0.45, 0.7, (1, 0.8, 0.6)),
+                                     (0.6, 0.7, (1, 0.8, 0.6)), (0.75, 2.6, (1, 1, 1)), (1.0, 2.6, (1, 1, 1))):
             f = f0 + frac * span
             key_data.energy = energy
             key_data.color = colour
@@ -462,6 +503,11 @@ def make_shot(args):
 
     mh = makehuman.load_makehuman(args.assets, leg_length=retarget.bvh_leg_length(bvh))
     body = mh.body
+    garment = None
+    if args.clothes != "paint":
+        asset_dir = args.assets or makehuman.default_asset_dir()
+        garment = makehuman.load_garment(os.path.join(asset_dir, "clothes", GARMENTS[args.clothes] + ".mhclo"), mh)
+        mh.without_base_vertices(garment.deleted)  # the skin hidden by the garment
     poses, info = retarget.retarget(bvh, body, bvh_frames, ground_frames=range(0, bvh.frame_count, 4))
     masses = native_masses(body, args.mass)
 
@@ -471,7 +517,9 @@ def make_shot(args):
     scene.render.fps_base = scene.render.fps / fps
     rig = rig_glue.create_rig(body, name="kagami_rig")
     person = build_body_mesh(mh, rig, scene)
-    mats = assign_clothes(person, mh, args.seed)
+    assign_clothes(person, mh, args.seed)
+    if garment is not None:
+        build_garment(garment, rig, scene, args.seed)
     for f, pose in zip(frames, poses):
         rig_glue.set_pose(rig, pose)
         for pb in rig.pose.bones:

@@ -65,14 +65,120 @@ def _to_z_up(v):
 class MakeHumanBody:
     """Body mesh (vertices [n,3] in metres, Blender axes, feet on z = 0, performer-scaled),
     faces (lists of vertex indices), uv per face corner, per-link vertex weights [n,17], and the
-    contract body (17 links)."""
+    contract body (17 links). Also the whole base mesh (helpers included) as `all_vertices`,
+    `all_weights`, `used` (base index of each body vertex) and `raw_to_world` for garments."""
 
-    def __init__(self, vertices, faces, face_uvs, weights, body):
+    def __init__(self, vertices, faces, face_uvs, weights, body, all_vertices, all_weights, used, raw_to_world,
+                 raw_vertices):
         self.vertices = vertices
         self.faces = faces
         self.face_uvs = face_uvs
         self.weights = weights  # [n_vertices, len(LINKS_17)], rows sum to 1
         self.body = body
+        self.all_vertices = all_vertices
+        self.all_weights = all_weights
+        self.used = used
+        self.raw_to_world = raw_to_world
+        self.raw_vertices = raw_vertices
+
+    def without_base_vertices(self, deleted):
+        """Drop the body faces that touch any of these base-mesh vertices (hidden under clothes)."""
+        deleted = set(int(i) for i in deleted)
+        keep = [k for k, face in enumerate(self.faces) if not any(int(self.used[i]) in deleted for i in face)]
+        self.faces = [self.faces[k] for k in keep]
+        self.face_uvs = [self.face_uvs[k] for k in keep]
+
+
+class Garment:
+    """A MakeHuman garment fitted to the body: vertices, faces, uv per corner, link weights."""
+
+    def __init__(self, name, vertices, faces, face_uvs, weights, deleted):
+        self.name = name
+        self.vertices = vertices
+        self.faces = faces
+        self.face_uvs = face_uvs
+        self.weights = weights
+        self.deleted = deleted
+
+
+def _read_obj_all(path):
+    verts, uvs, faces, face_uvs = [], [], [], []
+    with open(path, "r", encoding="utf-8") as f:
+        for line in f:
+            if line.startswith("v "):
+                verts.append([float(x) for x in line.split()[1:4]])
+            elif line.startswith("vt "):
+                uvs.append([float(x) for x in line.split()[1:3]])
+            elif line.startswith("f "):
+                idx, tex = [], []
+                for corner in line.split()[1:]:
+                    parts = corner.split("/")
+                    idx.append(int(parts[0]) - 1)
+                    tex.append(int(parts[1]) - 1 if len(parts) > 1 and parts[1] else -1)
+                faces.append(idx)
+                face_uvs.append(tex)
+    return np.array(verts), np.array(uvs), faces, face_uvs
+
+
+def load_garment(mhclo_path, mh):
+    """Fit a MakeHuman garment (.mhclo + its .obj) to the loaded body: each garment vertex is a
+    weighted sum of three base-mesh vertices plus a scaled offset; its skin weights are the same
+    weighted sum of theirs. Returns a Garment (with the base vertices it hides, `deleted`)."""
+    if not os.path.isfile(mhclo_path):
+        raise FileNotFoundError(f"garment not found: {mhclo_path}")
+    refs, deleted, scales, obj_file = [], [], {}, None
+    mode = None
+    with open(mhclo_path, encoding="utf-8") as f:
+        for line in f:
+            words = line.split()
+            if not words or words[0].startswith("#"):
+                continue
+            key = words[0]
+            if key in ("x_scale", "y_scale", "z_scale"):
+                scales[key[0]] = (int(words[1]), int(words[2]), float(words[3]))
+            elif key == "obj_file":
+                obj_file = words[1]
+            elif key == "verts":
+                mode = "verts"
+            elif key == "delete_verts":
+                mode = "delete"
+            elif mode == "verts" and len(words) == 9:
+                refs.append((int(words[0]), int(words[1]), int(words[2]), float(words[3]), float(words[4]),
+                             float(words[5]), float(words[6]), float(words[7]), float(words[8])))
+            elif mode == "verts" and len(words) == 1:
+                refs.append((int(words[0]), 0, 0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+            elif mode == "delete":
+                i = 0
+                while i < len(words):
+                    if i + 2 < len(words) and words[i + 1] == "-":
+                        deleted.extend(range(int(words[i]), int(words[i + 2]) + 1))
+                        i += 3
+                    else:
+                        deleted.append(int(words[i]))
+                        i += 1
+            elif mode == "verts":
+                mode = None
+    if obj_file is None or not refs:
+        raise ValueError(f"{mhclo_path}: not a MakeHuman clothes file (no obj_file or verts)")
+    gverts, guvs, gfaces, gface_uvs = _read_obj_all(os.path.join(os.path.dirname(mhclo_path), obj_file))
+    if len(gverts) != len(refs):
+        raise ValueError(f"{mhclo_path}: {len(refs)} fitted vertices but {obj_file} has {len(gverts)}")
+    raw = mh.raw_vertices
+    scale = np.ones(3)
+    for axis, k in (("x", 0), ("y", 1), ("z", 2)):
+        if axis in scales:
+            a, b, ref = scales[axis]
+            scale[k] = abs(raw[a, k] - raw[b, k]) / ref
+    r = np.array(refs)
+    idx = r[:, :3].astype(int)
+    w = r[:, 3:6]
+    offsets = r[:, 6:9] * scale
+    fitted_raw = np.einsum("nk,nkd->nd", w, raw[idx]) + offsets
+    vertices = mh.raw_to_world(fitted_raw)
+    weights = np.einsum("nk,nkl->nl", w, mh.all_weights[idx])
+    weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-12)
+    uv_list = [[guvs[t].tolist() if t >= 0 else [0.0, 0.0] for t in tex] for tex in gface_uvs]
+    return Garment(os.path.splitext(os.path.basename(mhclo_path))[0], vertices, gfaces, uv_list, weights, deleted)
 
 
 def _read_obj_group(path, group):
@@ -114,23 +220,13 @@ def load_makehuman(asset_dir=None, leg_length=None):
     with open(paths["weights"], encoding="utf-8") as f:
         mhw = json.load(f)["weights"]
 
-    # Joint points: centres of their vertex groups (all vertices, helpers included, as MakeHuman does).
-    all_z = _to_z_up(all_verts)
-    points = {name: all_z[idx].mean(axis=0) for name, idx in skel["joints"].items()}
+    raw = np.asarray(all_verts, dtype=float)
+    all_z = _to_z_up(raw)
+    used = np.array(sorted({i for face in faces for i in face}))
+    ground = all_z[used, 2].min()
 
-    # Keep only the vertices the body faces use, re-indexed.
-    used = sorted({i for face in faces for i in face})
-    remap = np.full(len(all_verts), -1, dtype=int)
-    remap[used] = np.arange(len(used))
-    verts = all_z[used]
-    faces = [[int(remap[i]) for i in face] for face in faces]
-    uv_list = [[all_uvs[t].tolist() if t >= 0 else [0.0, 0.0] for t in tex] for tex in face_uvs]
-
-    ground = verts[:, 2].min()
-    verts = verts - [0.0, 0.0, ground]
-    points = {k: v - [0.0, 0.0, ground] for k, v in points.items()}
-
-    # Merge the MakeHuman bones' weights into our links.
+    # Merge the MakeHuman bones' weights into our links (all base vertices, helpers included:
+    # garments are fitted to helper vertices too).
     link_of = {}
     for bone in skel["bones"]:
         b = bone
@@ -138,31 +234,42 @@ def load_makehuman(asset_dir=None, leg_length=None):
             b = skel["bones"][b]["parent"]
         link_of[bone] = BONE_LINKS.get(b, "pelvis") if b else "pelvis"
     col = {n: i for i, n in enumerate(retarget.LINKS_17)}
-    weights = np.zeros((len(all_verts), len(retarget.LINKS_17)))
+    all_weights = np.zeros((len(raw), len(retarget.LINKS_17)))
     for bone, pairs in mhw.items():
         if bone not in link_of:
             continue
         c = col[link_of[bone]]
         for vi, w in pairs:
-            weights[vi, c] += w
-    weights = weights[used]
-    total = weights.sum(axis=1)
+            all_weights[vi, c] += w
+    total = all_weights.sum(axis=1)
     orphan = total < 1e-9
     if orphan.any():  # give unweighted vertices their nearest weighted neighbour's link
         weighted = np.where(~orphan)[0]
         for vi in np.where(orphan)[0]:
-            j = weighted[np.argmin(np.linalg.norm(verts[weighted] - verts[vi], axis=1))]
-            weights[vi] = weights[j]
-        total = weights.sum(axis=1)
-    weights /= total[:, None]
+            j = weighted[np.argmin(np.linalg.norm(all_z[weighted] - all_z[vi], axis=1))]
+            all_weights[vi] = all_weights[j]
+        total = all_weights.sum(axis=1)
+    all_weights /= total[:, None]
 
-    body = _body_from_points(points, verts, weights)
+    def make(s):
+        def raw_to_world(r):
+            return (_to_z_up(r) - [0.0, 0.0, ground]) * s
+        world = raw_to_world(raw)
+        # Joint points: centres of their vertex groups (helpers included, as MakeHuman does).
+        points = {name: world[idx].mean(axis=0) for name, idx in skel["joints"].items()}
+        return raw_to_world, world, points
+
+    raw_to_world, world, points = make(1.0)
+    remap = np.full(len(raw), -1, dtype=int)
+    remap[used] = np.arange(len(used))
+    faces = [[int(remap[i]) for i in face] for face in faces]
+    uv_list = [[all_uvs[t].tolist() if t >= 0 else [0.0, 0.0] for t in tex] for tex in face_uvs]
+    weights = all_weights[used]
+    body = _body_from_points(points, world[used], weights)
     if leg_length is not None:
-        s = leg_length / retarget.body_leg_length(body)
-        verts = verts * s
-        points = {k: v * s for k, v in points.items()}
-        body = _body_from_points(points, verts, weights)
-    return MakeHumanBody(verts, faces, uv_list, weights, body)
+        raw_to_world, world, points = make(leg_length / retarget.body_leg_length(body))
+        body = _body_from_points(points, world[used], weights)
+    return MakeHumanBody(world[used], faces, uv_list, weights, body, world, all_weights, used, raw_to_world, raw)
 
 
 def _body_from_points(points, verts, weights):

@@ -93,7 +93,7 @@ def _pattern(nt, vec, kind, c0, c1, rng):
         w = nt.nodes.new("ShaderNodeTexWave")
         w.wave_type = "BANDS"
         w.bands_direction = "Z"
-        w.inputs["Scale"].default_value = rng.uniform(12.0, 22.0)
+        w.inputs["Scale"].default_value = rng.uniform(5.0, 9.0)  # 3.5-6 cm stripes
         w.inputs["Distortion"].default_value = 0.0
         nt.links.new(vec, w.inputs["Vector"])
         return _mix(nt, c0, c1, _ramp(nt, w.outputs["Fac"], 0.45, 0.55))
@@ -128,8 +128,8 @@ def clothing_materials(seed, size):
     nt, bsdf = _nodes(m)
     vec = _metric_coords(nt, size)
     h = rng.random()
-    c0 = _hsv(h, rng.uniform(0.45, 0.8), rng.uniform(0.45, 0.8))
-    c1 = _hsv(h + rng.uniform(0.3, 0.6), rng.uniform(0.2, 0.6), rng.uniform(0.7, 0.95))
+    c0 = _hsv(h, rng.uniform(0.6, 0.9), rng.uniform(0.35, 0.7))
+    c1 = _hsv(h + rng.uniform(0.3, 0.6), rng.uniform(0.35, 0.75), rng.uniform(0.75, 0.95))
     kind = rng.choice(["stripes", "checks", "print"])
     base = _pattern(nt, vec, kind, c0, c1, rng)
     nt.links.new(_folds(nt, vec, bsdf, base, 9.0, 0.35, rng), bsdf.inputs["Base Color"])
@@ -140,7 +140,8 @@ def clothing_materials(seed, size):
     m = bpy.data.materials.new("kagami_trousers")
     nt, bsdf = _nodes(m)
     vec = _metric_coords(nt, size)
-    tone = rng.choice([(0.62, 0.55, 0.35), (0.08, 0.1, 0.3), (0.0, 0.0, 0.25), (0.1, 0.35, 0.45)])
+    # denim blue, navy, khaki, olive, rust (hue, saturation, value)
+    tone = rng.choice([(0.6, 0.6, 0.35), (0.63, 0.7, 0.18), (0.11, 0.45, 0.45), (0.2, 0.5, 0.3), (0.03, 0.6, 0.35)])
     dark = _hsv(tone[0], tone[1], tone[2])
     light = _hsv(tone[0], tone[1] * 0.7, min(1.0, tone[2] * 1.8 + 0.1))
     twill = nt.nodes.new("ShaderNodeTexWave")
