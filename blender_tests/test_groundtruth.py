@@ -3,6 +3,8 @@
 import json
 import math
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import types
@@ -270,8 +272,8 @@ def test_render_truth_round_trip_and_silhouette():
 def test_committed_samples_are_consistent():
     for name in ("tiny", "walk"):
         d = os.path.join(SAMPLES, name)
-        if not os.path.isdir(d):
-            continue
+        assert os.path.isfile(os.path.join(d, "shot.json")), f"samples/{name} is not committed"
+        assert os.path.isfile(os.path.join(d, "LICENSE.md")), f"samples/{name} has no licence notes"
         with open(os.path.join(d, "shot.json")) as f:
             shot = json.load(f)
         with open(os.path.join(d, "truth.json")) as f:
@@ -279,6 +281,15 @@ def test_committed_samples_are_consistent():
         assert os.path.isfile(os.path.join(d, shot["footage"])), f"{name}: footage missing"
         frames = [t["frame"] for t in truth["frames"]]
         assert frames == list(range(shot["frames"][0], shot["frames"][1] + 1))
+        ffprobe = shutil.which("ffprobe")
+        if ffprobe and shot["footage"].endswith(".mp4"):
+            probe = subprocess.run(
+                [ffprobe, "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
+                 "stream=nb_read_frames,width,height", "-of", "json", os.path.join(d, shot["footage"])],
+                check=True, capture_output=True, text=True)
+            stream = json.loads(probe.stdout)["streams"][0]
+            assert int(stream["nb_read_frames"]) == len(frames), (name, stream)
+            assert (stream["width"], stream["height"]) == (shot["camera"]["width"], shot["camera"]["height"])
         by_frame = {t["frame"]: t for t in truth["frames"]}
         for t in truth["frames"]:
             assert max_fk_difference(pose_math.forward_kinematics(shot["body"], t), t) < 1e-5, (name, t["frame"])
