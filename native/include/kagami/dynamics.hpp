@@ -282,6 +282,18 @@ void rnea(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eig
   }
 }
 
+// Compiled once in dynamics.cpp.
+extern template struct DynamicsDataT<double>;
+extern template void rnea<double>(const Model&, DynamicsDataT<double>&, const VectorX<double>&,
+                                  const VectorX<double>&, const VectorX<double>&);
+
+// The double version as a plain function, so Eigen expressions (VectorXd::Zero(nv), ...) can be
+// passed directly (they are evaluated into temporaries, which allocates; hot loops pass vectors).
+inline void rnea(const Model& model, DynamicsData& data, const Eigen::VectorXd& q,
+                 const Eigen::VectorXd& v, const Eigen::VectorXd& a) {
+  rnea<double>(model, data, q, v, a);
+}
+
 // Paper eqs. 11-12 on the rotation group: the state (q, v, a) at frame f from the poses at
 // f - 1, f, f + 1, H seconds apart (H = 1 / fps). With the body-frame increments
 // d+ = log(R_f^T R_{f+1}) and d- = log(R_{f-1}^T R_f) (root world rotation, or a link's local
@@ -366,8 +378,5 @@ void finite_difference_state(const Model& model, const PoseT<T>& prev, const Pos
 // mj_inverse computes the same tau as rnea. Used by the MuJoCo tests and benchmarks.
 std::string model_to_mjcf(const Model& model);
 
-extern template struct DynamicsDataT<double>;
-extern template void rnea<double>(const Model&, DynamicsDataT<double>&, const VectorX<double>&,
-                                  const VectorX<double>&, const VectorX<double>&);
 
 }  // namespace kagami
