@@ -149,6 +149,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.mode = "paper";
     s.tangents = TangentRule::Paper;
     s.anchor = 0;
+    s.depth_prior = 0;
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
@@ -207,6 +208,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       if (s.knot_spacing == 1) {
         throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
       }
+    } else if (key == "depth_prior") {
+      s.depth_prior = positive(key, v, true);
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
@@ -245,7 +248,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else {
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-                      "anchor_keys, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, points_per_link, "
+                      "anchor_keys, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, points_per_link, "
                       "max_iterations, blur, min_facing, threads, quaternion_norm)");
     }
   }
@@ -259,6 +262,7 @@ json settings_to_json(const SolverSettings& s) {
           {"anchor", s.anchor},
           {"tukey_sigma", s.tukey_sigma},
           {"anchor_keys", s.anchor_keys},
+          {"depth_prior", s.depth_prior},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
           {"knot_spacing", s.knot_spacing},

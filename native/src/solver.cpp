@@ -195,6 +195,10 @@ class MotionSolver {
       return m;
     }
     build_spline(initial);
+    initial_kin_.resize(end_ - begin_ + 1);
+    for (int f = begin_; f <= end_; ++f) {
+      forward_kinematics(model_, spline_.pose(model_, f), initial_kin_[f - begin_]);
+    }
     points_ = link_surface_points(model_, s_.points_per_link);
     levels_.assign(model_.max_level() + 1, {});
     for (int l = 0; l < model_.size(); ++l) {
@@ -382,7 +386,7 @@ class MotionSolver {
     check_cancel();
     compute_views();
     ceres::Problem problem;
-    std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids;
+    std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
@@ -547,6 +551,37 @@ class MotionSolver {
           torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, blocks));
         }
       }
+      // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
+      if (s_.depth_prior > 0) {
+        const double w = std::sqrt(s_.depth_prior);
+        const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
+        const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
+        for (int f = begin_; f <= end_; ++f) {
+          if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+          const int fb = f - begin_;
+          const int k = spline_.segment(f);
+          const auto b = blocks_of(k);
+          const Kinematics& kin0 = initial_kin_[fb];
+          const double tip_z = (Rc * kin0.tip[l] + tc).z();
+          if (root) {
+            const double joint_z = (Rc * kin0.joint[l] + tc).z();
+            depth_ids.push_back(problem.AddResidualBlock(
+                new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
+                    new RootDepthPriorCost{Eigen::Vector3d::Zero(), base_at(fb), seg_at(k, f), w,
+                                           joint_z}),
+                nullptr, b));
+            depth_ids.push_back(problem.AddResidualBlock(
+                new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
+                    new RootDepthPriorCost{link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+                nullptr, b));
+          } else if (link.tip.norm() > 1e-6) {
+            depth_ids.push_back(problem.AddResidualBlock(
+                new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
+                    new LinkDepthPriorCost{&link, link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+                nullptr, b));
+          }
+        }
+      }
       // Free quaternion knots stay near unit length.
       for (int k = 0; k < spline_.knot_count(); ++k) {
         if (spline_.is_key[k] || !problem.HasParameterBlock(rot.value[k].data())) continue;
@@ -583,9 +618,9 @@ class MotionSolver {
         return c;
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
-                   n = cost_of(norm_ids);
+                   n = cost_of(norm_ids), d = cost_of(depth_ids);
       return json{{"photometric", p}, {"anchor", a}, {"torque", t}, {"norm", n},
-                  {"total", p + a + t + n}};
+                  {"depth", d}, {"total", p + a + t + n + d}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
@@ -668,6 +703,7 @@ class MotionSolver {
   Camera camera_;
   std::vector<std::unique_ptr<ImageSampler>> images_;
   std::vector<FrameView> views_;
+  std::vector<Kinematics> initial_kin_;  // the keyframe spline's, for the depth prior
   int total_units_ = 1, done_units_ = 0;
 };
 

@@ -239,6 +239,48 @@ struct RootAnchorPhotometricCost {
   }
 };
 
+// Monocular footage hardly sees depth: keeps a link's far end (and for the root its joint too)
+// at the camera depth it has in the keyframe spline, so that the image terms move what they can
+// see. residual = weight * (z_camera - target_z) for one point of the link.
+struct LinkDepthPriorCost {
+  const Link* link;
+  Eigen::Vector3d point;
+  LinkBase base;
+  SegmentAt seg;
+  double weight, target_z;
+
+  template <class T>
+  bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
+    T q[4];
+    hermite_segment(seg.t0, seg.t1, p0, m0, p1, m1, 4, seg.frame, q);
+    const Eigen::Matrix<T, 3, 1> local = track_rotation(*link, q) * point.cast<T>();
+    const Eigen::Matrix<T, 3, 1> c = detail::times(base.rotation, local) + base.translation.cast<T>();
+    residual[0] = T(weight) * (c(2) - T(target_z));
+    return true;
+  }
+};
+
+struct RootDepthPriorCost {
+  Eigen::Vector3d point;
+  LinkBase base;
+  SegmentAt seg;
+  double weight, target_z;
+
+  template <class T>
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0,
+                  const T* dq0, const T* q1, const T* dq1, T* residual) const {
+    T p[3], q[4];
+    hermite_segment(seg.t0, seg.t1, x0, dx0, x1, dx1, 3, seg.frame, p);
+    hermite_segment(seg.t0, seg.t1, q0, dq0, q1, dq1, 4, seg.frame, q);
+    const Eigen::Matrix<T, 3, 3> R = rotation_of(Eigen::Quaternion<T>(q[0], q[1], q[2], q[3]));
+    const Eigen::Matrix<T, 3, 1> world =
+        Eigen::Matrix<T, 3, 1>(p[0], p[1], p[2]) + R * point.cast<T>();
+    const Eigen::Matrix<T, 3, 1> c = detail::times(base.rotation, world) + base.translation.cast<T>();
+    residual[0] = T(weight) * (c(2) - T(target_z));
+    return true;
+  }
+};
+
 // Keeps a free quaternion knot near unit length (the track is normalised on evaluation, so its
 // scale is otherwise free): residual weight * (|q|^2 - 1).
 struct QuaternionNormCost {

@@ -27,6 +27,7 @@ struct SolverSettings {
   double alpha = 1e-5;          // torque term weight (eq. 16), per (N m)^2
   double beta = 1.0;            // frame-to-frame photometric term weight (eq. 16)
   double anchor = 1.0;          // weight of the term tying appearance to the nearest keyframe image
+  double depth_prior = 10.0;    // weight per m^2 keeping camera depths at the keyframe spline's
   int anchor_keys = 1;          // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;     // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;   // a level's problem also sees its descendants' points (carried
