@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Runs every benchmark and prints its figures: inverse dynamics against MuJoCo (kagami_bench) and
+# the motion solver on rendered clips with known truth (kagami-bench-solve). Clips that are not in
+# build/clips yet are rendered first with the ground-truth tool (slow: minutes per clip).
+# Called by `bash .ci/kagami bench`; the argument is the build folder.
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$here/build}"
+shared="${KAGAMI_SHARED_DIR:-$(dirname "$here")/shared}"
+clips="$build/clips"
+mkdir -p "$clips"
+
+machine="$(lscpu | sed -n 's/^Model name:[[:space:]]*//p' | head -1), $(nproc) cores"
+echo "# machine: $machine; $(date -u +%Y-%m-%d)"
+
+echo "## Inverse dynamics (kagami_bench)"
+"$build/kagami_bench" --benchmark_min_time=0.2 2>&1 | tee "$build/bench_dynamics.txt"
+
+# The clips: name | BVH | ground-truth tool options. None is the README sample's motion segment,
+# so the solver is measured on motion, cameras and occluders it was not tuned on.
+clip_specs=(
+  "walk2|cmu_131_02.bvh|--frames 400 636 --step 4 --camera-azimuth 20 --seed 11"
+  "hop|cmu_131_03.bvh|--frames 420 656 --step 4 --camera-azimuth -40 --camera-height 1.2 --seed 12"
+  "walk2_pole|cmu_131_02.bvh|--frames 400 636 --step 4 --camera-azimuth 65 --occluder pole --seed 13"
+)
+clip_dirs=()
+for spec in "${clip_specs[@]}"; do
+  IFS='|' read -r name bvh options <<<"$spec"
+  dir="$clips/$name"
+  if [ ! -f "$dir/shot.json" ] || [ ! -f "$dir/truth.json" ]; then
+    echo "rendering clip $name ($bvh $options)" >&2
+    # shellcheck disable=SC2086
+    nice -n 10 blender -b --factory-startup -noaudio \
+      --python "$here/addon/kagami/groundtruth/make_shot.py" -- \
+      --bvh "$shared/data/bvh/$bvh" --out "$dir" --samples 10 --key-every 10 $options >&2
+  fi
+  clip_dirs+=("$dir")
+done
+clip_dirs+=("$here/samples/walk")
+
+echo "## Motion solver (kagami-bench-solve)"
+"$build/kagami-bench-solve" "${clip_dirs[@]}" 2>"$build/bench_solver.log" | tee "$build/bench_solver.md"
