@@ -5,7 +5,7 @@
 #include <ceres/jet.h>
 #include <mujoco/mujoco.h>
 
-#include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <fstream>
 #include <random>
@@ -83,12 +83,17 @@ void mujoco_rne_with_kinematics(Mujoco& mj) {
   mj_rne(mj.m, mj.d, 1, mj.d->qfrc_inverse);
 }
 
+// Thread CPU time per call: the machine is shared, so wall time would count other processes.
+double thread_ns() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e9 * t.tv_sec + t.tv_nsec;
+}
 template <class F> double ns_per_call(F&& f, int calls) {
   for (int i = 0; i < calls / 10; ++i) f();
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = thread_ns();
   for (int i = 0; i < calls; ++i) f();
-  const auto t1 = std::chrono::steady_clock::now();
-  return std::chrono::duration<double, std::nano>(t1 - t0).count() / calls;
+  return (thread_ns() - t0) / calls;
 }
 
 void BM_KagamiRnea(benchmark::State& bench) {
@@ -99,10 +104,10 @@ void BM_KagamiRnea(benchmark::State& bench) {
     benchmark::DoNotOptimize(data.tau.data());
     benchmark::ClobberMemory();
   }
-  // Speed-up against MuJoCo measured side by side (best of 3 short runs each).
+  // Speed-up against MuJoCo measured side by side, interleaved (best of 5 short runs each).
   Mujoco& mj = mujoco();
   double ours = 1e30, rne = 1e30, inverse = 1e30;
-  for (int r = 0; r < 3; ++r) {
+  for (int r = 0; r < 5; ++r) {
     ours = std::min(ours, ns_per_call([&] { rnea(s.model, data, s.q, s.v, s.a); benchmark::DoNotOptimize(data.tau.data()); }, 20000));
     rne = std::min(rne, ns_per_call([&] { mujoco_rne_with_kinematics(mj); }, 20000));
     inverse = std::min(inverse, ns_per_call([&] { mj_inverse(mj.m, mj.d); }, 20000));
@@ -112,7 +117,7 @@ void BM_KagamiRnea(benchmark::State& bench) {
   static bool printed = false;
   if (!printed) {
     printed = true;
-    std::printf("# rnea %.0f ns, MuJoCo kinematics+comPos+comVel+rne %.0f ns (%.2fx), mj_inverse %.0f ns (%.2fx)\n",
+    std::printf("# thread CPU time per call: rnea %.0f ns, MuJoCo kinematics+comPos+comVel+rne %.0f ns (%.2fx), mj_inverse %.0f ns (%.2fx)\n",
                 ours, rne, rne / ours, inverse, inverse / ours);
   }
 }
