@@ -173,6 +173,27 @@ template <int N> void BM_KagamiRneaJet(benchmark::State& bench) {
     benchmark::ClobberMemory();
   }
 }
+// One link's torque at a time (rnea_link), averaged over the 17 links: what a per-link torque
+// residual needs.
+template <int N> void BM_KagamiRneaLinkJet(benchmark::State& bench) {
+  using J = ceres::Jet<double, N>;
+  const State& s = state();
+  DynamicsDataT<J> data(s.model);
+  VectorX<J> q = s.q.cast<J>(), v = s.v.cast<J>(), a = s.a.cast<J>();
+  for (int k = 0; k < N; ++k) {
+    if (k < s.model.nv) v(k).v[k] = 1;
+    if (k < s.model.nq) q(k).v[k] = 1;
+  }
+  int link = 0;
+  for (auto _ : bench) {
+    rnea_link(s.model, data, q, v, a, link);
+    link = (link + 1) % s.model.size();
+    benchmark::DoNotOptimize(data.tau.data());
+    benchmark::ClobberMemory();
+  }
+}
+BENCHMARK_TEMPLATE(BM_KagamiRneaLinkJet, 16);
+
 BENCHMARK_TEMPLATE(BM_KagamiRneaJet, 16);
 BENCHMARK_TEMPLATE(BM_KagamiRneaJet, 32);
 

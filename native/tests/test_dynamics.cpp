@@ -302,3 +302,39 @@ TEST(FiniteDifference, LogMapIsSmoothAcrossTheSeriesThreshold) {
     EXPECT_NEAR((f - angle * u).norm(), 0, 1e-15 + 1e-14 * angle) << angle;
   }
 }
+
+TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
+  json b = body_to_json(default_body(1.75, 70));
+  b["links"][12]["dof"] = "hinge";
+  b["links"][12]["axis"] = {1, 0, 0};
+  b["links"][7]["dof"] = "fixed";
+  const Model m = body_from_json(b);
+  std::mt19937 rng(8);
+  std::normal_distribution<double> n(0, 1);
+  Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
+  for (const Link& l : m.links) {
+    if (l.joint == JointType::Ball || l.joint == JointType::Free)
+      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+    if (l.joint == JointType::Hinge) q(l.idx_q) = 0.4;
+  }
+  for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
+  DynamicsData full(m), one(m);
+  rnea(m, full, q, v, a);
+  for (int i = 0; i < m.size(); ++i) {
+    one.tau.setConstant(1e300);
+    rnea_link(m, one, q, v, a, i);
+    const Link& l = m.links[i];
+    const int nv = l.joint == JointType::Free ? 6 : l.joint == JointType::Ball ? 3 : l.joint == JointType::Hinge ? 1 : 0;
+    for (int k = 0; k < nv; ++k) EXPECT_NEAR(one.tau(l.idx_v + k), full.tau(l.idx_v + k), 1e-12) << l.name;
+  }
+  // Only the subtree is touched: the hand's torque leaves the root's entries stale.
+  one.tau.setConstant(1e300);
+  rnea_link(m, one, q, v, a, m.find("hand_r"));
+  EXPECT_EQ(one.tau(0), 1e300);
+  EXPECT_THROW(rnea_link(m, one, q, v, a, 17), std::invalid_argument);
+  g_allocations = 0;
+  g_counting = true;
+  rnea_link(m, one, q, v, a, 3);
+  g_counting = false;
+  EXPECT_EQ(g_allocations.load(), 0);
+}

@@ -32,6 +32,7 @@ template <class T> struct DynamicsDataT {
   std::vector<Eigen::Matrix<T, 3, 3>> local_rotation;
   std::vector<Eigen::Matrix<T, 3, 1>> omega, alpha, accel, force, moment;
   Eigen::Matrix<T, Eigen::Dynamic, 1> tau;  // size nv, the result
+  std::vector<char> in_subtree, needed;      // rnea_link's link masks
 };
 using DynamicsData = DynamicsDataT<double>;
 
@@ -154,7 +155,126 @@ template <class T> DynamicsDataT<T>::DynamicsDataT(const Model& model) {
   force.assign(n, zero);
   moment.assign(n, zero);
   tau = Eigen::Matrix<T, Eigen::Dynamic, 1>::Constant(model.nv, T(0));
+  in_subtree.assign(n, 0);
+  needed.assign(n, 0);
 }
+
+namespace detail {
+
+template <class T>
+void check_rnea_sizes(const Model& model, const DynamicsDataT<T>& data, const VectorX<T>& q,
+                      const VectorX<T>& v, const VectorX<T>& a, const char* who) {
+  if (q.size() != model.nq || v.size() != model.nv || a.size() != model.nv ||
+      static_cast<int>(data.mass.size()) != model.size() || data.tau.size() != model.nv)
+    throw std::invalid_argument(std::string(who) + ": sizes q " + std::to_string(q.size()) +
+                                ", v " + std::to_string(v.size()) + ", a " +
+                                std::to_string(a.size()) + " or data do not match the model (nq " +
+                                std::to_string(model.nq) + ", nv " + std::to_string(model.nv) + ")");
+}
+
+// Forward step of link i (its parent done): velocity, acceleration, own inertial wrench about
+// the joint into force / moment.
+template <class T>
+inline void rnea_forward_step(const Model& model, DynamicsDataT<T>& data, const VectorX<T>& q,
+                              const VectorX<T>& v, const VectorX<T>& a, int i) {
+  using V3 = Eigen::Matrix<T, 3, 1>;
+  const Link& link = model.links[i];
+  Eigen::Matrix<T, 3, 3>& E = data.local_rotation[i];
+  V3& w = data.omega[i];
+  V3& dw = data.alpha[i];
+  V3& acc = data.accel[i];
+  const int iq = link.idx_q, iv = link.idx_v;
+  if (link.parent < 0) {
+    E = quaternion_matrix(q(iq + 3), q(iq + 4), q(iq + 5), q(iq + 6));
+    w = V3(v(iv + 3), v(iv + 4), v(iv + 5));
+    dw = V3(a(iv + 3), a(iv + 4), a(iv + 5));
+    const V3 lin(a(iv) - T(model.gravity(0)), a(iv + 1) - T(model.gravity(1)),
+                 a(iv + 2) - T(model.gravity(2)));
+    acc = mul3t(E, lin);
+  } else {
+    const int p = link.parent;
+    const V3& wp = data.omega[p];
+    const V3& dwp = data.alpha[p];
+    // Joint-point acceleration in the parent frame, then everything into the child frame.
+    const V3 acc_parent =
+        data.accel[p] + cross_vc(dwp, link.offset) + cross3(wp, cross_vc(wp, link.offset));
+    switch (link.joint) {
+      case JointType::Ball: {
+        E = quaternion_matrix(q(iq), q(iq + 1), q(iq + 2), q(iq + 3));
+        const V3 s(v(iv), v(iv + 1), v(iv + 2));
+        const V3 wpl = mul3t(E, wp);
+        w = wpl + s;
+        dw = mul3t(E, dwp) + V3(a(iv), a(iv + 1), a(iv + 2)) + cross3(wpl, s);
+        break;
+      }
+      case JointType::Hinge: {
+        axis_angle_matrix(link.axis, q(iq), E);
+        const V3 s(link.axis(0) * v(iv), link.axis(1) * v(iv), link.axis(2) * v(iv));
+        const V3 wpl = mul3t(E, wp);
+        w = wpl + s;
+        dw = mul3t(E, dwp) +
+             V3(link.axis(0) * a(iv), link.axis(1) * a(iv), link.axis(2) * a(iv)) +
+             cross3(wpl, s);
+        break;
+      }
+      default: {  // Fixed (a Free joint is only allowed at the root)
+        E.setIdentity();
+        w = wp;
+        dw = dwp;
+        break;
+      }
+    }
+    acc = mul3t(E, acc_parent);
+  }
+  const Eigen::Vector3d& h = data.first_moment[i];
+  const Eigen::Matrix3d& I = data.inertia_joint[i];
+  const double m = data.mass[i];
+  data.force[i] = acc * m + cross_vc(dw, h) + cross3(w, cross_vc(w, h));
+  data.moment[i] = mul_c(I, dw) + cross3(w, mul_c(I, w)) + cross_cv(h, acc);
+}
+
+// Backward step of link i (its children done): its joint torque from the subtree's wrench,
+// then that wrench added to the parent's (when add_to_parent).
+template <class T>
+inline void rnea_backward_step(const Model& model, DynamicsDataT<T>& data, int i,
+                               bool add_to_parent) {
+  using V3 = Eigen::Matrix<T, 3, 1>;
+  const Link& link = model.links[i];
+  auto& tau = data.tau;
+  const int iv = link.idx_v;
+  const V3& f = data.force[i];
+  const V3& nm = data.moment[i];
+  switch (link.joint) {
+    case JointType::Free: {
+      const V3 fw = mul3(data.local_rotation[i], f);
+      tau(iv) = fw(0);
+      tau(iv + 1) = fw(1);
+      tau(iv + 2) = fw(2);
+      tau(iv + 3) = nm(0);
+      tau(iv + 4) = nm(1);
+      tau(iv + 5) = nm(2);
+      break;
+    }
+    case JointType::Ball:
+      tau(iv) = nm(0);
+      tau(iv + 1) = nm(1);
+      tau(iv + 2) = nm(2);
+      break;
+    case JointType::Hinge:
+      tau(iv) = nm(0) * link.axis(0) + nm(1) * link.axis(1) + nm(2) * link.axis(2);
+      break;
+    case JointType::Fixed:
+      break;
+  }
+  if (add_to_parent && link.parent >= 0) {
+    const int p = link.parent;
+    const V3 fp = mul3(data.local_rotation[i], f);
+    data.force[p] += fp;
+    data.moment[p] += mul3(data.local_rotation[i], nm) + cross_cv(link.offset, fp);
+  }
+}
+
+}  // namespace detail
 
 // Inverse dynamics: data.tau = M(q) a + h(q, v) + g(q), the generalised forces that produce the
 // acceleration a at state (q, v) under model.gravity, in MuJoCo's layout (docs/architecture.md):
@@ -166,120 +286,44 @@ template <class T> DynamicsDataT<T>::DynamicsDataT(const Model& model) {
 //      the residual wrench of the floating base —, then ball moments (child frame) and hinge
 //      torques.
 // Equals MuJoCo's mj_inverse (qfrc_inverse) on the same model without contacts, damping or
-// armature (tests/test_dynamics_mujoco.cpp).
+// armature (tests/test_dynamics_mujoco.cpp). Allocates nothing.
 template <class T>
 void rnea(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
           const Eigen::Matrix<T, Eigen::Dynamic, 1>& v, const Eigen::Matrix<T, Eigen::Dynamic, 1>& a) {
-  using detail::cross3;
-  using detail::mul3;
-  using detail::mul_c;
-  using detail::cross_cv;
-  using detail::cross_vc;
-  using detail::mul3t;
-  using V3 = Eigen::Matrix<T, 3, 1>;
+  detail::check_rnea_sizes(model, data, q, v, a, "rnea");
   const int n = model.size();
-  if (q.size() != model.nq || v.size() != model.nv || a.size() != model.nv ||
-      static_cast<int>(data.mass.size()) != n || data.tau.size() != model.nv)
-    throw std::invalid_argument("rnea: sizes q " + std::to_string(q.size()) + ", v " +
-                                std::to_string(v.size()) + ", a " + std::to_string(a.size()) +
-                                " or data do not match the model (nq " + std::to_string(model.nq) +
-                                ", nv " + std::to_string(model.nv) + ")");
-  if (n == 0) return;
+  // Forward pass from the root outwards, backward pass from the leaves inwards.
+  for (int i = 0; i < n; ++i) detail::rnea_forward_step(model, data, q, v, a, i);
+  for (int i = n - 1; i >= 0; --i) detail::rnea_backward_step(model, data, i, true);
+}
 
-  // Forward pass: velocities and accelerations from the root outwards; each link's own inertial
-  // wrench about its joint goes straight into force / moment.
+// The joint torque of one link only (the whole body moving as (q, v, a)): the forward pass runs
+// over the link's ancestors and its subtree, the backward pass over its subtree — the other
+// links do not affect it. Afterwards data.tau holds, at the link's dofs and at those of every
+// link in its subtree, what rnea would give; the other entries are stale. For a hand that is 5
+// of 17 links, for the root all of them. Allocates nothing.
+template <class T>
+void rnea_link(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
+               const Eigen::Matrix<T, Eigen::Dynamic, 1>& v,
+               const Eigen::Matrix<T, Eigen::Dynamic, 1>& a, int link) {
+  detail::check_rnea_sizes(model, data, q, v, a, "rnea_link");
+  const int n = model.size();
+  if (link < 0 || link >= n)
+    throw std::invalid_argument("rnea_link: link " + std::to_string(link) + " is not in [0, " +
+                                std::to_string(n) + ")");
+  // Parents come before children: a link is in the subtree when its parent is.
+  std::vector<char>& in_subtree = data.in_subtree;
+  std::vector<char>& needed = data.needed;
   for (int i = 0; i < n; ++i) {
-    const Link& link = model.links[i];
-    Eigen::Matrix<T, 3, 3>& E = data.local_rotation[i];
-    V3& w = data.omega[i];
-    V3& dw = data.alpha[i];
-    V3& acc = data.accel[i];
-    const int iq = link.idx_q, iv = link.idx_v;
-    if (link.parent < 0) {
-      E = detail::quaternion_matrix(q(iq + 3), q(iq + 4), q(iq + 5), q(iq + 6));
-      w = V3(v(iv + 3), v(iv + 4), v(iv + 5));
-      dw = V3(a(iv + 3), a(iv + 4), a(iv + 5));
-      const V3 lin(a(iv) - T(model.gravity(0)), a(iv + 1) - T(model.gravity(1)),
-                   a(iv + 2) - T(model.gravity(2)));
-      acc = mul3t(E, lin);
-    } else {
-      const int p = link.parent;
-      const V3& wp = data.omega[p];
-      const V3& dwp = data.alpha[p];
-      // Joint-point acceleration in the parent frame, then everything into the child frame.
-      const V3 acc_parent = data.accel[p] + cross_vc(dwp, link.offset) +
-                            cross3(wp, cross_vc(wp, link.offset));
-      switch (link.joint) {
-        case JointType::Ball: {
-          E = detail::quaternion_matrix(q(iq), q(iq + 1), q(iq + 2), q(iq + 3));
-          const V3 s(v(iv), v(iv + 1), v(iv + 2));
-          const V3 wpl = mul3t(E, wp);
-          w = wpl + s;
-          dw = mul3t(E, dwp) + V3(a(iv), a(iv + 1), a(iv + 2)) + cross3(wpl, s);
-          break;
-        }
-        case JointType::Hinge: {
-          detail::axis_angle_matrix(link.axis, q(iq), E);
-          const V3 s(link.axis(0) * v(iv), link.axis(1) * v(iv), link.axis(2) * v(iv));
-          const V3 wpl = mul3t(E, wp);
-          w = wpl + s;
-          dw = mul3t(E, dwp) + V3(link.axis(0) * a(iv), link.axis(1) * a(iv),
-                                  link.axis(2) * a(iv)) + cross3(wpl, s);
-          break;
-        }
-        default: {  // Fixed (a Free joint is only allowed at the root)
-          E.setIdentity();
-          w = wp;
-          dw = dwp;
-          break;
-        }
-      }
-      acc = mul3t(E, acc_parent);
-    }
-    const Eigen::Vector3d& h = data.first_moment[i];
-    const Eigen::Matrix3d& I = data.inertia_joint[i];
-    const double m = data.mass[i];
-    data.force[i] = acc * m + cross_vc(dw, h) + cross3(w, cross_vc(w, h));
-    data.moment[i] = mul_c(I, dw) + cross3(w, mul_c(I, w)) + cross_cv(h, acc);
+    in_subtree[i] = i == link || (i > link && model.links[i].parent >= 0 &&
+                                  in_subtree[model.links[i].parent]);
+    needed[i] = in_subtree[i];
   }
-
-  // Backward pass: joint torques from the leaves inwards, each subtree's wrench added to its
-  // parent's.
-  auto& tau = data.tau;
-  for (int i = n - 1; i >= 0; --i) {
-    const Link& link = model.links[i];
-    const int iv = link.idx_v;
-    const V3& f = data.force[i];
-    const V3& nm = data.moment[i];
-    switch (link.joint) {
-      case JointType::Free: {
-        const V3 fw = mul3(data.local_rotation[i], f);
-        tau(iv) = fw(0);
-        tau(iv + 1) = fw(1);
-        tau(iv + 2) = fw(2);
-        tau(iv + 3) = nm(0);
-        tau(iv + 4) = nm(1);
-        tau(iv + 5) = nm(2);
-        break;
-      }
-      case JointType::Ball:
-        tau(iv) = nm(0);
-        tau(iv + 1) = nm(1);
-        tau(iv + 2) = nm(2);
-        break;
-      case JointType::Hinge:
-        tau(iv) = nm(0) * link.axis(0) + nm(1) * link.axis(1) + nm(2) * link.axis(2);
-        break;
-      case JointType::Fixed:
-        break;
-    }
-    if (link.parent >= 0) {
-      const int p = link.parent;
-      const V3 fp = mul3(data.local_rotation[i], f);
-      data.force[p] += fp;
-      data.moment[p] += mul3(data.local_rotation[i], nm) + cross_cv(link.offset, fp);
-    }
-  }
+  for (int p = model.links[link].parent; p >= 0; p = model.links[p].parent) needed[p] = 1;
+  for (int i = 0; i < n; ++i)
+    if (needed[i]) detail::rnea_forward_step(model, data, q, v, a, i);
+  for (int i = n - 1; i >= link; --i)
+    if (in_subtree[i]) detail::rnea_backward_step(model, data, i, i != link);
 }
 
 // Compiled once in dynamics.cpp.
