@@ -10,6 +10,7 @@ from ..blender import solve as solve_module
 from ..blender.solve import SolveError
 
 POLL_SECONDS = 0.1
+running = 0  # modal solves in progress (the panel shows it; GUI tests wait on it)
 
 
 class KAGAMI_OT_solve(bpy.types.Operator):
@@ -87,6 +88,8 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         session = self._start(context)
         if session is None:
             return {"CANCELLED"}
+        global running
+        running += 1
         self._session = session
         wm = context.window_manager
         self._timer = wm.event_timer_add(POLL_SECONDS, window=context.window)
@@ -102,6 +105,8 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             context.area.header_text_set(f"Kagami solve: {text}" if text else None)
 
     def _cleanup(self, context):
+        global running
+        running = max(0, running - 1)
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)
@@ -126,6 +131,10 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             context.window_manager.progress_update(int(round(100 * fraction)))
             message = state.get("message") or "solving"
             self._status(context, f"{100 * fraction:.0f}% {message}")
+            if context.screen is not None:
+                for area in context.screen.areas:
+                    if area.type == "VIEW_3D":
+                        area.tag_redraw()
             return {"RUNNING_MODAL"}
         self._cleanup(context)
         return self._finish(context, session)

@@ -90,7 +90,12 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         sub.enabled = settings.use_sub_range
         sub.prop(settings, "solve_start")
         sub.prop(settings, "solve_end")
-        layout.operator("kagami.solve", icon="PLAY")
+        from ..operators import solve as solve_operator
+
+        if solve_operator.running:
+            layout.label(text="Solving… (Esc to cancel)", icon="SORTTIME")
+        else:
+            layout.operator("kagami.solve", icon="PLAY")
         if rig is None:
             return
         showing = solve_module.showing(rig)
