@@ -20,6 +20,7 @@ parser.add_argument("--out", required=True)
 parser.add_argument("--screenshots", action="store_true")
 parser.add_argument("--sample", default=None)
 parser.add_argument("--timeout", type=float, default=900.0)
+parser.add_argument("--result", default=None, help="where the checks go (default OUT/gui_result.json)")
 ARGS = parser.parse_args(argv)
 SAMPLE = ARGS.sample or next(
     d for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
@@ -33,7 +34,7 @@ STARTED = time.time()
 
 
 def _finish():
-    with open(os.path.join(ARGS.out, "gui_result.json"), "w") as f:
+    with open(ARGS.result or os.path.join(ARGS.out, "gui_result.json"), "w") as f:
         json.dump(RESULT, f, indent=1)
     bpy.ops.wm.quit_blender()
 

@@ -23,8 +23,19 @@ def _kagami_types():
     return sorted(n for n in dir(bpy.types) if n.startswith(("KAGAMI_", "KagamiScene")))
 
 
+def _menu_hooks():
+    """Names of the draw functions appended to the menus F3 searches and File > Import/Export."""
+    names = []
+    for menu in ("VIEW3D_MT_object", "VIEW3D_MT_pose", "TOPBAR_MT_file_import", "TOPBAR_MT_file_export"):
+        draw_funcs = getattr(bpy.types, menu).draw._draw_funcs if hasattr(getattr(bpy.types, menu).draw, "_draw_funcs") else []
+        names += [f"{menu}:{f.__module__}.{f.__name__}" for f in draw_funcs if f.__module__.startswith("kagami")]
+    return names
+
+
 def _assert_enabled():
     assert "kagami" in bpy.context.preferences.addons
+    assert len(_menu_hooks()) == 4, _menu_hooks()
+    assert hasattr(bpy.types, "KAGAMI_MT_main")
     for name in PANELS:
         panel = getattr(bpy.types, name)
         assert panel.bl_space_type == "VIEW_3D" and panel.bl_region_type == "UI" and panel.bl_category == "Kagami"
@@ -45,6 +56,7 @@ def _assert_clean(before):
     assert _kagami_types() == before, f"left over after disable: {set(_kagami_types()) - set(before)}"
     assert not hasattr(bpy.types.Scene, "kagami"), "Scene.kagami left over"
     assert not hasattr(bpy.types.Bone, "kagami_radius"), "Bone.kagami_radius left over"
+    assert _menu_hooks() == [], f"menu entries left over: {_menu_hooks()}"
     assert not hasattr(bpy.ops.kagami, "solve") or "solve" not in dir(bpy.ops.kagami)
 
 

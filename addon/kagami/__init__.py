@@ -20,11 +20,13 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register_properties()
+    panels.register_menus()
     if not native.available():
         print(f"Kagami: {native.load_error()} (operators that need the solver will say so)")
 
 
 def unregister():
+    panels.unregister_menus()
     properties.unregister_properties()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

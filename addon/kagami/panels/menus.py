@@ -1,0 +1,65 @@
+# Menus that make every Kagami operator reachable from F3 (menu search) and from File > Import /
+# Export; appended in register(), removed in unregister().
+import bpy
+
+
+class KAGAMI_MT_main(bpy.types.Menu):
+    bl_idname = "KAGAMI_MT_main"
+    bl_label = "Kagami"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator("kagami.import_footage", icon="FILE_MOVIE")
+        layout.operator("kagami.set_camera_intrinsics", icon="CAMERA_DATA")
+        layout.operator("kagami.camera_from_shot", icon="IMPORT")
+        layout.separator()
+        layout.operator("kagami.create_body", icon="ARMATURE_DATA")
+        layout.operator("kagami.body_from_shot", icon="IMPORT")
+        layout.operator("kagami.set_link_length", icon="DRIVER_DISTANCE")
+        layout.operator("kagami.store_body", icon="FILE_TICK")
+        layout.operator("kagami.update_overlay", icon="MESH_CYLINDER")
+        layout.operator("kagami.remove_overlay", icon="HIDE_ON")
+        layout.separator()
+        layout.operator("kagami.solve", icon="PLAY")
+        layout.operator("kagami.show_action", text="Show Keys").which = "KEYS"
+        layout.operator("kagami.show_action", text="Show Solved").which = "SOLVED"
+        layout.separator()
+        layout.operator("kagami.export_shot", icon="EXPORT")
+        layout.operator("kagami.import_motion", icon="IMPORT")
+        layout.operator("kagami.export_motion", icon="EXPORT")
+
+
+def draw_main_menu(self, context):
+    self.layout.separator()
+    self.layout.menu(KAGAMI_MT_main.bl_idname)
+
+
+def draw_import(self, context):
+    self.layout.operator("kagami.import_footage", text="Kagami Footage (movie / image sequence)")
+    self.layout.operator("kagami.import_motion", text="Kagami Motion (.json)")
+
+
+def draw_export(self, context):
+    self.layout.operator("kagami.export_shot", text="Kagami Shot (.json)")
+    self.layout.operator("kagami.export_motion", text="Kagami Motion (.json)")
+
+
+MENU_HOOKS = (
+    ("VIEW3D_MT_object", draw_main_menu),
+    ("VIEW3D_MT_pose", draw_main_menu),
+    ("TOPBAR_MT_file_import", draw_import),
+    ("TOPBAR_MT_file_export", draw_export),
+)
+
+
+def register_menus():
+    for menu, draw in MENU_HOOKS:
+        getattr(bpy.types, menu).append(draw)
+
+
+def unregister_menus():
+    for menu, draw in MENU_HOOKS:
+        getattr(bpy.types, menu).remove(draw)
+
+
+classes = (KAGAMI_MT_main,)
