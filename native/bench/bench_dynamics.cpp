@@ -4,14 +4,14 @@
 #include <benchmark/benchmark.h>
 #include <ceres/jet.h>
 #include <mujoco/mujoco.h>
+#include <unistd.h>
 
-#include <ctime>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <random>
 #include <stdexcept>
 #include <string>
-#include <unistd.h>
 
 #include "kagami/body.hpp"
 #include "kagami/dynamics.hpp"
@@ -89,7 +89,8 @@ double thread_ns() {
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
   return 1e9 * t.tv_sec + t.tv_nsec;
 }
-template <class F> double ns_per_call(F&& f, int calls) {
+template <class F>
+double ns_per_call(F&& f, int calls) {
   for (int i = 0; i < calls / 10; ++i) f();
   const double t0 = thread_ns();
   for (int i = 0; i < calls; ++i) f();
@@ -108,7 +109,12 @@ void BM_KagamiRnea(benchmark::State& bench) {
   Mujoco& mj = mujoco();
   double ours = 1e30, rne = 1e30, inverse = 1e30;
   for (int r = 0; r < 5; ++r) {
-    ours = std::min(ours, ns_per_call([&] { rnea(s.model, data, s.q, s.v, s.a); benchmark::DoNotOptimize(data.tau.data()); }, 20000));
+    ours = std::min(ours, ns_per_call(
+                              [&] {
+                                rnea(s.model, data, s.q, s.v, s.a);
+                                benchmark::DoNotOptimize(data.tau.data());
+                              },
+                              20000));
     rne = std::min(rne, ns_per_call([&] { mujoco_rne_with_kinematics(mj); }, 20000));
     inverse = std::min(inverse, ns_per_call([&] { mj_inverse(mj.m, mj.d); }, 20000));
   }
@@ -117,8 +123,10 @@ void BM_KagamiRnea(benchmark::State& bench) {
   static bool printed = false;
   if (!printed) {
     printed = true;
-    std::printf("# thread CPU time per call: rnea %.0f ns, MuJoCo kinematics+comPos+comVel+rne %.0f ns (%.2fx), mj_inverse %.0f ns (%.2fx)\n",
-                ours, rne, rne / ours, inverse, inverse / ours);
+    std::printf(
+        "# thread CPU time per call: rnea %.0f ns, MuJoCo kinematics+comPos+comVel+rne %.0f ns "
+        "(%.2fx), mj_inverse %.0f ns (%.2fx)\n",
+        ours, rne, rne / ours, inverse, inverse / ours);
   }
 }
 BENCHMARK(BM_KagamiRnea);
@@ -158,7 +166,8 @@ BENCHMARK(BM_MujocoInverse);
 
 // The same recursion on Jets, as the solver runs it inside Ceres; the first N coordinates of v
 // carry the derivative seeds.
-template <int N> void BM_KagamiRneaJet(benchmark::State& bench) {
+template <int N>
+void BM_KagamiRneaJet(benchmark::State& bench) {
   using J = ceres::Jet<double, N>;
   const State& s = state();
   DynamicsDataT<J> data(s.model);
@@ -175,7 +184,8 @@ template <int N> void BM_KagamiRneaJet(benchmark::State& bench) {
 }
 // One link's torque at a time (rnea_link), averaged over the 17 links: what a per-link torque
 // residual needs.
-template <int N> void BM_KagamiRneaLinkJet(benchmark::State& bench) {
+template <int N>
+void BM_KagamiRneaLinkJet(benchmark::State& bench) {
   using J = ceres::Jet<double, N>;
   const State& s = state();
   DynamicsDataT<J> data(s.model);

@@ -39,7 +39,8 @@ std::string link_where(int index, const std::string& name) {
   return w;
 }
 
-[[noreturn]] void fail(const std::string& where, const std::string& field, const std::string& what) {
+[[noreturn]] void fail(const std::string& where, const std::string& field,
+                       const std::string& what) {
   throw BodyError(where + ": " + field + ": " + what);
 }
 
@@ -54,7 +55,8 @@ Eigen::Vector3d read_vec3(const json& j, const std::string& where, const std::st
   if (!j.is_array() || j.size() != 3)
     fail(where, field, "must be an array of 3 numbers, got " + j.dump());
   Eigen::Vector3d v;
-  for (int k = 0; k < 3; ++k) v(k) = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
+  for (int k = 0; k < 3; ++k)
+    v(k) = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
   return v;
 }
 
@@ -96,7 +98,8 @@ void cylinder_inertia(const Eigen::Vector3d& tip, double r0, double r1, double m
   const double i_perp = scale * M_PI * perp - total * zc * zc;  // parallel axis to the com
   *mass = total;
   *com = zc * u;
-  *inertia = i_perp * (Eigen::Matrix3d::Identity() - u * u.transpose()) + i_axis * (u * u.transpose());
+  *inertia =
+      i_perp * (Eigen::Matrix3d::Identity() - u * u.transpose()) + i_axis * (u * u.transpose());
 }
 
 void finalize_model(Model& model) {
@@ -107,10 +110,20 @@ void finalize_model(Model& model) {
     link.idx_q = nq;
     link.idx_v = nv;
     switch (link.joint) {
-      case JointType::Free: nq += 7; nv += 6; break;
-      case JointType::Ball: nq += 4; nv += 3; break;
-      case JointType::Hinge: nq += 1; nv += 1; break;
-      case JointType::Fixed: break;
+      case JointType::Free:
+        nq += 7;
+        nv += 6;
+        break;
+      case JointType::Ball:
+        nq += 4;
+        nv += 3;
+        break;
+      case JointType::Hinge:
+        nq += 1;
+        nv += 1;
+        break;
+      case JointType::Fixed:
+        break;
     }
   }
   model.nq = nq;
@@ -121,7 +134,8 @@ void finalize_model(Model& model) {
     double lowest = 0;
     for (int i = 0; i < model.size(); ++i) {
       const Link& link = model.links[i];
-      joint[i] = link.parent < 0 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(joint[link.parent] + link.offset);
+      joint[i] = link.parent < 0 ? Eigen::Vector3d::Zero()
+                                 : Eigen::Vector3d(joint[link.parent] + link.offset);
       const double z = std::min(joint[i].z(), joint[i].z() + link.tip.z());
       lowest = i == 0 ? z : std::min(lowest, z);
     }
@@ -130,7 +144,8 @@ void finalize_model(Model& model) {
 }
 
 Model body_from_json(const json& body) {
-  if (!body.is_object()) throw BodyError("body: must be an object {\"links\": [...]}, got " + body.dump());
+  if (!body.is_object())
+    throw BodyError("body: must be an object {\"links\": [...]}, got " + body.dump());
   auto links_it = body.find("links");
   if (links_it == body.end()) throw BodyError("body: links: missing");
   const json& links = *links_it;
@@ -175,32 +190,38 @@ Model body_from_json(const json& body) {
     const json& parent = require(l, "parent", where);
     if (parent.is_null()) {
       if (root >= 0)
-        fail(where, "parent", "null, but '" + names[root] + "' is already the root (one root only)");
+        fail(where, "parent",
+             "null, but '" + names[root] + "' is already the root (one root only)");
       root = idx;
       link.parent = -1;
     } else {
-      if (!parent.is_string()) fail(where, "parent", "must be a link name or null, got " + parent.dump());
+      if (!parent.is_string())
+        fail(where, "parent", "must be a link name or null, got " + parent.dump());
       const std::string pname = parent.get<std::string>();
       auto it = index_of.find(pname);
       if (it == index_of.end()) fail(where, "parent", "unknown link '" + pname + "'");
       if (it->second == idx) fail(where, "parent", "is the link itself (a cycle)");
       if (it->second > idx)
         fail(where, "parent",
-             "'" + pname + "' is listed after this link (parents must come before their "
-             "children; a cycle is not a tree)");
+             "'" + pname +
+                 "' is listed after this link (parents must come before their "
+                 "children; a cycle is not a tree)");
       if (root < 0)
-        fail(where, "parent", "'" + pname + "' comes before the root; the root must be listed first");
+        fail(where, "parent",
+             "'" + pname + "' comes before the root; the root must be listed first");
       link.parent = it->second;
     }
 
     if (link.parent < 0) {
-      if (auto o = l.find("offset"); o != l.end()) read_vec3(*o, where, "offset");  // ignored, but sane
+      if (auto o = l.find("offset"); o != l.end())
+        read_vec3(*o, where, "offset");  // ignored, but sane
       link.offset.setZero();
     } else {
       link.offset = read_vec3(require(l, "offset", where), where, "offset");
     }
     link.tip = read_vec3(require(l, "tip", where), where, "tip");
-    if (link.tip.norm() < 1e-9) fail(where, "tip", "has zero length (the cylinder needs a direction)");
+    if (link.tip.norm() < 1e-9)
+      fail(where, "tip", "has zero length (the cylinder needs a direction)");
 
     const bool has_radius = l.contains("radius"), has_radii = l.contains("radii");
     if (has_radius && has_radii) fail(where, "radius", "give either radius or radii, not both");
@@ -214,8 +235,10 @@ Model body_from_json(const json& body) {
         fail(where, "radii", "must be [radius at joint, radius at tip], got " + radii.dump());
       link.radius_joint = read_number(radii[0], where, "radii[0]");
       link.radius_tip = read_number(radii[1], where, "radii[1]");
-      if (!(link.radius_joint > 0)) fail(where, "radii[0]", "must be > 0, got " + fmt(link.radius_joint));
-      if (!(link.radius_tip > 0)) fail(where, "radii[1]", "must be > 0, got " + fmt(link.radius_tip));
+      if (!(link.radius_joint > 0))
+        fail(where, "radii[0]", "must be > 0, got " + fmt(link.radius_joint));
+      if (!(link.radius_tip > 0))
+        fail(where, "radii[1]", "must be > 0, got " + fmt(link.radius_tip));
     } else {
       fail(where, "radius", "missing (give radius or radii)");
     }
@@ -229,7 +252,8 @@ Model body_from_json(const json& body) {
 
     std::string dof = link.parent < 0 ? "free" : "ball";
     if (auto d = l.find("dof"); d != l.end()) {
-      if (!d->is_string()) fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
+      if (!d->is_string())
+        fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
       dof = d->get<std::string>();
       if (link.parent < 0 && dof != "free")
         fail(where, "dof", "\"" + dof + "\": the root is always a free joint (floating base)");
@@ -253,8 +277,8 @@ Model body_from_json(const json& body) {
       fail(where, "axis", "only a hinge has an axis (dof is \"" + dof + "\")");
     }
 
-    cylinder_inertia(link.tip, link.radius_joint, link.radius_tip, given_mass, &link.mass, &link.com,
-                     &link.inertia);
+    cylinder_inertia(link.tip, link.radius_joint, link.radius_tip, given_mass, &link.mass,
+                     &link.com, &link.inertia);
     model.links.push_back(link);
   }
   finalize_model(model);
@@ -275,10 +299,18 @@ json body_to_json(const Model& model) {
       l["radii"] = json::array({link.radius_joint, link.radius_tip});
     l["mass"] = link.mass;
     switch (link.joint) {
-      case JointType::Free: break;
-      case JointType::Ball: l["dof"] = "ball"; break;
-      case JointType::Hinge: l["dof"] = "hinge"; l["axis"] = vec_json(link.axis); break;
-      case JointType::Fixed: l["dof"] = "fixed"; break;
+      case JointType::Free:
+        break;
+      case JointType::Ball:
+        l["dof"] = "ball";
+        break;
+      case JointType::Hinge:
+        l["dof"] = "hinge";
+        l["axis"] = vec_json(link.axis);
+        break;
+      case JointType::Fixed:
+        l["dof"] = "fixed";
+        break;
     }
     links.push_back(l);
   }
@@ -325,10 +357,18 @@ Model default_body(double height_m, double mass_kg) {
       {"hand_r", "forearm_r", {0, 0, -forearm}, {0, 0, -hand}, 0.0061},
       {"thigh_l", "pelvis", {hx, 0, 0}, {0, 0, z_knee - z_hip}, 0.1416},
       {"shin_l", "thigh_l", {0, 0, z_knee - z_hip}, {0, 0, z_ankle - z_knee}, 0.0433},
-      {"foot_l", "shin_l", {0, 0, z_ankle - z_knee}, {0, -0.75 * foot_length, -z_ankle * 0.6}, 0.0137},
+      {"foot_l",
+       "shin_l",
+       {0, 0, z_ankle - z_knee},
+       {0, -0.75 * foot_length, -z_ankle * 0.6},
+       0.0137},
       {"thigh_r", "pelvis", {-hx, 0, 0}, {0, 0, z_knee - z_hip}, 0.1416},
       {"shin_r", "thigh_r", {0, 0, z_knee - z_hip}, {0, 0, z_ankle - z_knee}, 0.0433},
-      {"foot_r", "shin_r", {0, 0, z_ankle - z_knee}, {0, -0.75 * foot_length, -z_ankle * 0.6}, 0.0137},
+      {"foot_r",
+       "shin_r",
+       {0, 0, z_ankle - z_knee},
+       {0, -0.75 * foot_length, -z_ankle * 0.6},
+       0.0137},
   };
   json links = json::array();
   for (const Segment& s : segments) {
@@ -345,7 +385,8 @@ Model default_body(double height_m, double mass_kg) {
               {"mass", mass}};
     links.push_back(l);
   }
-  json body = {{"links", links}, {"rest_root_position", vec_json(Eigen::Vector3d(0, 0, z_hip * H))}};
+  json body = {{"links", links},
+               {"rest_root_position", vec_json(Eigen::Vector3d(0, 0, z_hip * H))}};
   return body_from_json(body);
 }
 

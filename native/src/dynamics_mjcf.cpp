@@ -30,7 +30,8 @@ std::string model_to_mjcf(const Model& model) {
   }
   std::ostringstream x;
   x << "<mujoco model=\"kagami\">\n"
-    << "  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"0\" boundinertia=\"0\"/>\n"
+    << "  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"0\" "
+       "boundinertia=\"0\"/>\n"
     << "  <option gravity=\"" << vec(model.gravity) << "\">\n"
     << "    <flag contact=\"disable\" constraint=\"disable\" passive=\"disable\"/>\n"
     << "  </option>\n"
@@ -40,17 +41,23 @@ std::string model_to_mjcf(const Model& model) {
     const std::string pad(2 * depth + 4, ' ');
     x << pad << "<body name=\"" << link.name << "\" pos=\"" << vec(link.offset) << "\">\n";
     switch (link.joint) {
-      case JointType::Free: x << pad << "  <freejoint name=\"" << link.name << "\"/>\n"; break;
-      case JointType::Ball: x << pad << "  <joint name=\"" << link.name << "\" type=\"ball\"/>\n"; break;
-      case JointType::Hinge:
-        x << pad << "  <joint name=\"" << link.name << "\" type=\"hinge\" axis=\"" << vec(link.axis) << "\"/>\n";
+      case JointType::Free:
+        x << pad << "  <freejoint name=\"" << link.name << "\"/>\n";
         break;
-      case JointType::Fixed: break;
+      case JointType::Ball:
+        x << pad << "  <joint name=\"" << link.name << "\" type=\"ball\"/>\n";
+        break;
+      case JointType::Hinge:
+        x << pad << "  <joint name=\"" << link.name << "\" type=\"hinge\" axis=\"" << vec(link.axis)
+          << "\"/>\n";
+        break;
+      case JointType::Fixed:
+        break;
     }
     const Eigen::Matrix3d& I = link.inertia;
-    x << pad << "  <inertial pos=\"" << vec(link.com) << "\" mass=\"" << num(link.mass) << "\" fullinertia=\""
-      << num(I(0, 0)) << " " << num(I(1, 1)) << " " << num(I(2, 2)) << " " << num(I(0, 1)) << " "
-      << num(I(0, 2)) << " " << num(I(1, 2)) << "\"/>\n";
+    x << pad << "  <inertial pos=\"" << vec(link.com) << "\" mass=\"" << num(link.mass)
+      << "\" fullinertia=\"" << num(I(0, 0)) << " " << num(I(1, 1)) << " " << num(I(2, 2)) << " "
+      << num(I(0, 1)) << " " << num(I(0, 2)) << " " << num(I(1, 2)) << "\"/>\n";
     for (int c : children[i]) emit(c, depth + 1);
     x << pad << "</body>\n";
   };

@@ -18,7 +18,8 @@ std::string fmt(double x) {
   return s.str();
 }
 
-[[noreturn]] void fail(const std::string& where, const std::string& field, const std::string& what) {
+[[noreturn]] void fail(const std::string& where, const std::string& field,
+                       const std::string& what) {
   throw PoseError((where.empty() ? "" : where + ": ") + field + ": " + what);
 }
 
@@ -29,21 +30,26 @@ double read_number(const json& j, const std::string& where, const std::string& f
   return x;
 }
 
-Eigen::Quaterniond read_quaternion(const json& j, const std::string& where, const std::string& field) {
+Eigen::Quaterniond read_quaternion(const json& j, const std::string& where,
+                                   const std::string& field) {
   if (!j.is_array() || j.size() != 4)
     fail(where, field, "must be a quaternion [w, x, y, z], got " + j.dump());
   double c[4];
-  for (int k = 0; k < 4; ++k) c[k] = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
+  for (int k = 0; k < 4; ++k)
+    c[k] = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
   Eigen::Quaterniond q(c[0], c[1], c[2], c[3]);
   const double norm = q.norm();
   if (std::abs(norm - 1.0) > kQuaternionNormTolerance)
-    fail(where, field, "quaternion norm " + fmt(norm) + " is not 1 (tolerance " +
-                           fmt(kQuaternionNormTolerance) + ")");
+    fail(where, field,
+         "quaternion norm " + fmt(norm) + " is not 1 (tolerance " + fmt(kQuaternionNormTolerance) +
+             ")");
   q.coeffs() /= norm;
   return q;
 }
 
-json quaternion_json(const Eigen::Quaterniond& q) { return json::array({q.w(), q.x(), q.y(), q.z()}); }
+json quaternion_json(const Eigen::Quaterniond& q) {
+  return json::array({q.w(), q.x(), q.y(), q.z()});
+}
 
 // The rotation a joint can actually make: hinges keep their axis part, fixed joints nothing.
 Eigen::Quaterniond project_to_joint(const Link& link, const Eigen::Quaterniond& q) {
@@ -86,19 +92,22 @@ Pose pose_from_json(const Model& model, const json& j, const std::string& where)
   if (!rp->is_array() || rp->size() != 3)
     fail(where, "root_position", "must be an array of 3 numbers, got " + rp->dump());
   for (int k = 0; k < 3; ++k)
-    pose.root_position(k) = read_number((*rp)[k], where, "root_position[" + std::to_string(k) + "]");
+    pose.root_position(k) =
+        read_number((*rp)[k], where, "root_position[" + std::to_string(k) + "]");
   auto rr = j.find("root_rotation");
   if (rr == j.end()) fail(where, "root_rotation", "missing");
   if (!model.links.empty()) pose.rotations[0] = read_quaternion(*rr, where, "root_rotation");
   if (auto rot = j.find("rotations"); rot != j.end()) {
-    if (!rot->is_object()) fail(where, "rotations", "must be an object {link: [w, x, y, z]}, got " + rot->dump());
+    if (!rot->is_object())
+      fail(where, "rotations", "must be an object {link: [w, x, y, z]}, got " + rot->dump());
     for (auto it = rot->begin(); it != rot->end(); ++it) {
       const std::string field = "rotations." + it.key();
       const int i = model.find(it.key());
       if (i < 0) fail(where, field, "unknown link '" + it.key() + "'");
       if (model.links[i].parent < 0)
         fail(where, field, "'" + it.key() + "' is the root: its rotation is root_rotation");
-      pose.rotations[i] = project_to_joint(model.links[i], read_quaternion(it.value(), where, field));
+      pose.rotations[i] =
+          project_to_joint(model.links[i], read_quaternion(it.value(), where, field));
     }
   }
   return pose;
@@ -106,7 +115,8 @@ Pose pose_from_json(const Model& model, const json& j, const std::string& where)
 
 json pose_to_json(const Model& model, const Pose& pose) {
   json j;
-  j["root_position"] = json::array({pose.root_position(0), pose.root_position(1), pose.root_position(2)});
+  j["root_position"] =
+      json::array({pose.root_position(0), pose.root_position(1), pose.root_position(2)});
   j["root_rotation"] = quaternion_json(pose.rotations.empty() ? Eigen::Quaterniond::Identity()
                                                               : pose.rotations[0].normalized());
   json rotations = json::object();
@@ -119,7 +129,8 @@ json pose_to_json(const Model& model, const Pose& pose) {
 void pose_to_q(const Model& model, const Pose& pose, Eigen::VectorXd& q) {
   if (pose.rotations.size() != model.links.size())
     throw std::invalid_argument("pose_to_q: pose has " + std::to_string(pose.rotations.size()) +
-                                " rotations, body has " + std::to_string(model.links.size()) + " links");
+                                " rotations, body has " + std::to_string(model.links.size()) +
+                                " links");
   if (q.size() != model.nq) q.resize(model.nq);
   for (size_t i = 0; i < model.links.size(); ++i) {
     const Link& link = model.links[i];
@@ -128,10 +139,16 @@ void pose_to_q(const Model& model, const Pose& pose, Eigen::VectorXd& q) {
     switch (link.joint) {
       case JointType::Free:
         q.segment<3>(iq) = pose.root_position;
-        q(iq + 3) = r.w(); q(iq + 4) = r.x(); q(iq + 5) = r.y(); q(iq + 6) = r.z();
+        q(iq + 3) = r.w();
+        q(iq + 4) = r.x();
+        q(iq + 5) = r.y();
+        q(iq + 6) = r.z();
         break;
       case JointType::Ball:
-        q(iq) = r.w(); q(iq + 1) = r.x(); q(iq + 2) = r.y(); q(iq + 3) = r.z();
+        q(iq) = r.w();
+        q(iq + 1) = r.x();
+        q(iq + 2) = r.y();
+        q(iq + 3) = r.z();
         break;
       case JointType::Hinge:
         q(iq) = hinge_angle(r, link.axis);
@@ -144,8 +161,8 @@ void pose_to_q(const Model& model, const Pose& pose, Eigen::VectorXd& q) {
 
 Pose q_to_pose(const Model& model, const Eigen::VectorXd& q) {
   if (q.size() != model.nq)
-    throw std::invalid_argument("q_to_pose: q has size " + std::to_string(q.size()) + ", the body's nq is " +
-                                std::to_string(model.nq));
+    throw std::invalid_argument("q_to_pose: q has size " + std::to_string(q.size()) +
+                                ", the body's nq is " + std::to_string(model.nq));
   Pose pose = identity_pose(model);
   for (size_t i = 0; i < model.links.size(); ++i) {
     const Link& link = model.links[i];
@@ -153,7 +170,8 @@ Pose q_to_pose(const Model& model, const Eigen::VectorXd& q) {
     switch (link.joint) {
       case JointType::Free:
         pose.root_position = q.segment<3>(iq);
-        pose.rotations[i] = Eigen::Quaterniond(q(iq + 3), q(iq + 4), q(iq + 5), q(iq + 6)).normalized();
+        pose.rotations[i] =
+            Eigen::Quaterniond(q(iq + 3), q(iq + 4), q(iq + 5), q(iq + 6)).normalized();
         break;
       case JointType::Ball:
         pose.rotations[i] = Eigen::Quaterniond(q(iq), q(iq + 1), q(iq + 2), q(iq + 3)).normalized();

@@ -31,11 +31,11 @@ std::string error_of(const json& body) {
   return "";
 }
 
-#define EXPECT_BODY_ERROR(body, ...)                                            \
-  do {                                                                          \
-    const std::string message = error_of(body);                                 \
-    EXPECT_FALSE(message.empty()) << "accepted";                                \
-    for (const char* part : {__VA_ARGS__})                                      \
+#define EXPECT_BODY_ERROR(body, ...)                                                              \
+  do {                                                                                            \
+    const std::string message = error_of(body);                                                   \
+    EXPECT_FALSE(message.empty()) << "accepted";                                                  \
+    for (const char* part : {__VA_ARGS__})                                                        \
       EXPECT_NE(message.find(part), std::string::npos) << "'" << part << "' not in: " << message; \
   } while (0)
 
@@ -230,7 +230,8 @@ TEST(Body, FrustumMatchesClosedForm) {
   const double zc = L * (r0 * r0 + 2 * r0 * r1 + 3 * r1 * r1) / (4 * (r0 * r0 + r0 * r1 + r1 * r1));
   EXPECT_NEAR(l.com.z(), -zc, 1e-15);
   // Axial moment of a frustum: (3 m / 10) (r0^5 - r1^5) / (r0^3 - r1^3).
-  const double axial = 0.3 * l.mass * (std::pow(r0, 5) - std::pow(r1, 5)) / (std::pow(r0, 3) - std::pow(r1, 3));
+  const double axial =
+      0.3 * l.mass * (std::pow(r0, 5) - std::pow(r1, 5)) / (std::pow(r0, 3) - std::pow(r1, 3));
   EXPECT_NEAR(l.inertia(2, 2), axial, 1e-14);
   EXPECT_EQ(l.radius_joint, r0);
   EXPECT_EQ(l.radius_tip, r1);
@@ -239,16 +240,18 @@ TEST(Body, FrustumMatchesClosedForm) {
 TEST(Body, DefaultBodyHas17PlausibleLinks) {
   const Model m = default_body(1.75, 70.0);
   ASSERT_EQ(m.size(), 17);
-  const char* names[] = {"pelvis", "spine", "chest", "neck", "head", "upperarm_l", "forearm_l", "hand_l",
-                         "upperarm_r", "forearm_r", "hand_r", "thigh_l", "shin_l", "foot_l", "thigh_r",
-                         "shin_r", "foot_r"};
+  const char* names[] = {"pelvis",    "spine",  "chest",      "neck",      "head",   "upperarm_l",
+                         "forearm_l", "hand_l", "upperarm_r", "forearm_r", "hand_r", "thigh_l",
+                         "shin_l",    "foot_l", "thigh_r",    "shin_r",    "foot_r"};
   for (const char* n : names) EXPECT_GE(m.find(n), 0) << n;
   const std::pair<const char*, const char*> tree[] = {
-      {"spine", "pelvis"}, {"chest", "spine"}, {"neck", "chest"}, {"head", "neck"},
-      {"upperarm_l", "chest"}, {"forearm_l", "upperarm_l"}, {"hand_l", "forearm_l"},
-      {"upperarm_r", "chest"}, {"thigh_l", "pelvis"}, {"shin_l", "thigh_l"}, {"foot_l", "shin_l"},
-      {"thigh_r", "pelvis"}, {"shin_r", "thigh_r"}, {"foot_r", "shin_r"}};
-  for (auto [child, par] : tree) EXPECT_EQ(m.links[m.links[m.find(child)].parent].name, par) << child;
+      {"spine", "pelvis"},     {"chest", "spine"},      {"neck", "chest"},
+      {"head", "neck"},        {"upperarm_l", "chest"}, {"forearm_l", "upperarm_l"},
+      {"hand_l", "forearm_l"}, {"upperarm_r", "chest"}, {"thigh_l", "pelvis"},
+      {"shin_l", "thigh_l"},   {"foot_l", "shin_l"},    {"thigh_r", "pelvis"},
+      {"shin_r", "thigh_r"},   {"foot_r", "shin_r"}};
+  for (auto [child, par] : tree)
+    EXPECT_EQ(m.links[m.links[m.find(child)].parent].name, par) << child;
   double total = 0;
   for (const Link& l : m.links) {
     total += l.mass;
@@ -261,8 +264,8 @@ TEST(Body, DefaultBodyHas17PlausibleLinks) {
   EXPECT_EQ(m.nv, 6 + 16 * 3);
   const Link& thigh = m.links[m.find("thigh_l")];
   EXPECT_NEAR(thigh.radius_joint, 0.08, 0.01);
-  EXPECT_NEAR(thigh.mass, 0.1416 * 70, 1e-9);  // de Leva 1996
-  EXPECT_GT(thigh.offset.x(), 0);               // left side at +X
+  EXPECT_NEAR(thigh.mass, 0.1416 * 70, 1e-9);       // de Leva 1996
+  EXPECT_GT(thigh.offset.x(), 0);                   // left side at +X
   EXPECT_LT(m.links[m.find("foot_l")].tip.y(), 0);  // toes point to the front, -Y
   EXPECT_LT(m.links[m.find("hand_r")].tip.z(), 0);  // arms hang down (I-pose)
   // Standing: head top at the stature, the ankle at 0.039 H.
@@ -294,7 +297,8 @@ TEST(Body, JsonRoundTrip) {
     EXPECT_EQ(r.links[i].radius_tip, m.links[i].radius_tip);
   }
   const Model d = default_body(1.8, 80);
-  EXPECT_NEAR((body_from_json(body_to_json(d)).rest_root_position - d.rest_root_position).norm(), 0, 1e-15);
+  EXPECT_NEAR((body_from_json(body_to_json(d)).rest_root_position - d.rest_root_position).norm(), 0,
+              1e-15);
 }
 
 // ---- poses ----
@@ -329,16 +333,20 @@ TEST(Pose, ErrorsNameTheField) {
   const Model m = body_from_json(small_body());
   json p = small_pose();
   p["rotations"]["tail"] = {1, 0, 0, 0};
-  EXPECT_NE(pose_error_of(m, p).find("shot.json: keyframes[1]: rotations.tail: unknown link 'tail'"), std::string::npos)
+  EXPECT_NE(
+      pose_error_of(m, p).find("shot.json: keyframes[1]: rotations.tail: unknown link 'tail'"),
+      std::string::npos)
       << pose_error_of(m, p);
   p = small_pose();
   p["rotations"]["thigh_l"] = {1, 0.1, 0, 0};
-  EXPECT_NE(pose_error_of(m, p).find("rotations.thigh_l: quaternion norm 1.00499"), std::string::npos)
+  EXPECT_NE(pose_error_of(m, p).find("rotations.thigh_l: quaternion norm 1.00499"),
+            std::string::npos)
       << pose_error_of(m, p);
   p["rotations"]["thigh_l"] = {1, 0.0001, 0, 0};  // within 1e-3: normalised
   EXPECT_EQ(pose_error_of(m, p), "");
   p["rotations"]["thigh_l"] = {1, std::nan(""), 0, 0};
-  EXPECT_NE(pose_error_of(m, p).find("rotations.thigh_l[1]: must be finite"), std::string::npos) << pose_error_of(m, p);
+  EXPECT_NE(pose_error_of(m, p).find("rotations.thigh_l[1]: must be finite"), std::string::npos)
+      << pose_error_of(m, p);
   p = small_pose();
   p["root_rotation"] = {0.5, 0, 0, 0};
   EXPECT_NE(pose_error_of(m, p).find("root_rotation: quaternion norm 0.5"), std::string::npos);
@@ -364,7 +372,8 @@ TEST(Pose, HingeRotationIsProjectedOntoTheAxis) {
   p["rotations"]["shin_l"] = {r.w(), r.x(), 0.0, 0.0};
   const Pose pose = pose_from_json(m, p, "x");
   EXPECT_NEAR(hinge_angle(pose.rotations[2], m.links[2].axis), 0.6, 1e-12);
-  const Eigen::Quaterniond off = r * Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
+  const Eigen::Quaterniond off =
+      r * Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()));
   p["rotations"]["shin_l"] = {off.w(), off.x(), off.y(), off.z()};
   const Pose projected = pose_from_json(m, p, "x");
   EXPECT_NEAR(projected.rotations[2].y(), 0, 1e-15);
@@ -382,7 +391,8 @@ TEST(Pose, QRoundTripAndLayout) {
   Pose p = identity_pose(m);
   EXPECT_NEAR((p.root_position - m.rest_root_position).norm(), 0, 0);
   p.root_position = Eigen::Vector3d(1, 2, 3);
-  p.rotations[0] = Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()));
+  p.rotations[0] =
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()));
   p.rotations[5] = Eigen::Quaterniond(Eigen::AngleAxisd(-1.1, Eigen::Vector3d(0, 1, 0)));
   Eigen::VectorXd q;
   pose_to_q(m, p, q);

@@ -1,8 +1,8 @@
 // Newton-Euler inverse dynamics: hand-computed static torques, physical identities (free fall,
 // symmetric positive mass matrix), no heap allocation per call, Jet derivatives, and the
 // finite-difference state of eqs. 11-12 on the rotation group.
-#include <gtest/gtest.h>
 #include <ceres/jet.h>
+#include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
 #include <atomic>
@@ -84,7 +84,7 @@ TEST(Dynamics, SpinningArmNeedsCentripetalForceOnly) {
   const double w = 3.0;
   v(8) = w;  // ball rate about z (child frame)
   rnea(m, data, rest_q(m), v, a);
-  EXPECT_NEAR(data.tau(0), -2 * w * w * 0.5, 1e-12);  // force on the base, towards -x... 
+  EXPECT_NEAR(data.tau(0), -2 * w * w * 0.5, 1e-12);  // force on the base, towards -x...
   EXPECT_NEAR(data.tau(8), 0, 1e-12);
 }
 
@@ -95,7 +95,8 @@ TEST(Dynamics, FreeFallNeedsNoForce) {
   std::normal_distribution<double> n(0, 1);
   Eigen::VectorXd q = rest_q(m);
   for (const Link& l : m.links)
-    if (l.joint == JointType::Ball) q.segment<4>(l.idx_q) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+    if (l.joint == JointType::Ball)
+      q.segment<4>(l.idx_q) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
   Eigen::VectorXd v = Eigen::VectorXd::Zero(m.nv), a = Eigen::VectorXd::Zero(m.nv);
   a.head<3>() = m.gravity;
   rnea(m, data, q, v, a);
@@ -110,7 +111,8 @@ TEST(Dynamics, MassMatrixIsSymmetricPositiveDefinite) {
   Eigen::VectorXd q = rest_q(m);
   for (const Link& l : m.links)
     if (l.joint != JointType::Fixed)
-      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
+          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(m.nv);
   rnea(m, data, q, zero, zero);
   const Eigen::VectorXd gravity = data.tau;
@@ -130,13 +132,18 @@ TEST(Dynamics, NoHeapAllocationPerCall) {
   const Model m = default_body(1.75, 70);
   DynamicsData data(m);
   DynamicsDataT<ceres::Jet<double, 16>> jet_data(m);
-  const Eigen::VectorXd q = rest_q(m), v = Eigen::VectorXd::Ones(m.nv), a = Eigen::VectorXd::Ones(m.nv);
+  const Eigen::VectorXd q = rest_q(m), v = Eigen::VectorXd::Ones(m.nv),
+                        a = Eigen::VectorXd::Ones(m.nv);
   const VectorX<ceres::Jet<double, 16>> qj = q.cast<ceres::Jet<double, 16>>(),
-                                         vj = v.cast<ceres::Jet<double, 16>>(), aj = a.cast<ceres::Jet<double, 16>>();
+                                        vj = v.cast<ceres::Jet<double, 16>>(),
+                                        aj = a.cast<ceres::Jet<double, 16>>();
   // The counter works: a vector allocation is seen.
   g_allocations = 0;
   g_counting = true;
-  { std::vector<double> probe(100); (void)probe; }
+  {
+    std::vector<double> probe(100);
+    (void)probe;
+  }
   g_counting = false;
   EXPECT_GE(g_allocations.load(), 1);
   g_allocations = 0;
@@ -155,7 +162,8 @@ TEST(Dynamics, WrongSizesThrow) {
   const Eigen::VectorXd q = rest_q(m), v = Eigen::VectorXd::Zero(m.nv);
   EXPECT_THROW(rnea(m, data, q, v, Eigen::VectorXd(3)), std::invalid_argument);
   const Model other = arm_body("hinge");
-  EXPECT_THROW(rnea(other, data, rest_q(other), Eigen::VectorXd::Zero(other.nv), Eigen::VectorXd::Zero(other.nv)),
+  EXPECT_THROW(rnea(other, data, rest_q(other), Eigen::VectorXd::Zero(other.nv),
+                    Eigen::VectorXd::Zero(other.nv)),
                std::invalid_argument);
 }
 
@@ -171,7 +179,8 @@ TEST(Dynamics, JetDerivativesMatchFiniteDifferences) {
   Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
   for (const Link& l : m.links) {
     if (l.joint == JointType::Ball || l.joint == JointType::Free)
-      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
+          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
     if (l.joint == JointType::Hinge) q(l.idx_q) = 0.7;
   }
   for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
@@ -201,10 +210,16 @@ TEST(Dynamics, JetDerivativesMatchFiniteDifferences) {
     rnea(m, dm, qm, vm, am);
     const Eigen::VectorXd fd = (dp.tau - dm.tau) / (2 * h);
     double worst = 0;
-    for (int k = 0; k < m.nv; ++k) worst = std::max(worst, std::abs(jd.tau(k).v[s] - fd(k)) / std::max(1.0, std::abs(fd(k))));
+    for (int k = 0; k < m.nv; ++k)
+      worst = std::max(worst, std::abs(jd.tau(k).v[s] - fd(k)) / std::max(1.0, std::abs(fd(k))));
     EXPECT_LT(worst, 1e-6) << "seed " << s;
   }
-  for (int k = 0; k < m.nv; ++k) EXPECT_DOUBLE_EQ(jd.tau(k).a, [&] { DynamicsData d(m); rnea(m, d, q, v, a); return d.tau(k); }());
+  for (int k = 0; k < m.nv; ++k)
+    EXPECT_DOUBLE_EQ(jd.tau(k).a, [&] {
+      DynamicsData d(m);
+      rnea(m, d, q, v, a);
+      return d.tau(k);
+    }());
 }
 
 // ---- finite_difference_state ----
@@ -223,9 +238,11 @@ TEST(FiniteDifference, ConstantRatesAreRecoveredExactly) {
     p.root_position = p0 + vel * t + 0.5 * acc * t * t;
     // Constant body-frame rates: R(t) = R0 exp(t w).
     const Eigen::Quaterniond r0(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 1, 0).normalized()));
-    p.rotations[0] = r0 * Eigen::Quaterniond(Eigen::AngleAxisd(t * w_root.norm(), w_root.normalized()));
+    p.rotations[0] =
+        r0 * Eigen::Quaterniond(Eigen::AngleAxisd(t * w_root.norm(), w_root.normalized()));
     p.rotations[5] = Eigen::Quaterniond(Eigen::AngleAxisd(t * w_ball.norm(), w_ball.normalized()));
-    p.rotations[12] = Eigen::Quaterniond(Eigen::AngleAxisd(0.3 + rate * t, Eigen::Vector3d::UnitX()));
+    p.rotations[12] =
+        Eigen::Quaterniond(Eigen::AngleAxisd(0.3 + rate * t, Eigen::Vector3d::UnitX()));
     return p;
   };
   Eigen::VectorXd q, v, a;
@@ -296,7 +313,8 @@ TEST(FiniteDifference, LogMapIsSmoothAcrossTheSeriesThreshold) {
     const Eigen::Quaterniond r(Eigen::AngleAxisd(angle, u));
     const Eigen::Vector3d l = quaternion_log(r.w(), r.x(), r.y(), r.z());
     EXPECT_NEAR((l - angle * u).norm(), 0, 1e-15 + 1e-14 * angle) << angle;
-    const Eigen::Vector3d s = quaternion_log(3 * r.w(), 3 * r.x(), 3 * r.y(), 3 * r.z());  // scale-free
+    const Eigen::Vector3d s =
+        quaternion_log(3 * r.w(), 3 * r.x(), 3 * r.y(), 3 * r.z());  // scale-free
     EXPECT_NEAR((s - angle * u).norm(), 0, 1e-15 + 1e-14 * angle) << angle;
     const Eigen::Vector3d f = quaternion_log(-r.w(), -r.x(), -r.y(), -r.z());  // other hemisphere
     EXPECT_NEAR((f - angle * u).norm(), 0, 1e-15 + 1e-14 * angle) << angle;
@@ -314,7 +332,8 @@ TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
   Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
   for (const Link& l : m.links) {
     if (l.joint == JointType::Ball || l.joint == JointType::Free)
-      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) = Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
+          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
     if (l.joint == JointType::Hinge) q(l.idx_q) = 0.4;
   }
   for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
@@ -324,8 +343,12 @@ TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
     one.tau.setConstant(1e300);
     rnea_link(m, one, q, v, a, i);
     const Link& l = m.links[i];
-    const int nv = l.joint == JointType::Free ? 6 : l.joint == JointType::Ball ? 3 : l.joint == JointType::Hinge ? 1 : 0;
-    for (int k = 0; k < nv; ++k) EXPECT_NEAR(one.tau(l.idx_v + k), full.tau(l.idx_v + k), 1e-12) << l.name;
+    const int nv = l.joint == JointType::Free    ? 6
+                   : l.joint == JointType::Ball  ? 3
+                   : l.joint == JointType::Hinge ? 1
+                                                 : 0;
+    for (int k = 0; k < nv; ++k)
+      EXPECT_NEAR(one.tau(l.idx_v + k), full.tau(l.idx_v + k), 1e-12) << l.name;
   }
   // Only the subtree is touched: the hand's torque leaves the root's entries stale.
   one.tau.setConstant(1e300);

@@ -2,12 +2,12 @@
 // MJCF from the Model, for hundreds of random states (q, v, a).
 #include <gtest/gtest.h>
 #include <mujoco/mujoco.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <fstream>
 #include <random>
 #include <string>
-#include <unistd.h>
 
 #include "kagami/body.hpp"
 #include "kagami/dynamics.hpp"
@@ -52,9 +52,10 @@ Model hinge_fixed_body() {
   }
   // Breadth-first order: sort by depth, stable.
   Model depth = body_from_json(body);
-  std::stable_sort(links.begin(), links.end(), [&](const nlohmann::json& a, const nlohmann::json& b) {
-    return depth.links[depth.find(a["name"])].level < depth.links[depth.find(b["name"])].level;
-  });
+  std::stable_sort(
+      links.begin(), links.end(), [&](const nlohmann::json& a, const nlohmann::json& b) {
+        return depth.links[depth.find(a["name"])].level < depth.links[depth.find(b["name"])].level;
+      });
   nlohmann::json sorted = {{"links", links}};
   return body_from_json(sorted);
 }
@@ -102,9 +103,14 @@ Comparison compare_with_mujoco(const Model& model, int states, unsigned seed) {
           for (int k = 0; k < 3; ++k) q(iq + k) = 2 * u(rng);
           random_quaternion(rng, &q(iq + 3));
           break;
-        case JointType::Ball: random_quaternion(rng, &q(iq)); break;
-        case JointType::Hinge: q(iq) = 3.1 * u(rng); break;
-        case JointType::Fixed: break;
+        case JointType::Ball:
+          random_quaternion(rng, &q(iq));
+          break;
+        case JointType::Hinge:
+          q(iq) = 3.1 * u(rng);
+          break;
+        case JointType::Fixed:
+          break;
       }
     }
     for (int k = 0; k < model.nv; ++k) v(k) = 5 * u(rng), a(k) = 20 * u(rng);
@@ -133,7 +139,8 @@ TEST(DynamicsMujoco, DefaultBodyMatchesMjInverse) {
   EXPECT_EQ(c.states, 200);
   EXPECT_LT(c.max_relative, 1e-8);
   RecordProperty("max_relative_error", std::to_string(c.max_relative));
-  std::printf("default body: max relative |tau - mj_inverse| over %d states: %.3g\n", c.states, c.max_relative);
+  std::printf("default body: max relative |tau - mj_inverse| over %d states: %.3g\n", c.states,
+              c.max_relative);
 }
 
 TEST(DynamicsMujoco, HingeAndFixedJointsMatchMjInverse) {
@@ -142,7 +149,8 @@ TEST(DynamicsMujoco, HingeAndFixedJointsMatchMjInverse) {
   const Comparison c = compare_with_mujoco(model, 200, 2);
   EXPECT_EQ(c.states, 200);
   EXPECT_LT(c.max_relative, 1e-8);
-  std::printf("hinge/fixed body: max relative |tau - mj_inverse| over %d states: %.3g\n", c.states, c.max_relative);
+  std::printf("hinge/fixed body: max relative |tau - mj_inverse| over %d states: %.3g\n", c.states,
+              c.max_relative);
 }
 
 TEST(DynamicsMujoco, ZeroGravityAndOtherGravityMatch) {
@@ -169,7 +177,8 @@ TEST(DynamicsMujoco, ComparisonCanFail) {
   for (int k = 0; k < model.nq; ++k) d->qpos[k] = q(k);
   mj_inverse(m, d);
   double diff = 0;
-  for (int k = 0; k < model.nv; ++k) diff = std::max(diff, std::abs(data.tau(k) - d->qfrc_inverse[k]));
+  for (int k = 0; k < model.nv; ++k)
+    diff = std::max(diff, std::abs(data.tau(k) - d->qfrc_inverse[k]));
   EXPECT_GT(diff, 1e-3);
   mj_deleteData(d);
   mj_deleteModel(m);

@@ -1,6 +1,6 @@
 // Forward kinematics: the contract's composition rules, on double and on ceres::Jet.
-#include <gtest/gtest.h>
 #include <ceres/jet.h>
+#include <gtest/gtest.h>
 
 #include "kagami/body.hpp"
 #include "kagami/kinematics.hpp"
@@ -15,7 +15,8 @@ TEST(Kinematics, RestPoseGivesRestJointsAndTips) {
   ASSERT_EQ(k.joint.size(), 17u);
   for (int i = 0; i < m.size(); ++i) {
     const Link& l = m.links[i];
-    const Eigen::Vector3d expected = l.parent < 0 ? m.rest_root_position : Eigen::Vector3d(k.joint[l.parent] + l.offset);
+    const Eigen::Vector3d expected =
+        l.parent < 0 ? m.rest_root_position : Eigen::Vector3d(k.joint[l.parent] + l.offset);
     EXPECT_NEAR((k.joint[i] - expected).norm(), 0, 1e-15) << l.name;
     EXPECT_NEAR((k.tip[i] - k.joint[i] - l.tip).norm(), 0, 1e-15) << l.name;
     EXPECT_TRUE(k.rotation[i].isIdentity(1e-15));
@@ -91,6 +92,7 @@ TEST(Kinematics, JetDerivativesMatchFiniteDifferences) {
     forward_kinematics(m, pose_at(xp), kp);
     forward_kinematics(m, pose_at(xm), km);
     const Eigen::Vector3d fd = (kp.tip[foot] - km.tip[foot]) / (2 * h);
-    for (int c = 0; c < 3; ++c) EXPECT_NEAR(kj.tip[foot](c).v[d], fd(c), 1e-7) << "d " << d << " c " << c;
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(kj.tip[foot](c).v[d], fd(c), 1e-7) << "d " << d << " c " << c;
   }
 }

@@ -1,6 +1,6 @@
 // The keyframe spline: exact keys, tangent rules, derivatives, errors, quaternion tracks.
-#include <gtest/gtest.h>
 #include <ceres/jet.h>
+#include <gtest/gtest.h>
 
 #include "kagami/body.hpp"
 #include "kagami/spline.hpp"
@@ -106,7 +106,8 @@ TEST(Spline, BadKeysAreClearErrors) {
   EXPECT_NE(spline_error({1}, one).find("at least 2"), std::string::npos);
   Eigen::MatrixXd three(3, 1);
   three << 1, 2, 3;
-  EXPECT_NE(spline_error({1, 5, 5}, three).find("duplicate"), std::string::npos) << spline_error({1, 5, 5}, three);
+  EXPECT_NE(spline_error({1, 5, 5}, three).find("duplicate"), std::string::npos)
+      << spline_error({1, 5, 5}, three);
   EXPECT_NE(spline_error({1, 5, 3}, three).find("unsorted"), std::string::npos);
   EXPECT_NE(spline_error({1, 5}, three).find("3 values for 2 keys"), std::string::npos);
   const Model m = default_body(1.75, 70);
@@ -117,7 +118,9 @@ TEST(Spline, BadKeysAreClearErrors) {
     make_keyframe_spline(m, keys, TangentRule::Paper);
     ADD_FAILURE() << "unsorted keyframes accepted";
   } catch (const SplineError& e) {
-    EXPECT_NE(std::string(e.what()).find("keyframes[1].frame: 5 comes before keyframes[0].frame 10"), std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("keyframes[1].frame: 5 comes before keyframes[0].frame 10"),
+        std::string::npos)
         << e.what();
   }
   keys[1].frame = 10;
@@ -168,7 +171,8 @@ TEST(Spline, MotionSplineKeysAndNoHemisphereFlip) {
       for (int i = 0; i < m.size(); ++i)
         EXPECT_NEAR(p.rotations[i].angularDistance(key.pose.rotations[i]), 0, 1e-7) << i;
       // Exactly the key's components up to the sign chosen by hemisphere alignment.
-      const double dot = std::abs(p.rotations[thigh].coeffs().dot(key.pose.rotations[thigh].coeffs()));
+      const double dot =
+          std::abs(p.rotations[thigh].coeffs().dot(key.pose.rotations[thigh].coeffs()));
       EXPECT_NEAR(dot, 1, 1e-12);
     }
     // Between keys the rotation angle moves monotonically from 0.2 to 1.1 rad about the axis:

@@ -10,26 +10,33 @@
 
 namespace kagami {
 
-template <class T> using VectorX = Eigen::Matrix<T, Eigen::Dynamic, 1>;
-template <class T> using Vector3 = Eigen::Matrix<T, 3, 1>;
-template <class T> using Matrix3 = Eigen::Matrix<T, 3, 3>;
+template <class T>
+using VectorX = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+template <class T>
+using Vector3 = Eigen::Matrix<T, 3, 1>;
+template <class T>
+using Matrix3 = Eigen::Matrix<T, 3, 3>;
 
 enum class JointType { Free, Ball, Hinge, Fixed };  // the root is always Free (floating base)
 
 struct Link {
   std::string name;
-  int parent = -1;                         // -1 for the root; parents come before children
-  Eigen::Vector3d offset = Eigen::Vector3d::Zero();  // joint relative to parent's joint, rest, world axes
-  Eigen::Vector3d tip = Eigen::Vector3d::Zero();     // far end of the cylinder relative to the joint
+  int parent = -1;  // -1 for the root; parents come before children
+  Eigen::Vector3d offset =
+      Eigen::Vector3d::Zero();  // joint relative to parent's joint, rest, world axes
+  Eigen::Vector3d tip = Eigen::Vector3d::Zero();  // far end of the cylinder relative to the joint
   double radius_joint = 0, radius_tip = 0;
-  double mass = 0;                         // kg (from the file, or volume x density 1000 kg/m^3)
-  Eigen::Vector3d com = Eigen::Vector3d::Zero();     // centre of mass relative to the joint, link frame
-  Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero(); // about the com, link frame (= world axes at rest)
+  double mass = 0;  // kg (from the file, or volume x density 1000 kg/m^3)
+  Eigen::Vector3d com =
+      Eigen::Vector3d::Zero();  // centre of mass relative to the joint, link frame
+  Eigen::Matrix3d inertia =
+      Eigen::Matrix3d::Zero();  // about the com, link frame (= world axes at rest)
   JointType joint = JointType::Ball;
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();   // unit hinge axis in the link frame (hinge only)
-  int level = 0;                           // tree depth: root 0, its children 1, ...
-  int idx_q = 0, idx_v = 0;                // first index of this joint's coordinates in q and v
-  bool mass_given = false;                 // true when "mass" came from the file (kept by body_to_json)
+  Eigen::Vector3d axis =
+      Eigen::Vector3d::UnitX();  // unit hinge axis in the link frame (hinge only)
+  int level = 0;                 // tree depth: root 0, its children 1, ...
+  int idx_q = 0, idx_v = 0;      // first index of this joint's coordinates in q and v
+  bool mass_given = false;       // true when "mass" came from the file (kept by body_to_json)
 };
 
 struct Model {

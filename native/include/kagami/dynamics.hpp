@@ -18,7 +18,8 @@ namespace kagami {
 
 // Workspace of rnea for one Model: every intermediate is allocated here, once.
 // Quantities of link i are in its own frame, about its joint point.
-template <class T> struct DynamicsDataT {
+template <class T>
+struct DynamicsDataT {
   explicit DynamicsDataT(const Model& model);
 
   // Per link, constant (copied from the model once): mass, first moment h = m com and the
@@ -32,51 +33,54 @@ template <class T> struct DynamicsDataT {
   std::vector<Eigen::Matrix<T, 3, 3>> local_rotation;
   std::vector<Eigen::Matrix<T, 3, 1>> omega, alpha, accel, force, moment;
   Eigen::Matrix<T, Eigen::Dynamic, 1> tau;  // size nv, the result
-  std::vector<char> in_subtree, needed;      // rnea_link's link masks
+  std::vector<char> in_subtree, needed;     // rnea_link's link masks
 };
 using DynamicsData = DynamicsDataT<double>;
 
 namespace detail {
 
-template <class T> inline Eigen::Matrix<T, 3, 1> cross3(const Eigen::Matrix<T, 3, 1>& a,
-                                                        const Eigen::Matrix<T, 3, 1>& b) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> cross3(const Eigen::Matrix<T, 3, 1>& a,
+                                     const Eigen::Matrix<T, 3, 1>& b) {
   return Eigen::Matrix<T, 3, 1>(a(1) * b(2) - a(2) * b(1), a(2) * b(0) - a(0) * b(2),
                                 a(0) * b(1) - a(1) * b(0));
 }
 // Constant (double) vector x T vector.
-template <class T> inline Eigen::Matrix<T, 3, 1> cross_cv(const Eigen::Vector3d& a,
-                                                        const Eigen::Matrix<T, 3, 1>& b) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> cross_cv(const Eigen::Vector3d& a, const Eigen::Matrix<T, 3, 1>& b) {
   return Eigen::Matrix<T, 3, 1>(b(2) * a(1) - b(1) * a(2), b(0) * a(2) - b(2) * a(0),
                                 b(1) * a(0) - b(0) * a(1));
 }
-template <class T> inline Eigen::Matrix<T, 3, 1> cross_vc(const Eigen::Matrix<T, 3, 1>& a,
-                                                          const Eigen::Vector3d& b) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> cross_vc(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Vector3d& b) {
   return Eigen::Matrix<T, 3, 1>(a(1) * b(2) - a(2) * b(1), a(2) * b(0) - a(0) * b(2),
                                 a(0) * b(1) - a(1) * b(0));
 }
 // Constant (double) matrix x T vector.
-template <class T> inline Eigen::Matrix<T, 3, 1> mul_c(const Eigen::Matrix3d& m,
-                                                      const Eigen::Matrix<T, 3, 1>& v) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> mul_c(const Eigen::Matrix3d& m, const Eigen::Matrix<T, 3, 1>& v) {
   return Eigen::Matrix<T, 3, 1>(v(0) * m(0, 0) + v(1) * m(0, 1) + v(2) * m(0, 2),
                                 v(0) * m(1, 0) + v(1) * m(1, 1) + v(2) * m(1, 2),
                                 v(0) * m(2, 0) + v(1) * m(2, 1) + v(2) * m(2, 2));
 }
-template <class T> inline Eigen::Matrix<T, 3, 1> mul3(const Eigen::Matrix<T, 3, 3>& m,
-                                                      const Eigen::Matrix<T, 3, 1>& v) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> mul3(const Eigen::Matrix<T, 3, 3>& m,
+                                   const Eigen::Matrix<T, 3, 1>& v) {
   return Eigen::Matrix<T, 3, 1>(m(0, 0) * v(0) + m(0, 1) * v(1) + m(0, 2) * v(2),
                                 m(1, 0) * v(0) + m(1, 1) * v(1) + m(1, 2) * v(2),
                                 m(2, 0) * v(0) + m(2, 1) * v(1) + m(2, 2) * v(2));
 }
-template <class T> inline Eigen::Matrix<T, 3, 1> mul3t(const Eigen::Matrix<T, 3, 3>& m,
-                                                       const Eigen::Matrix<T, 3, 1>& v) {
+template <class T>
+inline Eigen::Matrix<T, 3, 1> mul3t(const Eigen::Matrix<T, 3, 3>& m,
+                                    const Eigen::Matrix<T, 3, 1>& v) {
   return Eigen::Matrix<T, 3, 1>(m(0, 0) * v(0) + m(1, 0) * v(1) + m(2, 0) * v(2),
                                 m(0, 1) * v(0) + m(1, 1) * v(1) + m(2, 1) * v(2),
                                 m(0, 2) * v(0) + m(1, 2) * v(1) + m(2, 2) * v(2));
 }
 
 // Rotation by angle about a constant unit axis (Rodrigues).
-template <class T> inline void axis_angle_matrix(const Eigen::Vector3d& u, const T& angle,
-                                                 Eigen::Matrix<T, 3, 3>& r) {
+template <class T>
+inline void axis_angle_matrix(const Eigen::Vector3d& u, const T& angle, Eigen::Matrix<T, 3, 3>& r) {
   using std::cos;
   using std::sin;
   const T c = cos(angle), s = sin(angle), k = T(1) - c;
@@ -91,8 +95,8 @@ template <class T> inline void axis_angle_matrix(const Eigen::Vector3d& u, const
   r(2, 1) = k * (u(1) * u(2)) + s * u(0);
 }
 
-template <class T> inline Eigen::Matrix<T, 3, 3> quaternion_matrix(const T& w, const T& x,
-                                                                   const T& y, const T& z) {
+template <class T>
+inline Eigen::Matrix<T, 3, 3> quaternion_matrix(const T& w, const T& x, const T& y, const T& z) {
   return rotation_of(Eigen::Quaternion<T>(w, x, y, z));
 }
 
@@ -101,7 +105,8 @@ template <class T> inline Eigen::Matrix<T, 3, 3> quaternion_matrix(const T& w, c
 // Log map of a rotation given as a quaternion (w, x, y, z) that need not be unit: the rotation
 // vector theta * axis, |theta| <= pi. Smooth through the identity (a series near zero angle),
 // so derivatives of Jets stay finite there.
-template <class T> Eigen::Matrix<T, 3, 1> quaternion_log(T w, T x, T y, T z) {
+template <class T>
+Eigen::Matrix<T, 3, 1> quaternion_log(T w, T x, T y, T z) {
   using std::atan2;
   using std::sqrt;
   if (w < T(0)) {
@@ -123,8 +128,9 @@ template <class T> Eigen::Matrix<T, 3, 1> quaternion_log(T w, T x, T y, T z) {
 }
 
 // log(conj(a) * b): the rotation from a to b expressed in a's frame (= in b's frame).
-template <class T> Eigen::Matrix<T, 3, 1> relative_rotation_log(const Eigen::Quaternion<T>& a,
-                                                                const Eigen::Quaternion<T>& b) {
+template <class T>
+Eigen::Matrix<T, 3, 1> relative_rotation_log(const Eigen::Quaternion<T>& a,
+                                             const Eigen::Quaternion<T>& b) {
   // conj(a) * b, component by component (Jet-friendly).
   const T w = a.w() * b.w() + a.x() * b.x() + a.y() * b.y() + a.z() * b.z();
   const T x = a.w() * b.x() - a.x() * b.w() - a.y() * b.z() + a.z() * b.y();
@@ -133,7 +139,8 @@ template <class T> Eigen::Matrix<T, 3, 1> relative_rotation_log(const Eigen::Qua
   return quaternion_log(w, x, y, z);
 }
 
-template <class T> DynamicsDataT<T>::DynamicsDataT(const Model& model) {
+template <class T>
+DynamicsDataT<T>::DynamicsDataT(const Model& model) {
   const int n = model.size();
   mass.resize(n);
   first_moment.resize(n);
@@ -144,8 +151,8 @@ template <class T> DynamicsDataT<T>::DynamicsDataT(const Model& model) {
     mass[i] = link.mass;
     first_moment[i] = link.mass * c;
     // Parallel axis: I_joint = I_com + m (|c|^2 E - c c^T).
-    inertia_joint[i] =
-        link.inertia + link.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
+    inertia_joint[i] = link.inertia + link.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() -
+                                                   c * c.transpose());
   }
   local_rotation.assign(n, Eigen::Matrix<T, 3, 3>::Identity());
   const Eigen::Matrix<T, 3, 1> zero = Eigen::Matrix<T, 3, 1>::Constant(T(0));
@@ -169,7 +176,8 @@ void check_rnea_sizes(const Model& model, const DynamicsDataT<T>& data, const Ve
     throw std::invalid_argument(std::string(who) + ": sizes q " + std::to_string(q.size()) +
                                 ", v " + std::to_string(v.size()) + ", a " +
                                 std::to_string(a.size()) + " or data do not match the model (nq " +
-                                std::to_string(model.nq) + ", nv " + std::to_string(model.nv) + ")");
+                                std::to_string(model.nq) + ", nv " + std::to_string(model.nv) +
+                                ")");
 }
 
 // Forward step of link i (its parent done): velocity, acceleration, own inertial wrench about
@@ -212,8 +220,7 @@ inline void rnea_forward_step(const Model& model, DynamicsDataT<T>& data, const 
         const V3 s(link.axis(0) * v(iv), link.axis(1) * v(iv), link.axis(2) * v(iv));
         const V3 wpl = mul3t(E, wp);
         w = wpl + s;
-        dw = mul3t(E, dwp) +
-             V3(link.axis(0) * a(iv), link.axis(1) * a(iv), link.axis(2) * a(iv)) +
+        dw = mul3t(E, dwp) + V3(link.axis(0) * a(iv), link.axis(1) * a(iv), link.axis(2) * a(iv)) +
              cross3(wpl, s);
         break;
       }
@@ -289,7 +296,8 @@ inline void rnea_backward_step(const Model& model, DynamicsDataT<T>& data, int i
 // armature (tests/test_dynamics_mujoco.cpp). Allocates nothing.
 template <class T>
 void rnea(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
-          const Eigen::Matrix<T, Eigen::Dynamic, 1>& v, const Eigen::Matrix<T, Eigen::Dynamic, 1>& a) {
+          const Eigen::Matrix<T, Eigen::Dynamic, 1>& v,
+          const Eigen::Matrix<T, Eigen::Dynamic, 1>& a) {
   detail::check_rnea_sizes(model, data, q, v, a, "rnea");
   const int n = model.size();
   // Forward pass from the root outwards, backward pass from the leaves inwards.
@@ -303,7 +311,8 @@ void rnea(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eig
 // link in its subtree, what rnea would give; the other entries are stale. For a hand that is 5
 // of 17 links, for the root all of them. Allocates nothing.
 template <class T>
-void rnea_link(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
+void rnea_link(const Model& model, DynamicsDataT<T>& data,
+               const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
                const Eigen::Matrix<T, Eigen::Dynamic, 1>& v,
                const Eigen::Matrix<T, Eigen::Dynamic, 1>& a, int link) {
   detail::check_rnea_sizes(model, data, q, v, a, "rnea_link");
@@ -315,8 +324,8 @@ void rnea_link(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T
   std::vector<char>& in_subtree = data.in_subtree;
   std::vector<char>& needed = data.needed;
   for (int i = 0; i < n; ++i) {
-    in_subtree[i] = i == link || (i > link && model.links[i].parent >= 0 &&
-                                  in_subtree[model.links[i].parent]);
+    in_subtree[i] =
+        i == link || (i > link && model.links[i].parent >= 0 && in_subtree[model.links[i].parent]);
     needed[i] = in_subtree[i];
   }
   for (int p = model.links[link].parent; p >= 0; p = model.links[p].parent) needed[p] = 1;
@@ -368,8 +377,8 @@ void finite_difference_state(const Model& model, const PoseT<T>& prev, const Pos
         for (int k = 0; k < 3; ++k) {
           q(iq + k) = cur.root_position(k);
           v(iv + k) = (next.root_position(k) - prev.root_position(k)) * inv2h;
-          a(iv + k) = (next.root_position(k) - T(2) * cur.root_position(k) + prev.root_position(k)) *
-                      invh2;
+          a(iv + k) =
+              (next.root_position(k) - T(2) * cur.root_position(k) + prev.root_position(k)) * invh2;
         }
         q(iq + 3) = rc.w();
         q(iq + 4) = rc.x();
@@ -421,6 +430,5 @@ void finite_difference_state(const Model& model, const PoseT<T>& prev, const Pos
 // fullinertia>; gravity = model.gravity; contacts off, no damping, armature or geoms), so
 // mj_inverse computes the same tau as rnea. Used by the MuJoCo tests and benchmarks.
 std::string model_to_mjcf(const Model& model);
-
 
 }  // namespace kagami

@@ -12,7 +12,8 @@
 
 namespace kagami {
 
-template <class T> struct KinematicsT {           // world frames of every link
+template <class T>
+struct KinematicsT {                               // world frames of every link
   std::vector<Eigen::Matrix<T, 3, 3>> rotation;    // R_world(link)
   std::vector<Eigen::Matrix<T, 3, 1>> joint, tip;  // p(link), p(link) + R_world(link) tip
 };
@@ -20,7 +21,8 @@ using Kinematics = KinematicsT<double>;
 
 // Rotation matrix of a quaternion that need not be unit: R(q / |q|), without a square root
 // (smooth for Jets).
-template <class T> Eigen::Matrix<T, 3, 3> rotation_of(const Eigen::Quaternion<T>& q) {
+template <class T>
+Eigen::Matrix<T, 3, 3> rotation_of(const Eigen::Quaternion<T>& q) {
   const T w = q.w(), x = q.x(), y = q.y(), z = q.z();
   const T s = T(2) / (w * w + x * x + y * y + z * z);
   const T xs = x * s, ys = y * s, zs = z * s;

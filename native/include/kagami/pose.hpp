@@ -12,7 +12,8 @@
 
 namespace kagami {
 
-template <class T> struct PoseT {
+template <class T>
+struct PoseT {
   Eigen::Matrix<T, 3, 1> root_position;
   std::vector<Eigen::Quaternion<T>> rotations;  // size = links; [0] = root world rotation,
 };                                              // others local, relative to the rest pose

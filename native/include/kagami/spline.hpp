@@ -20,10 +20,10 @@ struct SplineError : std::runtime_error {
   using runtime_error::runtime_error;
 };
 
-struct HermiteTrack {                        // one D-dimensional cubic Hermite curve over frames
-  std::vector<double> knots;                 // frames, strictly increasing
-  Eigen::MatrixXd value;                     // K x D
-  Eigen::MatrixXd tangent_in, tangent_out;   // K x D, d value / d frame on each side
+struct HermiteTrack {                       // one D-dimensional cubic Hermite curve over frames
+  std::vector<double> knots;                // frames, strictly increasing
+  Eigen::MatrixXd value;                    // K x D
+  Eigen::MatrixXd tangent_in, tangent_out;  // K x D, d value / d frame on each side
   int dim() const { return static_cast<int>(value.cols()); }
   // value (and the first / second derivatives per frame) at a frame; outside the knots the
   // curve holds its end value (Blender's constant extrapolation) with zero derivatives.
@@ -57,10 +57,10 @@ struct Keyframe {
   Pose pose;
 };
 
-struct MotionSpline {                 // what Blender shows as F-curves
-  HermiteTrack root_position;         // D = 3
-  std::vector<HermiteTrack> rotation; // per link, D = 4: quaternion components w,x,y,z,
-                                      // hemisphere-aligned key to key, normalised on evaluation
+struct MotionSpline {                  // what Blender shows as F-curves
+  HermiteTrack root_position;          // D = 3
+  std::vector<HermiteTrack> rotation;  // per link, D = 4: quaternion components w,x,y,z,
+                                       // hemisphere-aligned key to key, normalised on evaluation
   Pose evaluate(const Model&, double frame) const;
 };
 
