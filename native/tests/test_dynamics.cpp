@@ -361,3 +361,23 @@ TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
   g_counting = false;
   EXPECT_EQ(g_allocations.load(), 0);
 }
+
+TEST(FiniteDifference, ExpInvertsLogAndIsJetSafeAtZero) {
+  for (double angle : {0.0, 1e-8, 1e-4, 0.7, 3.0}) {
+    const Eigen::Vector3d r = angle * Eigen::Vector3d(0.3, -1, 0.4).normalized();
+    const Eigen::Quaterniond q = quaternion_exp(r);
+    EXPECT_NEAR(q.norm(), 1, 1e-15);
+    EXPECT_NEAR((quaternion_log(q.w(), q.x(), q.y(), q.z()) - r).norm(), 0, 1e-14) << angle;
+    if (angle > 0)
+      EXPECT_NEAR(q.angularDistance(Eigen::Quaterniond(Eigen::AngleAxisd(angle, r / angle))), 0,
+                  1e-7);
+  }
+  using J = ceres::Jet<double, 3>;
+  const Eigen::Matrix<J, 3, 1> zero(J(0, 0), J(0, 1), J(0, 2));
+  const Eigen::Quaternion<J> q = quaternion_exp(zero);
+  EXPECT_EQ(q.w().a, 1.0);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(q.w().v[k], 0.0);
+    EXPECT_NEAR(q.vec()(k).v[k], 0.5, 1e-15);  // d exp / d r at 0 = (0, I / 2)
+  }
+}

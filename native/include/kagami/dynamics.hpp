@@ -127,6 +127,27 @@ Eigen::Matrix<T, 3, 1> quaternion_log(T w, T x, T y, T z) {
   return Eigen::Matrix<T, 3, 1>(factor * x, factor * y, factor * z);
 }
 
+// Exp map, the inverse of quaternion_log: the unit quaternion of the rotation vector r
+// (angle |r| about r / |r|). A series below |r| = 1e-6 keeps Jet derivatives finite at zero.
+template <class T>
+Eigen::Quaternion<T> quaternion_exp(const Eigen::Matrix<T, 3, 1>& r) {
+  using std::cos;
+  using std::sin;
+  using std::sqrt;
+  const T t2 = r(0) * r(0) + r(1) * r(1) + r(2) * r(2);
+  T w, k;  // q = (w, k r)
+  if (t2 < T(1e-12)) {
+    // cos(t/2) = 1 - t^2/8 + ..., sin(t/2)/t = 1/2 - t^2/48 + ...
+    w = T(1) - t2 / T(8);
+    k = T(0.5) - t2 / T(48);
+  } else {
+    const T t = sqrt(t2);
+    w = cos(t / T(2));
+    k = sin(t / T(2)) / t;
+  }
+  return Eigen::Quaternion<T>(w, k * r(0), k * r(1), k * r(2));
+}
+
 // log(conj(a) * b): the rotation from a to b expressed in a's frame (= in b's frame).
 template <class T>
 Eigen::Matrix<T, 3, 1> relative_rotation_log(const Eigen::Quaternion<T>& a,
