@@ -3,6 +3,8 @@
 
 #include <sys/stat.h>
 
+#include <cstdlib>
+
 #include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -48,6 +50,20 @@ int sequence_start(const std::string& pattern, int first_frame) {
     if (file_exists(sequence_file(pattern, n))) return n;
   }
   return -1;
+}
+
+// Video backends print their own diagnostics (FFmpeg's "moov atom not found", GStreamer
+// warnings) on stderr; the solver reports one clear line instead. The user's own setting of
+// OPENCV_FFMPEG_LOGLEVEL wins.
+cv::VideoCapture open_video(const std::string& path) {
+  static const bool quiet = [] {
+    ::setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);
+    return true;
+  }();
+  (void)quiet;
+  cv::VideoCapture capture;
+  capture.open(path, cv::CAP_FFMPEG);
+  return capture;
 }
 
 cv::Mat to_grey_float(const cv::Mat& image) {
@@ -103,7 +119,7 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
     return info;
   }
   if (!file_exists(path)) throw FootageError(where + ": '" + path + "' does not exist");
-  cv::VideoCapture capture(path);
+  cv::VideoCapture capture = open_video(path);
   if (!capture.isOpened()) {
     throw FootageError(where + ": '" + path + "' is not a video OpenCV can read");
   }
@@ -166,7 +182,7 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
     return footage;
   }
 
-  cv::VideoCapture capture(path);
+  cv::VideoCapture capture = open_video(path);
   if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
   int index = 0;  // footage image index of the next decoded image
   cv::Mat image;

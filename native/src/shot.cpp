@@ -230,6 +230,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
           throw ShotError(where + ".pyramid: levels must run coarse to fine (decreasing)");
         }
       }
+    } else if (key == "min_pyramid_width") {
+      s.min_pyramid_width = integer(key, v, 16, 100000);
     } else if (key == "points_per_link") {
       s.points_per_link = integer(key, v, 4, 2000);
     } else if (key == "max_iterations") {
@@ -248,7 +250,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else {
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-                      "anchor_keys, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, points_per_link, "
+                      "anchor_keys, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, min_pyramid_width, points_per_link, "
                       "max_iterations, blur, min_facing, threads, quaternion_norm)");
     }
   }
@@ -268,6 +270,7 @@ json settings_to_json(const SolverSettings& s) {
           {"knot_spacing", s.knot_spacing},
           {"sweeps", s.sweeps},
           {"pyramid", s.pyramid},
+          {"min_pyramid_width", s.min_pyramid_width},
           {"points_per_link", s.points_per_link},
           {"max_iterations", s.max_iterations},
           {"blur", s.blur},

@@ -177,8 +177,6 @@ class MotionSolver {
  public:
   MotionSolver(const Shot& shot, const SolverSettings& settings, const SolveOptions& options)
       : shot_(shot), model_(shot.body), s_(settings), opt_(options) {
-    model_no_gravity_ = model_;
-    model_no_gravity_.gravity.setZero();
     begin_ = shot.frame_begin;
     end_ = shot.frame_end;
     for (const Keyframe& k : shot.keyframes) key_frames_.push_back(k.frame);
@@ -200,13 +198,21 @@ class MotionSolver {
       forward_kinematics(model_, spline_.pose(model_, f), initial_kin_[f - begin_]);
     }
     points_ = link_surface_points(model_, s_.points_per_link);
+    for (int l = 0; l < model_.size(); ++l) torque_scales_.push_back(torque_scale(model_, l));
+    build_torque_models();
     levels_.assign(model_.max_level() + 1, {});
     for (int l = 0; l < model_.size(); ++l) {
       if (model_.links[l].joint != JointType::Fixed) levels_[model_.links[l].level].push_back(l);
     }
 
+    // Pyramid levels, none coarser than min_pyramid_width.
+    pyramid_.clear();
+    for (int level : s_.pyramid) {
+      while (level > 0 && (shot_.camera.width >> level) < s_.min_pyramid_width) --level;
+      if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
+    }
     // Footage.
-    const int max_pyramid = *std::max_element(s_.pyramid.begin(), s_.pyramid.end());
+    const int max_pyramid = pyramid_.front();
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ = read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid,
@@ -216,7 +222,7 @@ class MotionSolver {
     const double footage_seconds = seconds_since(t_footage);
 
     total_units_ = 0;
-    for (size_t p = 0; p < s_.pyramid.size(); ++p) {
+    for (size_t p = 0; p < pyramid_.size(); ++p) {
       for (int sw = 0; sw < s_.sweeps; ++sw) {
         for (const auto& level : levels_) {
           if (!level.empty()) total_units_ += s_.max_iterations + 1;
@@ -225,7 +231,7 @@ class MotionSolver {
     }
     json level_reports = json::array();
     int iterations = 0;
-    for (int pyramid : s_.pyramid) {
+    for (int pyramid : pyramid_) {
       prepare_images(pyramid);
       for (int sweep = 0; sweep < s_.sweeps; ++sweep) {
         for (int r = 0; r < static_cast<int>(levels_.size()); ++r) {
@@ -257,6 +263,7 @@ class MotionSolver {
                      {"iterations", iterations},
                      {"settings", settings_to_json(s_)},
                      {"knots", spline_.knot_count()},
+                     {"pyramid_levels", pyramid_},
                      {"levels", level_reports}};
     return motion;
   }
@@ -331,6 +338,43 @@ class MotionSolver {
   }
 
   const ImageSampler& image(int f) const { return *images_[f - begin_]; }
+
+  // A link's joint torque depends only on its ancestors' and its subtree's motion: per link, the
+  // body reduced to those links (the root keeps the whole body, without gravity: its wrench is
+  // penalised for the effort of the motion, not for carrying the body's weight).
+  struct TorqueModel {
+    Model model;
+    std::vector<int> links;  // original index of each reduced link
+    int link = 0;            // the link itself in the reduced model
+  };
+  void build_torque_models() {
+    torque_models_.clear();
+    for (int l = 0; l < model_.size(); ++l) {
+      TorqueModel tm;
+      std::vector<int> index(model_.size(), -1);
+      for (int i = 0; i < model_.size(); ++i) {
+        bool keep = model_.links[l].parent < 0;
+        for (int a = l; a >= 0 && !keep; a = model_.links[a].parent) keep = a == i;  // ancestor
+        for (int a = i; a >= 0 && !keep; a = model_.links[a].parent) keep = a == l;  // subtree
+        if (!keep) continue;
+        Link link = model_.links[i];
+        link.parent = link.parent < 0 ? -1 : index[link.parent];
+        index[i] = static_cast<int>(tm.links.size());
+        tm.links.push_back(i);
+        tm.model.links.push_back(link);
+      }
+      tm.model.gravity = model_.links[l].parent < 0 ? Eigen::Vector3d::Zero() : model_.gravity;
+      finalize_model(tm.model);
+      tm.link = index[l];
+      torque_models_.push_back(std::move(tm));
+    }
+  }
+  Pose reduced_pose(const TorqueModel& tm, const Pose& pose) const {
+    Pose p;
+    p.root_position = pose.root_position;
+    for (int i : tm.links) p.rotations.push_back(pose.rotations[i]);
+    return p;
+  }
 
   // Points carried by link l at this level, each as (owner link, point index): its own and
   // (subtree_points) its descendants', these thinned evenly to at most carried_points.
@@ -506,10 +550,15 @@ class MotionSolver {
       if (s_.alpha > 0) {
         for (int f = begin_ + 1; f < end_; ++f) {
           auto* fn = new LinkTorqueCost;
-          fn->model = root ? &model_no_gravity_ : &model_;
-          fn->link = l;
+          const TorqueModel& tm = torque_models_[l];
+          fn->model = &tm.model;
+          fn->link = tm.link;
           fn->H = 1.0 / shot_.fps;
-          fn->weight = std::sqrt(s_.alpha);
+          for (int k = 0; k < 6; ++k) {
+            const bool force = root && k < 3;
+            fn->weight[k] = std::sqrt(s_.alpha) / (force ? torque_scales_[l].force
+                                                         : torque_scales_[l].torque);
+          }
           std::vector<double*> blocks;
           std::vector<int> sizes;
           auto index_of = [&](double* p, int size) {
@@ -521,7 +570,7 @@ class MotionSolver {
           };
           for (int i = 0; i < 3; ++i) {
             const int fi = f - 1 + i;
-            fn->poses[i] = views_[fi - begin_].pose;
+            fn->poses[i] = reduced_pose(tm, views_[fi - begin_].pose);
             const int k = spline_.segment(fi);
             TrackAt& ra = fn->rotation[i];
             ra.t0 = spline_.knots[k];
@@ -691,7 +740,6 @@ class MotionSolver {
 
   const Shot& shot_;
   const Model& model_;
-  Model model_no_gravity_;
   SolverSettings s_;
   SolveOptions opt_;
   int begin_ = 0, end_ = 0;
@@ -703,6 +751,9 @@ class MotionSolver {
   Camera camera_;
   std::vector<std::unique_ptr<ImageSampler>> images_;
   std::vector<FrameView> views_;
+  std::vector<TorqueScale> torque_scales_;
+  std::vector<TorqueModel> torque_models_;
+  std::vector<int> pyramid_;  // the levels fitted, coarse to fine
   std::vector<Kinematics> initial_kin_;  // the keyframe spline's, for the depth prior
   int total_units_ = 1, done_units_ = 0;
 };

@@ -48,14 +48,23 @@ inline Pose synthetic_pose(const Model& model, int frame, double period = 40.0) 
   return pose;
 }
 
-inline Camera synthetic_camera(int width, int height) {
+// A camera 5 m away at hip height looking at the origin; azimuth 0 sees the body's front (from
+// -Y), 90 degrees its left side (from +X).
+inline Camera synthetic_camera(int width, int height, double azimuth_deg = 50) {
   Camera c;
   c.width = width;
   c.height = height;
   c.fx = c.fy = 1.25 * width;
   c.cx = (width - 1) / 2.0;
   c.cy = (height - 1) / 2.0;
-  c.world_to_camera << 1, 0, 0, 0, 0, 0, -1, 0.95, 0, 1, 0, 5, 0, 0, 0, 1;
+  const double a = azimuth_deg * M_PI / 180;
+  const Eigen::Vector3d x(std::cos(a), std::sin(a), 0), y(0, 0, -1), z(-std::sin(a), std::cos(a), 0);
+  const Eigen::Vector3d centre(5 * std::sin(a), -5 * std::cos(a), 0.95);
+  c.world_to_camera.setIdentity();
+  c.world_to_camera.row(0).head<3>() = x;
+  c.world_to_camera.row(1).head<3>() = y;
+  c.world_to_camera.row(2).head<3>() = z;
+  c.world_to_camera.topRightCorner<3, 1>() = -(c.world_to_camera.topLeftCorner<3, 3>() * centre);
   return c;
 }
 

@@ -24,10 +24,11 @@ struct ShotError : std::runtime_error {
 struct SolverSettings {
   std::string mode = "default";
   TangentRule tangents = TangentRule::CatmullRom;  // initial spline tangents ("catmull_rom"/"paper")
-  double alpha = 1e-5;          // torque term weight (eq. 16), per (N m)^2
+  double alpha = 1e-3;          // torque term weight (eq. 16); torques are divided by their
+                                // link's scale (subtree weight x reach), see torque_scale
   double beta = 1.0;            // frame-to-frame photometric term weight (eq. 16)
   double anchor = 1.0;          // weight of the term tying appearance to the nearest keyframe image
-  double depth_prior = 10.0;    // weight per m^2 keeping camera depths at the keyframe spline's
+  double depth_prior = 0.0;    // weight per m^2 keeping camera depths at the keyframe spline's
   int anchor_keys = 1;          // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;     // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;   // a level's problem also sees its descendants' points (carried
@@ -36,6 +37,7 @@ struct SolverSettings {
   int knot_spacing = 5;         // extra free knots every this many frames between keys; 0 = none
   int sweeps = 2;               // level-by-level passes (visibility recomputed before each)
   std::vector<int> pyramid = {2, 1};  // image pyramid levels to fit on, coarse to fine (0 = full)
+  int min_pyramid_width = 160;  // coarser pyramid levels than this many pixels wide are not used
   int points_per_link = 32;     // surface sample points per link cylinder
   int max_iterations = 12;      // Levenberg-Marquardt iterations per level, sweep and pyramid level
   double blur = 1.0;            // Gaussian blur (pixels of the pyramid level) before sampling

@@ -28,7 +28,7 @@ struct LinkTorqueCost {
   const Model* model;
   int link;
   double H;       // frame interval (s)
-  double weight;  // sqrt(alpha)
+  double weight[6];  // per residual: sqrt(alpha) / the torque scale of this link (torque_scale)
   Pose poses[3];
   TrackAt rotation[3], position[3];
 
@@ -72,9 +72,18 @@ struct LinkTorqueCost {
     rnea(*model, data, q, v, a);
     const int iv = model->links[link].idx_v;
     const int n = residual_count();
-    for (int k = 0; k < n; ++k) residuals[k] = T(weight) * data.tau(iv + k);
+    for (int k = 0; k < n; ++k) residuals[k] = T(weight[k]) * data.tau(iv + k);
     return true;
   }
 };
+
+// The size of `link`'s joint torques when it holds its subtree out horizontally: subtree mass x
+// g x the subtree's reach from the joint (rest pose), so that every level's torques weigh alike.
+// For the root (floating base), force_scale is the body's weight (its moment uses the torque
+// scale).
+struct TorqueScale {
+  double torque = 1, force = 1;
+};
+TorqueScale torque_scale(const Model& model, int link);
 
 }  // namespace kagami

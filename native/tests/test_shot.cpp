@@ -1,0 +1,201 @@
+// Shot loading: every bad-shot case gives one clear line naming the file and the field, from
+// load_shot and from kagami-solve (non-zero exit); a good shot loads with its settings.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "kagami/motion.hpp"
+#include "kagami/shot.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+const std::string kTiny = std::string(KAGAMI_SOURCE_DIR) + "/samples/tiny";
+
+class ShotFileTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("kagami-test-shot-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+    base_ = kagami::read_json_file(kTiny + "/shot.json");
+    base_["footage"] = kTiny + "/footage.mp4";
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string write(const json& shot, const std::string& name = "shot.json") {
+    const std::string path = (dir_ / name).string();
+    std::ofstream(path) << shot.dump(1);
+    return path;
+  }
+  std::string write_text(const std::string& text) {
+    const std::string path = (dir_ / "shot.json").string();
+    std::ofstream(path) << text;
+    return path;
+  }
+  // The load_shot message (empty when the shot loads).
+  static std::string load_error(const std::string& path) {
+    try {
+      kagami::load_shot(path);
+    } catch (const kagami::ShotError& e) {
+      return e.what();
+    }
+    return "";
+  }
+  // Runs kagami-solve; returns its exit status and fills its stderr.
+  int run_cli(const std::string& shot, std::string* err) const {
+    const std::string err_path = (dir_ / "stderr.txt").string();
+    const std::string cmd = std::string(KAGAMI_BUILD_DIR) + "/kagami-solve '" + shot + "' -o '" +
+                            (dir_ / "motion.json").string() + "' --interpolate-only 2> '" +
+                            err_path + "'";
+    const int status = std::system(cmd.c_str());
+    std::ifstream in(err_path);
+    std::stringstream s;
+    s << in.rdbuf();
+    *err = s.str();
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  // Both ways: load_shot's message and the CLI's single stderr line hold every `needle`.
+  void expect_rejected(const std::string& path, const std::vector<std::string>& needles) {
+    const std::string message = load_error(path);
+    ASSERT_FALSE(message.empty()) << "the bad shot loaded: " << path;
+    EXPECT_NE(message.find(path), std::string::npos) << message;
+    for (const auto& n : needles) EXPECT_NE(message.find(n), std::string::npos) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    std::string err;
+    EXPECT_NE(run_cli(path, &err), 0);
+    EXPECT_EQ(err, message + "\n");
+    EXPECT_FALSE(fs::exists(dir_ / "motion.json"));
+  }
+
+  fs::path dir_;
+  json base_;
+};
+
+TEST_F(ShotFileTest, TheTinySampleLoads) {
+  const kagami::Shot shot = kagami::load_shot(write(base_));
+  EXPECT_EQ(shot.frame_begin, 1);
+  EXPECT_EQ(shot.frame_end, 24);
+  EXPECT_EQ(shot.keyframes.size(), 4u);
+  EXPECT_EQ(shot.body.size(), 17);
+  EXPECT_EQ(shot.settings.mode, "default");
+  std::string err;
+  EXPECT_EQ(run_cli(write(base_), &err), 0) << err;
+  EXPECT_TRUE(fs::exists(dir_ / "motion.json"));
+}
+
+TEST_F(ShotFileTest, MissingFootage) {
+  base_["footage"] = "no_such_video.mp4";
+  expect_rejected(write(base_), {"footage", "no_such_video.mp4", "does not exist"});
+}
+
+TEST_F(ShotFileTest, UnreadableFootage) {
+  std::ofstream((dir_ / "broken.mp4").string()) << "this is not a video";
+  base_["footage"] = "broken.mp4";
+  expect_rejected(write(base_), {"footage", "broken.mp4", "not a video"});
+}
+
+TEST_F(ShotFileTest, MissingImageSequence) {
+  base_["footage"] = "frames/%04d.png";
+  expect_rejected(write(base_), {"footage", "no image of the sequence"});
+}
+
+TEST_F(ShotFileTest, FrameRangePastTheFootage) {
+  base_["frames"] = {1, 400};
+  expect_rejected(write(base_), {"frames", "runs past the footage", "[1, 24]"});
+}
+
+TEST_F(ShotFileTest, FrameRangeBeforeTheFootage) {
+  base_["first_frame"] = 5;
+  expect_rejected(write(base_), {"frames", "before the footage's first frame 5"});
+}
+
+TEST_F(ShotFileTest, KeyframeOutsideTheRange) {
+  base_["frames"] = {1, 20};
+  expect_rejected(write(base_), {"keyframes[3].frame", "24 is outside frames [1, 20]"});
+}
+
+TEST_F(ShotFileTest, KeyframeNamingAnUnknownLink) {
+  base_["keyframes"][1]["rotations"]["tail"] = {1, 0, 0, 0};
+  expect_rejected(write(base_), {"keyframes[1].rotations.tail", "names no link"});
+}
+
+TEST_F(ShotFileTest, NonUnitQuaternion) {
+  base_["keyframes"][2]["rotations"]["shin_l"] = {1, 0.5, 0, 0};
+  expect_rejected(write(base_), {"keyframes[2].rotations.shin_l", "unit length"});
+}
+
+TEST_F(ShotFileTest, NaNQuaternion) {
+  // Python's json.dump writes NaN as a bare word.
+  base_["keyframes"][0]["root_rotation"] = {12345.5, 0, 0, 0};
+  std::string text = base_.dump(1);
+  const size_t at = text.find("12345.5");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 7, "NaN");
+  expect_rejected(write_text(text), {"keyframes[0].root_rotation[0]", "NaN"});
+}
+
+TEST_F(ShotFileTest, FewerThanTwoKeyframes) {
+  base_["keyframes"] = json::array({base_["keyframes"][0]});
+  expect_rejected(write(base_), {"keyframes", "at least two keyframes"});
+}
+
+TEST_F(ShotFileTest, NonPositiveFocalLength) {
+  base_["camera"]["fx"] = 0;
+  expect_rejected(write(base_), {"camera.fx", "focal length must be positive"});
+}
+
+TEST_F(ShotFileTest, BodyEntirelyBehindTheCamera) {
+  // Turn the camera round: it now looks away from the person.
+  auto& m = base_["camera"]["world_to_camera"];
+  for (int r = 0; r < 3; r += 2) {
+    for (int c = 0; c < 4; ++c) m[r][c] = -m[r][c].get<double>();
+  }
+  expect_rejected(write(base_), {"keyframes[0]", "entirely behind the camera"});
+}
+
+TEST_F(ShotFileTest, UnknownSolverKey) {
+  base_["solver"] = {{"alpah", 1e-6}};
+  expect_rejected(write(base_), {"solver.alpah", "unknown setting"});
+}
+
+TEST_F(ShotFileTest, BadSolverValue) {
+  base_["solver"] = {{"sweeps", 0}};
+  expect_rejected(write(base_), {"solver.sweeps", "whole number in [1, 20]"});
+}
+
+TEST_F(ShotFileTest, NotJson) {
+  expect_rejected(write_text("{\"format\": \"kagami-shot/1\", "), {"not valid JSON"});
+}
+
+TEST_F(ShotFileTest, WrongFormat) {
+  base_["format"] = "kagami-shot/2";
+  expect_rejected(write(base_), {"format", "kagami-shot/1"});
+}
+
+TEST(SolverSettings, ModesAndOverrides) {
+  const kagami::SolverSettings paper = kagami::settings_for_mode("paper");
+  EXPECT_EQ(paper.knot_spacing, 0);
+  EXPECT_EQ(paper.anchor, 0);
+  EXPECT_EQ(paper.sweeps, 1);
+  EXPECT_EQ(paper.tangents, kagami::TangentRule::Paper);
+  kagami::SolverSettings s = paper;
+  kagami::apply_solver_block(s, {{"alpha", 2e-6}, {"pyramid", {2, 1}}}, "solver");
+  EXPECT_DOUBLE_EQ(s.alpha, 2e-6);
+  EXPECT_EQ(s.pyramid, (std::vector<int>{2, 1}));
+  EXPECT_EQ(s.mode, "paper");
+  EXPECT_THROW(kagami::apply_solver_block(s, {{"pyramid", {1, 2}}}, "solver"), kagami::ShotError);
+  EXPECT_THROW(kagami::settings_for_mode("fast"), kagami::ShotError);
+  // Every key settings_to_json writes is one apply_solver_block accepts.
+  kagami::SolverSettings round = kagami::settings_for_mode("default");
+  EXPECT_NO_THROW(kagami::apply_solver_block(round, kagami::settings_to_json(paper), "solver"));
+  EXPECT_EQ(kagami::settings_to_json(round), kagami::settings_to_json(paper));
+}
+
+}  // namespace

@@ -1,0 +1,145 @@
+// The motion solver on rendered clips with known truth: it must beat the keyframe spline by a
+// margin, keep the artist's keyframes exactly, report its work, and stop promptly on cancel.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <set>
+
+#include "kagami/footage.hpp"
+#include "kagami/metrics.hpp"
+#include "kagami/motion.hpp"
+#include "kagami/shot.hpp"
+#include "kagami/solver.hpp"
+#include "solver_synthetic.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kTiny = std::string(KAGAMI_SOURCE_DIR) + "/samples/tiny";
+
+std::set<int> key_frames(const kagami::Shot& shot) {
+  std::set<int> keys;
+  for (const auto& k : shot.keyframes) keys.insert(k.frame);
+  return keys;
+}
+
+double mpjpe(const kagami::Shot& shot, const kagami::Motion& truth, const kagami::Motion& m) {
+  return kagami::score_motion(shot.body, shot.camera, key_frames(shot), truth, m).mpjpe_mm;
+}
+
+struct Solved {
+  kagami::Motion baseline, solved;
+  double baseline_mm, solved_mm;
+};
+
+Solved solve_both(const kagami::Shot& shot, const kagami::Motion& truth,
+                  const std::string& mode) {
+  Solved s;
+  kagami::SolveOptions interpolate;
+  interpolate.interpolate_only = true;
+  const kagami::SolverSettings settings = kagami::resolve_settings(shot, mode);
+  s.baseline = kagami::solve_motion(shot, settings, interpolate);
+  s.solved = kagami::solve_motion(shot, settings, kagami::SolveOptions());
+  s.baseline_mm = mpjpe(shot, truth, s.baseline);
+  s.solved_mm = mpjpe(shot, truth, s.solved);
+  return s;
+}
+
+TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  const Solved s = solve_both(shot, truth, "default");
+  std::printf("tiny: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm, s.solved_mm,
+              s.solved.report["seconds"].get<double>());
+  EXPECT_LT(s.solved_mm, 0.92 * s.baseline_mm);
+
+  // Every frame is there; keyframes are exactly the artist's.
+  ASSERT_EQ(s.solved.frames.size(), 24u);
+  for (const auto& key : shot.keyframes) {
+    const kagami::MotionFrame* f = s.solved.find(key.frame);
+    ASSERT_NE(f, nullptr);
+    EXPECT_LT((f->pose.root_position - key.pose.root_position).norm(), 1e-9) << key.frame;
+    for (int l = 0; l < shot.body.size(); ++l) {
+      EXPECT_GT(std::abs(f->pose.rotations[l].dot(key.pose.rotations[l])), 1 - 1e-9)
+          << key.frame << " " << shot.body.links[l].name;
+    }
+  }
+  // The optimised spline is the motion: its knots include the keyframes, and it evaluates to
+  // the frames written.
+  ASSERT_TRUE(s.solved.spline.has_value());
+  const auto& knots = s.solved.spline->root_position.knots;
+  for (const auto& key : shot.keyframes) {
+    EXPECT_NE(std::find(knots.begin(), knots.end(), double(key.frame)), knots.end());
+  }
+  const kagami::Pose p12 = s.solved.spline->evaluate(shot.body, 12);
+  EXPECT_LT((p12.root_position - s.solved.find(12)->pose.root_position).norm(), 1e-9);
+  // Per-frame photometric error and the report.
+  for (const auto& f : s.solved.frames) {
+    EXPECT_TRUE(std::isfinite(f.error)) << f.frame;
+    EXPECT_GE(f.error, 0);
+    EXPECT_LT(f.error, 0.5);
+  }
+  const auto& report = s.solved.report;
+  EXPECT_GT(report["iterations"].get<int>(), 0);
+  ASSERT_FALSE(report["levels"].empty());
+  for (const auto& level : report["levels"]) {
+    EXPECT_TRUE(level["initial"].contains("photometric"));
+    EXPECT_TRUE(level["final"].contains("torque"));
+    EXPECT_LE(level["final"]["total"].get<double>(), level["initial"]["total"].get<double>() + 1e-12);
+  }
+}
+
+TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
+  // Cylinders with texture rendered from a known walk-like motion, keys every 10 frames.
+  const fs::path dir = fs::temp_directory_path() / ("kagami-test-solver-" + std::to_string(::getpid()));
+  const std::string path = kagami::testing::write_synthetic_clip(dir.string(), 31, 160, 120, 10);
+  const kagami::Shot shot = kagami::load_shot(path);
+  const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
+  const Solved paper = solve_both(shot, truth, "paper");
+  std::printf("synthetic paper: baseline %.2f mm, solved %.2f mm\n", paper.baseline_mm,
+              paper.solved_mm);
+  EXPECT_LT(paper.solved_mm, 0.95 * paper.baseline_mm);
+  fs::remove_all(dir);
+}
+
+TEST(Solver, CancelStopsWithinASecond) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  kagami::SolverSettings settings = kagami::resolve_settings(shot, "default");
+  settings.sweeps = 5;
+  settings.max_iterations = 100;
+  std::atomic<bool> cancel{false};
+  kagami::SolveOptions options;
+  options.cancel = &cancel;
+  std::chrono::steady_clock::time_point asked;
+  int calls = 0;
+  options.progress = [&](const kagami::SolveProgress& p) {
+    if (p.stage == "solve" && ++calls == 5) {
+      asked = std::chrono::steady_clock::now();
+      cancel = true;
+    }
+  };
+  EXPECT_THROW(kagami::solve_motion(shot, settings, options), kagami::Cancelled);
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
+  EXPECT_GE(calls, 5);
+  EXPECT_LT(took, 1.0);
+}
+
+TEST(Solver, InterpolateOnlyIsTheKeyframeSpline) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  kagami::SolveOptions options;
+  options.interpolate_only = true;
+  const kagami::SolverSettings settings = kagami::resolve_settings(shot, "");
+  const kagami::Motion m = kagami::solve_motion(shot, settings, options);
+  const kagami::MotionSpline spline =
+      kagami::make_keyframe_spline(shot.body, shot.keyframes, settings.tangents);
+  ASSERT_EQ(m.frames.size(), 24u);
+  for (const auto& f : m.frames) {
+    const kagami::Pose p = spline.evaluate(shot.body, f.frame);
+    EXPECT_LT((p.root_position - f.pose.root_position).norm(), 1e-12);
+  }
+}
+
+}  // namespace
