@@ -346,7 +346,7 @@ def add_occluder(scene, kind, camera_eye, target, frames, seed):
     dist = np.linalg.norm(view)
     view /= dist
     side = np.cross(view, [0.0, 0.0, 1.0])
-    depth = dist * (0.45 if kind == "pole" else 0.6)
+    depth = dist * (0.45 if kind == "pole" else 0.7)
     half = depth * 0.6  # about the half-width of the view at that depth
     base = eye + view * depth
     base[2] = 0.0
@@ -357,14 +357,23 @@ def add_occluder(scene, kind, camera_eye, target, frames, seed):
     else:
         parts = []
         mat_body = materials.plain_material("kagami_passerby", tuple(rng.uniform(0.1, 0.8, 3)) + (1,), "checker", 12.0, seed)
+        mat_legs = materials.plain_material("kagami_passerby_legs", tuple(rng.uniform(0.05, 0.4, 3)) + (1,), "noise", 20.0, seed)
         mat_skin = materials.plain_material("kagami_passerby_skin", (0.7, 0.5, 0.4, 1), "noise", 30.0, seed)
-        for loc, radius, length, mat in (((0, 0, 1.25), 0.18, 0.6, mat_body), ((0.1, 0, 0.45), 0.08, 0.9, mat_body),
-                                          ((-0.1, 0, 0.45), 0.08, 0.9, mat_body)):
+        # A stylised pedestrian, 1.75 m: flattened torso, arms, legs, neck and head.
+        for loc, radius, length, scale_y, mat in (
+            ((0, 0, 1.21), 0.17, 0.56, 0.6, mat_body),
+            ((0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body), ((-0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body),
+            ((0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs), ((-0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs),
+            ((0, 0, 1.53), 0.05, 0.12, 1.0, mat_skin),
+        ):
             bpy.ops.mesh.primitive_cylinder_add(radius=radius, depth=length, location=loc)
-            parts.append(bpy.context.object)
-            parts[-1].data.materials.append(mat)
-        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.12, location=(0, 0, 1.7))
+            part = bpy.context.object
+            part.scale = (1.0, scale_y, 1.0)
+            part.data.materials.append(mat)
+            parts.append(part)
+        bpy.ops.mesh.primitive_uv_sphere_add(radius=0.11, location=(0, 0, 1.66))
         parts.append(bpy.context.object)
+        parts[-1].scale = (0.85, 1.0, 1.1)
         parts[-1].data.materials.append(mat_skin)
         occ = bpy.data.objects.new("kagami_passerby", None)
         scene.collection.objects.link(occ)
