@@ -3,6 +3,8 @@
 // Templated on the scalar (double, ceres::Jet); rnea allocates nothing per call.
 #pragma once
 
+#include <ceres/jet.h>
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cmath>
@@ -98,6 +100,75 @@ inline void axis_angle_matrix(const Eigen::Vector3d& u, const T& angle, Eigen::M
 template <class T>
 inline Eigen::Matrix<T, 3, 3> quaternion_matrix(const T& w, const T& x, const T& y, const T& z) {
   return rotation_of(Eigen::Quaternion<T>(w, x, y, z));
+}
+
+// The same products fused for ceres::Jet: one pass over the derivative parts per output instead
+// of one per multiply and add (about 3x fewer memory passes on Jet<double, 16>).
+template <int N>
+using JetN = ceres::Jet<double, N>;
+template <int N>
+using JetV3 = Eigen::Matrix<JetN<N>, 3, 1>;
+
+template <int N>
+inline JetV3<N> mul3t(const Eigen::Matrix<JetN<N>, 3, 3>& m, const JetV3<N>& v) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    const JetN<N>&m0 = m(0, j), &m1 = m(1, j), &m2 = m(2, j);
+    r(j).a = m0.a * v(0).a + m1.a * v(1).a + m2.a * v(2).a;
+    r(j).v = m0.a * v(0).v + v(0).a * m0.v + m1.a * v(1).v + v(1).a * m1.v + m2.a * v(2).v +
+             v(2).a * m2.v;
+  }
+  return r;
+}
+template <int N>
+inline JetV3<N> mul3(const Eigen::Matrix<JetN<N>, 3, 3>& m, const JetV3<N>& v) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    const JetN<N>&m0 = m(j, 0), &m1 = m(j, 1), &m2 = m(j, 2);
+    r(j).a = m0.a * v(0).a + m1.a * v(1).a + m2.a * v(2).a;
+    r(j).v = m0.a * v(0).v + v(0).a * m0.v + m1.a * v(1).v + v(1).a * m1.v + m2.a * v(2).v +
+             v(2).a * m2.v;
+  }
+  return r;
+}
+template <int N>
+inline JetV3<N> mul_c(const Eigen::Matrix3d& m, const JetV3<N>& v) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    r(j).a = m(j, 0) * v(0).a + m(j, 1) * v(1).a + m(j, 2) * v(2).a;
+    r(j).v = m(j, 0) * v(0).v + m(j, 1) * v(1).v + m(j, 2) * v(2).v;
+  }
+  return r;
+}
+template <int N>
+inline JetV3<N> cross3(const JetV3<N>& a, const JetV3<N>& b) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    const int k = (j + 1) % 3, l = (j + 2) % 3;  // r_j = a_k b_l - a_l b_k
+    r(j).a = a(k).a * b(l).a - a(l).a * b(k).a;
+    r(j).v = a(k).a * b(l).v + b(l).a * a(k).v - a(l).a * b(k).v - b(k).a * a(l).v;
+  }
+  return r;
+}
+template <int N>
+inline JetV3<N> cross_vc(const JetV3<N>& a, const Eigen::Vector3d& b) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    const int k = (j + 1) % 3, l = (j + 2) % 3;
+    r(j).a = a(k).a * b(l) - a(l).a * b(k);
+    r(j).v = b(l) * a(k).v - b(k) * a(l).v;
+  }
+  return r;
+}
+template <int N>
+inline JetV3<N> cross_cv(const Eigen::Vector3d& a, const JetV3<N>& b) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    const int k = (j + 1) % 3, l = (j + 2) % 3;
+    r(j).a = a(k) * b(l).a - a(l) * b(k).a;
+    r(j).v = a(k) * b(l).v - a(l) * b(k).v;
+  }
+  return r;
 }
 
 }  // namespace detail
