@@ -269,6 +269,39 @@ def test_render_truth_round_trip_and_silhouette():
     assert inside_total / count > 0.9, f"only {inside_total}/{count} projected joints inside the silhouette"
 
 
+def test_harder_clip_options_build_what_they_say():
+    out = tempfile.mkdtemp(prefix="kagami-gt-opts-")
+    args = make_shot.parse_args([
+        "--bvh", BVH, "--out", out, "--frames", "640", "656", "--step", "4", "--width", "80", "--height", "60",
+        "--samples", "1", "--png-only", "--occluder", "pole", "--background", "clutter", "--light-change",
+        "--clothes", "paint", "--camera-azimuth", "90", "--camera-height", "2.0", "--assets", ASSETS,
+    ])
+    shot, truth = make_shot.make_shot(args)
+    scene = bpy.context.scene
+    cam = shot["camera"]
+    m = np.asarray(cam["world_to_camera"])
+    eye = -m[:3, :3].T @ m[:3, 3]
+    assert abs(eye[2] - 2.0) < 1e-4
+    # azimuth 90: the camera is on the +X side (the body's left) of the motion
+    assert eye[0] > 1.0
+    assert len([o for o in scene.objects if o.name.startswith("kagami_clutter_")]) > 10
+    assert "kagami_person" in scene.objects and not any(o.name.startswith("kagami_male") for o in scene.objects)
+    pole = scene.objects["kagami_occluder_pole"]
+    key = bpy.data.lights["kagami_key"]
+    scene.frame_set(1)
+    bright = key.energy
+    x_start = pose_math.project(cam, [pole.matrix_world.translation[0], pole.matrix_world.translation[1], 1.0])[0][0, 0]
+    scene.frame_set(3)  # the middle of the clip: the pole is in front of the person, the light dimmed
+    assert key.energy < 0.5 * bright
+    pole_at = np.array(pole.matrix_world.translation)
+    (u, v), depth = [a[0] for a in pose_math.project(cam, [pole_at[0], pole_at[1], 1.0])]
+    person = np.asarray(truth["frames"][2]["joints"]["pelvis"])
+    _, person_depth = pose_math.project(cam, person)
+    assert 0.0 < depth < person_depth[0] - 0.5
+    assert abs(u - (cam["width"] - 1) / 2) < 0.1 * cam["width"]
+    assert abs(x_start - u) > 0.2 * cam["width"], "the pole does not cross the view"
+
+
 def test_committed_samples_are_consistent():
     for name in ("tiny", "walk"):
         d = os.path.join(SAMPLES, name)
