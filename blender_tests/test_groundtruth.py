@@ -127,6 +127,22 @@ def test_rig_pose_round_trip_in_every_rotation_mode():
         assert err < 1e-5, f"{mode}: joints differ by {err} m"
 
 
+def test_rig_of_a_shot_body_with_a_zero_tip():
+    harness.empty_scene()
+    body = make_shot.contract_body(mh_body(), None)  # as in a shot file: no rest_root_position
+    body["links"][7]["tip"] = [0.0, 0.0, 0.0]  # hand_l: a point link still gets a bone
+    rig = rig_glue.create_rig(body)
+    rest = pose_math.rest_root_position(body)
+    assert abs(min(np.min(pose_math.world_frames(body, pose_math.identity_pose(body))[k][:, 2]) for k in (1, 2))) < 1e-9
+    assert np.allclose(rig.data.bones["pelvis"].head_local, rest, atol=1e-6)
+    assert rig.data.bones["hand_l"].length > 0.0
+    pose = random_pose(body, np.random.default_rng(4))
+    rig_glue.set_pose(rig, pose)
+    bpy.context.view_layer.update()
+    assert max_fk_difference(pose_math.forward_kinematics(body, pose), rig_glue.posed_joints(rig)) < 1e-5
+    assert json.loads(rig["kagami_body"]) == body
+
+
 def test_rig_moved_by_the_artist_is_composed_in():
     harness.empty_scene()
     body = mh_body()
