@@ -68,7 +68,10 @@ def _rig_transform(rig):
     m = np.array(rig.matrix_world)
     scale = np.linalg.norm(m[:3, :3], axis=0)
     if np.any(np.abs(scale - 1.0) > 1e-4):
-        raise ValueError(f"{rig.name}: a scaled rig ({scale.round(4).tolist()}) would change the body's lengths; apply the scale first")
+        raise ValueError(
+            f"{rig.name}: a scaled rig ({scale.round(4).tolist()}) would change the body's lengths; "
+            "apply the scale first"
+        )
     return m[:3, :3], m[:3, 3]
 
 
