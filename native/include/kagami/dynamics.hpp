@@ -80,6 +80,34 @@ inline Eigen::Matrix<T, 3, 1> mul3t(const Eigen::Matrix<T, 3, 3>& m,
                                 m(0, 2) * v(0) + m(1, 2) * v(1) + m(2, 2) * v(2));
 }
 
+// Sums of 3-vectors, and in-place accumulation (overloaded below for Jets to fuse the passes).
+template <class T>
+inline Eigen::Matrix<T, 3, 1> sum3(const Eigen::Matrix<T, 3, 1>& a, const Eigen::Matrix<T, 3, 1>& b,
+                                   const Eigen::Matrix<T, 3, 1>& c) {
+  return Eigen::Matrix<T, 3, 1>(a(0) + b(0) + c(0), a(1) + b(1) + c(1), a(2) + b(2) + c(2));
+}
+template <class T>
+inline void add_to(Eigen::Matrix<T, 3, 1>& r, const Eigen::Matrix<T, 3, 1>& a) {
+  r(0) += a(0);
+  r(1) += a(1);
+  r(2) += a(2);
+}
+template <class T>
+inline void add_to(Eigen::Matrix<T, 3, 1>& r, const Eigen::Matrix<T, 3, 1>& a,
+                   const Eigen::Matrix<T, 3, 1>& b) {
+  r(0) += a(0) + b(0);
+  r(1) += a(1) + b(1);
+  r(2) += a(2) + b(2);
+}
+// m a + b + c with a constant m.
+template <class T>
+inline Eigen::Matrix<T, 3, 1> scaled_sum3(double m, const Eigen::Matrix<T, 3, 1>& a,
+                                          const Eigen::Matrix<T, 3, 1>& b,
+                                          const Eigen::Matrix<T, 3, 1>& c) {
+  return Eigen::Matrix<T, 3, 1>(a(0) * m + b(0) + c(0), a(1) * m + b(1) + c(1),
+                                a(2) * m + b(2) + c(2));
+}
+
 // Rotation by angle about a constant unit axis (Rodrigues).
 template <class T>
 inline void axis_angle_matrix(const Eigen::Vector3d& u, const T& angle, Eigen::Matrix<T, 3, 3>& r) {
@@ -167,6 +195,39 @@ inline JetV3<N> cross_cv(const Eigen::Vector3d& a, const JetV3<N>& b) {
     const int k = (j + 1) % 3, l = (j + 2) % 3;
     r(j).a = a(k) * b(l).a - a(l) * b(k).a;
     r(j).v = a(k) * b(l).v - a(l) * b(k).v;
+  }
+  return r;
+}
+
+template <int N>
+inline JetV3<N> sum3(const JetV3<N>& a, const JetV3<N>& b, const JetV3<N>& c) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    r(j).a = a(j).a + b(j).a + c(j).a;
+    r(j).v = a(j).v + b(j).v + c(j).v;
+  }
+  return r;
+}
+template <int N>
+inline void add_to(JetV3<N>& r, const JetV3<N>& a) {
+  for (int j = 0; j < 3; ++j) {
+    r(j).a += a(j).a;
+    r(j).v += a(j).v;
+  }
+}
+template <int N>
+inline void add_to(JetV3<N>& r, const JetV3<N>& a, const JetV3<N>& b) {
+  for (int j = 0; j < 3; ++j) {
+    r(j).a += a(j).a + b(j).a;
+    r(j).v += a(j).v + b(j).v;
+  }
+}
+template <int N>
+inline JetV3<N> scaled_sum3(double m, const JetV3<N>& a, const JetV3<N>& b, const JetV3<N>& c) {
+  JetV3<N> r;
+  for (int j = 0; j < 3; ++j) {
+    r(j).a = m * a(j).a + b(j).a + c(j).a;
+    r(j).v = m * a(j).v + b(j).v + c(j).v;
   }
   return r;
 }
@@ -297,14 +358,14 @@ inline void rnea_forward_step(const Model& model, DynamicsDataT<T>& data, const 
     const V3& dwp = data.alpha[p];
     // Joint-point acceleration in the parent frame, then everything into the child frame.
     const V3 acc_parent =
-        data.accel[p] + cross_vc(dwp, link.offset) + cross3(wp, cross_vc(wp, link.offset));
+        sum3(data.accel[p], cross_vc(dwp, link.offset), cross3(wp, cross_vc(wp, link.offset)));
     switch (link.joint) {
       case JointType::Ball: {
         E = quaternion_matrix(q(iq), q(iq + 1), q(iq + 2), q(iq + 3));
         const V3 s(v(iv), v(iv + 1), v(iv + 2));
         const V3 wpl = mul3t(E, wp);
         w = wpl + s;
-        dw = mul3t(E, dwp) + V3(a(iv), a(iv + 1), a(iv + 2)) + cross3(wpl, s);
+        dw = sum3(mul3t(E, dwp), V3(a(iv), a(iv + 1), a(iv + 2)), cross3(wpl, s));
         break;
       }
       case JointType::Hinge: {
@@ -312,8 +373,9 @@ inline void rnea_forward_step(const Model& model, DynamicsDataT<T>& data, const 
         const V3 s(link.axis(0) * v(iv), link.axis(1) * v(iv), link.axis(2) * v(iv));
         const V3 wpl = mul3t(E, wp);
         w = wpl + s;
-        dw = mul3t(E, dwp) + V3(link.axis(0) * a(iv), link.axis(1) * a(iv), link.axis(2) * a(iv)) +
-             cross3(wpl, s);
+        dw = sum3(mul3t(E, dwp),
+                  V3(link.axis(0) * a(iv), link.axis(1) * a(iv), link.axis(2) * a(iv)),
+                  cross3(wpl, s));
         break;
       }
       default: {  // Fixed (a Free joint is only allowed at the root)
@@ -328,8 +390,8 @@ inline void rnea_forward_step(const Model& model, DynamicsDataT<T>& data, const 
   const Eigen::Vector3d& h = data.first_moment[i];
   const Eigen::Matrix3d& I = data.inertia_joint[i];
   const double m = data.mass[i];
-  data.force[i] = acc * m + cross_vc(dw, h) + cross3(w, cross_vc(w, h));
-  data.moment[i] = mul_c(I, dw) + cross3(w, mul_c(I, w)) + cross_cv(h, acc);
+  data.force[i] = scaled_sum3(m, acc, cross_vc(dw, h), cross3(w, cross_vc(w, h)));
+  data.moment[i] = sum3(mul_c(I, dw), cross3(w, mul_c(I, w)), cross_cv(h, acc));
 }
 
 // Backward step of link i (its children done): its joint torque from the subtree's wrench,
@@ -368,8 +430,8 @@ inline void rnea_backward_step(const Model& model, DynamicsDataT<T>& data, int i
   if (add_to_parent && link.parent >= 0) {
     const int p = link.parent;
     const V3 fp = mul3(data.local_rotation[i], f);
-    data.force[p] += fp;
-    data.moment[p] += mul3(data.local_rotation[i], nm) + cross_cv(link.offset, fp);
+    add_to(data.force[p], fp);
+    add_to(data.moment[p], mul3(data.local_rotation[i], nm), cross_cv(link.offset, fp));
   }
 }
 
