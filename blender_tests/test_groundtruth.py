@@ -241,6 +241,8 @@ def test_render_truth_round_trip_and_silhouette():
         "--assets", ASSETS,
     ])
     shot, truth = make_shot.make_shot(args)
+    names = [o.name for o in bpy.context.scene.objects]
+    assert "kagami_hair_short02" in names and "kagami_male_casualsuit02" in names, names
     with open(os.path.join(out, "shot.json")) as f:
         shot = json.load(f)
     with open(os.path.join(out, "truth.json")) as f:
@@ -290,7 +292,7 @@ def test_harder_clip_options_build_what_they_say():
     args = make_shot.parse_args([
         "--bvh", BVH, "--out", out, "--frames", "640", "656", "--step", "4", "--width", "80", "--height", "60",
         "--samples", "1", "--png-only", "--occluder", "pole", "--background", "clutter", "--light-change",
-        "--clothes", "paint", "--camera-azimuth", "90", "--camera-height", "2.0", "--assets", ASSETS,
+        "--clothes", "paint", "--hair", "paint", "--camera-azimuth", "90", "--camera-height", "2.0", "--assets", ASSETS,
     ])
     shot, truth = make_shot.make_shot(args)
     scene = bpy.context.scene
@@ -302,6 +304,7 @@ def test_harder_clip_options_build_what_they_say():
     assert eye[0] > 1.0
     assert len([o for o in scene.objects if o.name.startswith("kagami_clutter_")]) > 10
     assert "kagami_person" in scene.objects and not any(o.name.startswith("kagami_male") for o in scene.objects)
+    assert not any(o.name.startswith("kagami_hair_") for o in scene.objects)
     pole = scene.objects["kagami_occluder_pole"]
     key = bpy.data.lights["kagami_key"]
     scene.frame_set(1)
@@ -319,7 +322,7 @@ def test_harder_clip_options_build_what_they_say():
 
 
 def test_committed_samples_are_consistent():
-    for name in ("tiny", "walk"):
+    for name in ("tiny", "walk", "hard"):
         d = os.path.join(SAMPLES, name)
         assert os.path.isfile(os.path.join(d, "shot.json")), f"samples/{name} is not committed"
         assert os.path.isfile(os.path.join(d, "LICENSE.md")), f"samples/{name} has no licence notes"

@@ -41,6 +41,7 @@ from kagami.core import pose_math, retarget  # noqa: E402
 from kagami.groundtruth import makehuman, materials  # noqa: E402
 
 TRUTH_TOLERANCE_M = 1e-4  # posed rig vs contract FK
+HAIRS = ["short02", "bob02", "ponytail01", "long01"]  # --hair: <assets>/hair/<name>.mhclo (CC0)
 GARMENTS = {  # --clothes: MakeHuman garment files (CC0) in <assets>/clothes
     "casual": "male_casualsuit02",  # T-shirt and jeans
     "casual2": "female_casualsuit01",
@@ -83,6 +84,8 @@ def parse_args(argv):
     p.add_argument("--background", choices=["plate", "clutter", "none"], default="plate",
                    help="plate: floor and wall; clutter: plus random objects; none: transparent (alpha)")
     p.add_argument("--body-mesh", choices=["makehuman"], default="makehuman")
+    p.add_argument("--hair", choices=HAIRS + ["paint"], default="short02",
+                   help="MakeHuman hair-card mesh fitted to the head, or paint: hair painted on the scalp only")
     p.add_argument("--clothes", choices=sorted(GARMENTS) + ["paint"], default="casual",
                    help="MakeHuman garment fitted to the body (procedural textures), or paint: "
                    "clothes as textured regions of the skin only")
@@ -176,6 +179,15 @@ def skinned_mesh(name, vertices, faces, face_uvs, weights, rig, scene):
 
 def build_body_mesh(mh, rig, scene):
     return skinned_mesh("kagami_person", mh.vertices, mh.faces, mh.face_uvs, mh.weights, rig, scene)
+
+
+def build_hair(hair, rig, scene, seed):
+    """Hair cards fitted to the head (skinned like the body), with a strand material."""
+    obj = skinned_mesh("kagami_hair_" + hair.name, hair.vertices, hair.faces, hair.face_uvs, hair.weights, rig, scene)
+    obj.modifiers.remove(obj.modifiers["Subsurf"])
+    v = hair.vertices
+    obj.data.materials.append(materials.hair_card_material(seed, tuple(float(x) for x in (v.max(0) - v.min(0)))))
+    return obj
 
 
 def build_garment(garment, rig, scene, seed):
@@ -517,6 +529,10 @@ def make_shot(args):
         asset_dir = args.assets or makehuman.default_asset_dir()
         garment = makehuman.load_garment(os.path.join(asset_dir, "clothes", GARMENTS[args.clothes] + ".mhclo"), mh)
         mh.without_base_vertices(garment.deleted)  # the skin hidden by the garment
+    hair = None
+    if args.hair != "paint":
+        asset_dir = args.assets or makehuman.default_asset_dir()
+        hair = makehuman.load_garment(os.path.join(asset_dir, "hair", args.hair + ".mhclo"), mh)
     poses, info = retarget.retarget(bvh, body, bvh_frames, ground_frames=range(0, bvh.frame_count, 4))
     masses = native_masses(body, args.mass)
 
@@ -529,6 +545,8 @@ def make_shot(args):
     assign_clothes(person, mh, args.seed)
     if garment is not None:
         build_garment(garment, rig, scene, args.seed)
+    if hair is not None:
+        build_hair(hair, rig, scene, args.seed)
     for f, pose in zip(frames, poses):
         rig_glue.set_pose(rig, pose)
         for pb in rig.pose.bones:

@@ -225,3 +225,34 @@ def plain_material(name, colour, pattern=None, scale=4.0, seed=0):
     nt.links.new(_mix(nt, colour_out, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.8, 0.8, 0.8, 1)), 1.0,
                       "MULTIPLY"), bsdf.inputs["Base Color"])
     return m
+
+
+def hair_card_material(seed, size):
+    """Hair cards: the scalp hair's colour (same seed) in fine strands along the cards, the gaps
+    between strands see-through (cards have no texture images here)."""
+    rng = random.Random(seed)
+    body = clothing_materials(seed, size)  # same draws, so the cards match the painted scalp
+    m = body["hair"]
+    m.name = "kagami_hair_cards"
+    for name in ("shirt", "trousers", "shoes", "skin"):
+        bpy.data.materials.remove(body[name])
+    nt = m.node_tree
+    out = next(n for n in nt.nodes if n.type == "OUTPUT_MATERIAL")
+    bsdf = next(n for n in nt.nodes if n.type == "BSDF_PRINCIPLED")
+    uv = nt.nodes.new("ShaderNodeTexCoord")
+    strands = nt.nodes.new("ShaderNodeTexWave")
+    strands.wave_type = "BANDS"
+    strands.bands_direction = "X"
+    strands.inputs["Scale"].default_value = rng.uniform(6.0, 9.0)
+    strands.inputs["Distortion"].default_value = 2.0
+    strands.inputs["Detail"].default_value = 1.0
+    nt.links.new(uv.outputs["UV"], strands.inputs["Vector"])
+    alpha = _ramp(nt, strands.outputs["Fac"], 0.15, 0.35)
+    transparent = nt.nodes.new("ShaderNodeBsdfTransparent")
+    mix = nt.nodes.new("ShaderNodeMixShader")
+    nt.links.new(alpha, mix.inputs["Fac"])
+    nt.links.new(transparent.outputs["BSDF"], mix.inputs[1])
+    nt.links.new(bsdf.outputs["BSDF"], mix.inputs[2])
+    nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
+    m.blend_method = "HASHED"
+    return m
