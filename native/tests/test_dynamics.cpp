@@ -381,3 +381,19 @@ TEST(FiniteDifference, ExpInvertsLogAndIsJetSafeAtZero) {
     EXPECT_NEAR(q.vec()(k).v[k], 0.5, 1e-15);  // d exp / d r at 0 = (0, I / 2)
   }
 }
+
+TEST(Dynamics, QuaternionsNeedNotBeUnit) {
+  const Model m = default_body(1.75, 70);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n(0, 1);
+  Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
+  for (const Link& l : m.links)
+    q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
+        Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+  for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
+  DynamicsData unit(m), scaled(m);
+  rnea(m, unit, q, v, a);
+  for (const Link& l : m.links) q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) *= 1.7;
+  rnea(m, scaled, q, v, a);
+  EXPECT_LT((unit.tau - scaled.tau).cwiseAbs().maxCoeff(), 1e-11);
+}
