@@ -150,6 +150,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.tangents = TangentRule::Paper;
     s.anchor = 0;
     s.depth_prior = 0;
+    s.foreground = 0;
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
@@ -208,6 +209,12 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       if (s.knot_spacing == 1) {
         throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
       }
+    } else if (key == "foreground") {
+      s.foreground = positive(key, v, true);
+    } else if (key == "foreground_tau") {
+      s.foreground_tau = positive(key, v, false);
+    } else if (key == "foreground_blur") {
+      s.foreground_blur = positive(key, v, true);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
     } else if (key == "anchor_keys") {
@@ -250,7 +257,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else {
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-                      "anchor_keys, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, min_pyramid_width, points_per_link, "
+                      "anchor_keys, foreground, foreground_tau, foreground_blur, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, min_pyramid_width, points_per_link, "
                       "max_iterations, blur, min_facing, threads, quaternion_norm)");
     }
   }
@@ -264,6 +271,9 @@ json settings_to_json(const SolverSettings& s) {
           {"anchor", s.anchor},
           {"tukey_sigma", s.tukey_sigma},
           {"anchor_keys", s.anchor_keys},
+          {"foreground", s.foreground},
+          {"foreground_tau", s.foreground_tau},
+          {"foreground_blur", s.foreground_blur},
           {"depth_prior", s.depth_prior},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},

@@ -315,6 +315,7 @@ class MotionSolver {
   void prepare_images(int pyramid) {
     camera_ = pyramid_camera(shot_.camera, pyramid);
     images_.clear();
+    foreground_.clear();
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
       cv::Mat img = footage_.image(pyramid, f);
@@ -324,6 +325,43 @@ class MotionSolver {
         img = blurred;
       }
       images_.push_back(std::make_unique<ImageSampler>(img));
+    }
+    if (s_.foreground <= 0) return;
+    // The camera does not move (one camera per shot): the per-pixel median over the range is
+    // the background wherever the person moves on. A pixel's foreground likelihood is how far it
+    // is from the background, 1 - exp(-(i - b)^2 / tau^2), blurred to widen the basin.
+    const int n = end_ - begin_ + 1;
+    const int samples = std::min(n, 31);
+    const cv::Mat& first = footage_.image(pyramid, begin_);
+    cv::Mat background(first.size(), CV_32F);
+    std::vector<float> values(samples);
+    for (int y = 0; y < first.rows; ++y) {
+      for (int x = 0; x < first.cols; ++x) {
+        for (int i = 0; i < samples; ++i) {
+          const int f = begin_ + (samples > 1 ? i * (n - 1) / (samples - 1) : 0);
+          values[i] = footage_.image(pyramid, f).at<float>(y, x);
+        }
+        std::nth_element(values.begin(), values.begin() + samples / 2, values.end());
+        background.at<float>(y, x) = values[samples / 2];
+      }
+    }
+    const float inv_tau2 = static_cast<float>(1.0 / (s_.foreground_tau * s_.foreground_tau));
+    for (int f = begin_; f <= end_; ++f) {
+      check_cancel();
+      cv::Mat diff = footage_.image(pyramid, f) - background;
+      cv::Mat fg(diff.size(), CV_32F);
+      for (int y = 0; y < diff.rows; ++y) {
+        for (int x = 0; x < diff.cols; ++x) {
+          const float d = diff.at<float>(y, x);
+          fg.at<float>(y, x) = 1.0f - std::exp(-d * d * inv_tau2);
+        }
+      }
+      if (s_.foreground_blur > 0) {
+        cv::Mat blurred;
+        cv::GaussianBlur(fg, blurred, cv::Size(), s_.foreground_blur);
+        fg = blurred;
+      }
+      foreground_.push_back(std::make_unique<ImageSampler>(fg));
     }
   }
 
@@ -338,6 +376,7 @@ class MotionSolver {
   }
 
   const ImageSampler& image(int f) const { return *images_[f - begin_]; }
+  const ImageSampler& foreground(int f) const { return *foreground_[f - begin_]; }
 
   // A link's joint torque depends only on its ancestors' and its subtree's motion: per link, the
   // body reduced to those links (the root keeps the whole body, without gravity: its wrench is
@@ -430,7 +469,8 @@ class MotionSolver {
     check_cancel();
     compute_views();
     ceres::Problem problem;
-    std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids;
+    std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids,
+        foreground_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
@@ -515,6 +555,31 @@ class MotionSolver {
               add_photo(new ceres::AutoDiffCostFunction<LinkPairPhotometricCost, 1, 4, 4, 4, 4>(fn),
                         s_.beta * point_weight, b, photo_ids);
             }
+          }
+        }
+      }
+      // Model points belong on the person, not on the background: residual 1 - foreground.
+      if (s_.foreground > 0) {
+        for (int f = begin_; f <= end_; ++f) {
+          if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+          const int fb = f - begin_;
+          const int k = spline_.segment(f);
+          const auto b = blocks_of(k);
+          for (size_t c = 0; c < carried.size(); ++c) {
+            if (!visible[fb][c]) continue;
+            ceres::CostFunction* cost;
+            if (root) {
+              cost = new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3, 4,
+                                                     4, 4, 4>(new RootAnchorPhotometricCost{
+                  local[fb][c], base_at(fb), seg_at(k, f), &camera_, &foreground(f), 1.0});
+            } else {
+              cost = new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(
+                  new LinkAnchorPhotometricCost{&link, local[fb][c], base_at(fb), seg_at(k, f),
+                                                &camera_, &foreground(f), 1.0});
+            }
+            foreground_ids.push_back(problem.AddResidualBlock(
+                cost, new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
+                b));
           }
         }
       }
@@ -654,6 +719,7 @@ class MotionSolver {
     for (int l : levels_[r]) names.push_back(model_.links[l].name);
     rep["links"] = names;
     rep["residuals"] = {{"photometric", photo_ids.size()},
+                        {"foreground", foreground_ids.size()},
                         {"anchor", anchor_ids.size()},
                         {"torque", torque_ids.size()}};
     auto term_costs = [&]() {
@@ -667,9 +733,10 @@ class MotionSolver {
         return c;
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
-                   n = cost_of(norm_ids), d = cost_of(depth_ids);
-      return json{{"photometric", p}, {"anchor", a}, {"torque", t}, {"norm", n},
-                  {"depth", d}, {"total", p + a + t + n + d}};
+                   n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids);
+      return json{{"photometric", p}, {"anchor", a},     {"torque", t},
+                  {"norm", n},        {"depth", d},      {"foreground", g},
+                  {"total", p + a + t + n + d + g}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
@@ -750,6 +817,7 @@ class MotionSolver {
   Footage footage_;
   Camera camera_;
   std::vector<std::unique_ptr<ImageSampler>> images_;
+  std::vector<std::unique_ptr<ImageSampler>> foreground_;  // foreground likelihood per frame
   std::vector<FrameView> views_;
   std::vector<TorqueScale> torque_scales_;
   std::vector<TorqueModel> torque_models_;
