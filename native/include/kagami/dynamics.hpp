@@ -462,8 +462,8 @@ void rnea(const Model& model, DynamicsDataT<T>& data, const Eigen::Matrix<T, Eig
 // The joint torque of one link only (the whole body moving as (q, v, a)): the forward pass runs
 // over the link's ancestors and its subtree, the backward pass over its subtree — the other
 // links do not affect it. Afterwards data.tau holds, at the link's dofs and at those of every
-// link in its subtree, what rnea would give; the other entries are stale. For a hand that is 5
-// of 17 links, for the root all of them. Allocates nothing.
+// link in its subtree, what rnea would give; the other entries are stale. For a hand that is 6
+// links forward and 1 backward (of 17), for the root all of them. Allocates nothing.
 template <class T>
 void rnea_link(const Model& model, DynamicsDataT<T>& data,
                const Eigen::Matrix<T, Eigen::Dynamic, 1>& q,
