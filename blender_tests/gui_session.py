@@ -60,14 +60,14 @@ def _screenshot(name):
     if not ARGS.screenshots:
         return
     path = os.path.join(ARGS.out, name + ".png")
-    win, _, _ = _window()
+    win = bpy.context.window_manager.windows[0]
     with bpy.context.temp_override(window=win, screen=win.screen):
         bpy.ops.screen.screenshot(filepath=path)
     RESULT["screenshots"].append(path)
 
 
 def _redraw():
-    win, _, _ = _window()
+    win = bpy.context.window_manager.windows[0]
     for area in win.screen.areas:
         area.tag_redraw()
 
@@ -212,7 +212,7 @@ def step_solve_wait():
         return ("again", 0.2)
     rig = _rig()
     RESULT["solve_seconds"] = time.time() - RESULT["solve_started"]
-    RESULT["checks"]["modal_solve_applied"] = rig.animation_data.action.name == "KagamiBody.solved"
+    RESULT["checks"]["modal_solve_applied"] = rig.animation_data.action.name == "KagamiBody.solved" and solve_operator.last_outcome == "applied"
     RESULT["checks"]["keys_unchanged_after_modal_solve"] = json.loads(_state())[0][RESULT["artist_action"]] == json.loads(RESULT["state_before_solve"])[0][RESULT["artist_action"]]
     shot = _shot_json()
     mid = (shot["frames"][0] + shot["frames"][1]) // 2
@@ -267,7 +267,7 @@ def step_cancel_press():
 def step_cancel_check():
     from kagami.operators import solve as solve_operator
 
-    RESULT["checks"]["esc_stopped_the_solve"] = solve_operator.running == 0
+    RESULT["checks"]["esc_stopped_the_solve"] = solve_operator.running == 0 and solve_operator.last_outcome == "cancelled"
     RESULT["checks"]["scene_unchanged_after_esc"] = _state() == RESULT["state_before_cancel"]
     return 0.5
 

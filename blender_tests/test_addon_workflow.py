@@ -152,6 +152,11 @@ def test_2_keys_solve_beats_keys_alone():
     before = fcurves.snapshot(artist)
     keys_path = os.path.join(OUT, "keys.json")
     assert bpy.ops.kagami.export_motion(filepath=keys_path, which="KEYS") == {"FINISHED"}
+    # the solver's own keyframe spline (kagami-solve --interpolate-only), for the report
+    assert bpy.ops.kagami.solve(interpolate_only=True) == {"FINISHED"}
+    interp_path = os.path.join(OUT, "interpolated.json")
+    assert bpy.ops.kagami.export_motion(filepath=interp_path, which="SOLVED") == {"FINISHED"}
+    assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
     assert bpy.ops.kagami.solve() == {"FINISHED"}
     solved = rig.animation_data.action
     assert solved != artist and solved.name == f"{rig.name}.solved"
@@ -161,10 +166,11 @@ def test_2_keys_solve_beats_keys_alone():
     assert errors is not None and len(errors.keyframe_points) == scene.frame_end - scene.frame_start + 1
     solved_path = os.path.join(OUT, "solved.json")
     assert bpy.ops.kagami.export_motion(filepath=solved_path, which="SOLVED") == {"FINISHED"}
-    keys_score, solved_score = _score(keys_path), _score(solved_path)
-    STATE["scores"] = (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
-    print(f"SCORE keys-only MPJPE {keys_score['mpjpe_mm']:.1f} mm, 2-D {keys_score['error_2d_px']:.2f} px; "
-          f"solved MPJPE {solved_score['mpjpe_mm']:.1f} mm, 2-D {solved_score['error_2d_px']:.2f} px", flush=True)
+    keys_score, solved_score, interp_score = _score(keys_path), _score(solved_path), _score(interp_path)
+    print(f"SCORE on {os.path.basename(SAMPLE)}: keys alone (Blender's interpolation) MPJPE {keys_score['mpjpe_mm']:.1f} mm, "
+          f"2-D {keys_score['error_2d_px']:.2f} px; solver's keyframe spline {interp_score['mpjpe_mm']:.1f} mm, "
+          f"{interp_score['error_2d_px']:.2f} px; solved {solved_score['mpjpe_mm']:.1f} mm, {solved_score['error_2d_px']:.2f} px",
+          flush=True)
     assert solved_score["mpjpe_mm"] < 0.8 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
     # a cancelled solve leaves everything exactly as it was
     state = _scene_state(rig)

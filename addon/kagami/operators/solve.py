@@ -11,6 +11,7 @@ from ..blender.solve import SolveError
 
 POLL_SECONDS = 0.1
 running = 0  # modal solves in progress (the panel shows it; GUI tests wait on it)
+last_outcome = ""  # how the last solve ended: "applied", "cancelled", "failed" (GUI tests read it)
 
 
 class KAGAMI_OT_solve(bpy.types.Operator):
@@ -44,6 +45,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
     def _finish(self, context, session):
         """Apply a finished job's motion in one step; returns the operator's result."""
         state = session.state
+        self._outcome({"cancelled": "cancelled", "failed": "failed"}.get(state["state"], "failed"))
         if state["state"] == "cancelled":
             self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
             return {"CANCELLED"}
@@ -60,11 +62,17 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         except SolveError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        self._outcome("applied")
         seconds = motion.get("report", {}).get("seconds")
         took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
         begin, end = session.frame_range
         self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{session.artist_action_name}')")
         return {"FINISHED"}
+
+    @staticmethod
+    def _outcome(outcome):
+        global last_outcome
+        last_outcome = outcome
 
     # -- blocking path (scripts, background mode) -----------------------------------------------
     def execute(self, context):
@@ -121,9 +129,10 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             while session.poll()["state"] == "running":  # the job stops between iterations
                 time.sleep(0.01)
             self._cleanup(context)
+            self._outcome("cancelled")
             self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
             return {"CANCELLED"}
-        if event.type != "TIMER" or event.timer is not self._timer:
+        if event.type != "TIMER":
             return {"PASS_THROUGH"}
         state = session.poll()
         if state["state"] == "running":
