@@ -154,7 +154,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
-    s.pyramid = {0};
+    s.pyramid = {1};
     return s;
   }
   throw ShotError(where + ": unknown mode '" + mode + "' (known: default, paper)");
