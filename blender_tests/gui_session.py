@@ -5,6 +5,8 @@
 import argparse
 import json
 import os
+import shutil
+import subprocess
 import sys
 import time
 import traceback
@@ -63,6 +65,13 @@ def _screenshot(name):
     win = bpy.context.window_manager.windows[0]
     with bpy.context.temp_override(window=win, screen=win.screen):
         bpy.ops.screen.screenshot(filepath=path)
+    # PNG screenshots of a 1600x1000 window weigh over 1 MB each: keep a JPEG when ffmpeg is here
+    jpeg = os.path.join(ARGS.out, name + ".jpg")
+    if shutil.which("ffmpeg") and subprocess.run(
+        ["ffmpeg", "-y", "-loglevel", "error", "-i", path, "-q:v", "3", jpeg]
+    ).returncode == 0:
+        os.remove(path)
+        path = jpeg
     RESULT["screenshots"].append(path)
 
 

@@ -63,6 +63,7 @@ def import_footage(context, filepath):
     scene.frame_start = first_frame
     scene.frame_end = first_frame + count - 1
     scene.frame_current = first_frame
+    scene.kagami.solve_start, scene.kagami.solve_end = scene.frame_start, scene.frame_end
     fps = clip.fps if clip.source == "MOVIE" else 0
     if fps and fps > 0:
         rounded = max(1, round(fps))

@@ -83,7 +83,7 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         layout = self.layout
         settings = context.scene.kagami
         rig = _rig(context)
-        layout.label(text="Pose the rig in Pose Mode, insert keys (I)", icon="KEYFRAME")
+        layout.label(text="Key poses in Pose Mode (I)", icon="KEYFRAME")
         row = layout.row(align=True)
         row.prop(settings, "use_sub_range")
         sub = row.row(align=True)
