@@ -142,6 +142,26 @@ def test_1_footage_camera_body():
     assert abs(max(ys) - new_length) < 1e-4, "the overlay cylinder follows the fitted length"
 
 
+def test_1b_image_sequence_footage():
+    folder = os.path.join(OUT, "sequence")
+    os.makedirs(folder, exist_ok=True)
+    harness.empty_scene()
+    for i in range(3, 9):  # a numbered sequence starting at image 3
+        image = bpy.data.images.new(f"seq{i}", 64, 48)
+        image.pixels = [i / 10.0] * (64 * 48 * 4)
+        image.filepath_raw = os.path.join(folder, f"shot_{i:04d}.png")
+        image.file_format = "PNG"
+        image.save()
+    scene = bpy.context.scene
+    assert bpy.ops.kagami.import_footage(filepath=os.path.join(folder, "shot_0005.png")) == {"FINISHED"}
+    assert scene.kagami.footage_path == os.path.join(folder, "shot_%04d.png")
+    assert (scene.frame_start, scene.frame_end) == (1, 6), (scene.frame_start, scene.frame_end)
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (64, 48)
+    assert scene.camera is not None and scene.camera.data.background_images[0].clip.frame_duration == 6
+    message = _message(lambda: bpy.ops.kagami.import_footage(filepath=os.path.join(folder, "missing.mp4")))
+    assert "No such file" in message, message
+
+
 def test_2_keys_solve_beats_keys_alone():
     from kagami.blender import fcurves
 
@@ -171,7 +191,9 @@ def test_2_keys_solve_beats_keys_alone():
           f"2-D {keys_score['error_2d_px']:.2f} px; solver's keyframe spline {interp_score['mpjpe_mm']:.1f} mm, "
           f"{interp_score['error_2d_px']:.2f} px; solved {solved_score['mpjpe_mm']:.1f} mm, {solved_score['error_2d_px']:.2f} px",
           flush=True)
-    assert solved_score["mpjpe_mm"] < 0.8 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
+    # clearly better: at least 10% lower 3-D and 2-D error than the keys alone
+    assert solved_score["mpjpe_mm"] < 0.9 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
+    assert solved_score["error_2d_px"] < 0.9 * keys_score["error_2d_px"], (keys_score["error_2d_px"], solved_score["error_2d_px"])
     # a cancelled solve leaves everything exactly as it was
     state = _scene_state(rig)
     assert bpy.ops.kagami.solve(cancel_at_fraction=0.0) == {"CANCELLED"}

@@ -6,6 +6,7 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
+from .. import native
 from ..blender import fcurves
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
@@ -28,6 +29,11 @@ class KAGAMI_OT_export_shot(bpy.types.Operator, ExportHelper):
         try:
             shot, rig, _ = solve_module.build_shot(context, path)
             shot_io.write_json(path, shot)
+            if native.available() and hasattr(native.require(), "load_shot"):
+                try:  # the solver's own check, so kagami-solve will take the file
+                    native.require("load_shot").load_shot(path)
+                except ValueError as exc:
+                    raise SolveError(f"The shot was written to {path} but the solver rejects it: {exc}") from None
         except SolveError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
