@@ -182,6 +182,14 @@ def test_spline_becomes_exact_bezier_curves_and_keys_stay_untouched():
     for frame in (3, 12):
         _assert_pose_close(fcurves.pose_at(rig, reimported, frame), motion["frames"][frame - 1], 1e-4)
     assert fcurves.snapshot(artist) == before
+    # a rig the artist moved and turned still plays the motion in world space
+    rig.location = (1.0, -2.0, 0.3)
+    rig.rotation_euler = (0.0, 0.0, 0.7)
+    bpy.context.view_layer.update()
+    assert bpy.ops.kagami.import_motion(filepath=path) == {"FINISHED"}
+    for frame in (2, 9, 17):
+        bpy.context.scene.frame_set(frame)
+        _assert_pose_close(rig_module.get_pose(rig), motion["frames"][frame - 1], 1e-4)
 
 
 harness.run(globals())

@@ -19,3 +19,8 @@ def conjugation_matrix(b):
     """4x4 matrix C with C @ q == b * q * conj(b) for every quaternion q (linear in q)."""
     cols = [quat_mul(quat_mul(b, e), quat_conj(b)) for e in np.eye(4)]
     return np.array(cols).T
+
+
+def left_multiplication_matrix(a):
+    """4x4 matrix L with L @ q == a * q for every quaternion q."""
+    return np.array([quat_mul(a, e) for e in np.eye(4)]).T

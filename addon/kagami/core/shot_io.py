@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from .pose_math import matrix_to_quat, quat_conj
-from .rotations import conjugation_matrix
+from .rotations import conjugation_matrix, left_multiplication_matrix
 
 SHOT_FORMAT = "kagami-shot/1"
 MOTION_FORMAT = "kagami-motion/1"
@@ -292,7 +292,8 @@ def bone_channel_tracks(motion, rest, root, object_matrix=None):
                 root_rotation = rotations.get(name)
             if root_rotation is None:
                 raise FormatError("spline: no root_rotation track")
-            world_to_basis = to_basis @ conjugation_matrix(matrix_to_quat(obj_inv_r))
+            # R_world = R_obj B R_basis B^T, so q_basis = conj(b) (conj(o) q_world) b
+            world_to_basis = to_basis @ left_multiplication_matrix(matrix_to_quat(obj_inv_r))
             # root_position -> B^T (R_obj^T (p - t_obj) - head)
             bt = np.asarray(b_matrix, dtype=float).T
             lin = bt @ obj_inv_r
