@@ -87,6 +87,12 @@ def test_keys_in_any_rotation_mode_read_back():
     for frame in (4, 13):
         bpy.context.scene.frame_set(frame)
         _assert_pose_close(fcurves.pose_at(rig, action, frame), rig_module.get_pose(rig), 1e-4)
+    # and on a rig the artist moved and turned
+    rig.location = (-0.5, 1.5, 0.2)
+    rig.rotation_euler = (0.0, 0.0, -1.1)
+    for frame in (1, 7):
+        bpy.context.scene.frame_set(frame)
+        _assert_pose_close(fcurves.pose_at(rig, action, frame), rig_module.get_pose(rig), 1e-4)
 
 
 def _hermite(track, t):
