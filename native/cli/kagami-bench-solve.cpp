@@ -12,8 +12,8 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <sstream>
-#include <thread>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "kagami/footage.hpp"
@@ -110,11 +110,12 @@ std::string cpu_model() {
 }
 
 void usage() {
-  std::fprintf(stderr,
-               "usage: kagami-bench-solve CLIP_DIR... [--keys 10,20] [--occluder-keys 20]\n"
-               "                          [--methods interpolate,paper,default] [--set KEY=JSON]...\n"
-               "                          [--work DIR] [--json FILE]\n"
-               "Each CLIP_DIR holds shot.json and truth.json. Prints a markdown table per clip.\n");
+  std::fprintf(
+      stderr,
+      "usage: kagami-bench-solve CLIP_DIR... [--keys 10,20] [--occluder-keys 20]\n"
+      "                          [--methods interpolate,paper,default] [--set KEY=JSON]...\n"
+      "                          [--work DIR] [--json FILE]\n"
+      "Each CLIP_DIR holds shot.json and truth.json. Prints a markdown table per clip.\n");
 }
 
 std::vector<int> int_list(const std::string& s) {
@@ -189,16 +190,17 @@ int main(int argc, char** argv) {
     for (const std::string& clip : clips) {
       const kagami::Shot shot = kagami::load_shot(clip + "/shot.json");
       const kagami::Motion truth = kagami::read_motion(clip + "/truth.json", shot.body);
-      const std::string clip_name = fs::path(clip).lexically_normal().filename().string().empty()
-                                        ? fs::path(clip).lexically_normal().parent_path().filename().string()
-                                        : fs::path(clip).lexically_normal().filename().string();
+      const std::string clip_name =
+          fs::path(clip).lexically_normal().filename().string().empty()
+              ? fs::path(clip).lexically_normal().parent_path().filename().string()
+              : fs::path(clip).lexically_normal().filename().string();
       std::vector<Variant> variants;
       for (int k : keys) variants.push_back({k, false});
       for (int k : occluder_keys) variants.push_back({k, true});
       std::string occluded_pattern;
       for (const Variant& v : variants) {
-        const fs::path dir = root / clip_name / ("k" + std::to_string(v.key_every) +
-                                                 (v.occluder ? "-occluder" : ""));
+        const fs::path dir = root / clip_name /
+                             ("k" + std::to_string(v.key_every) + (v.occluder ? "-occluder" : ""));
         fs::create_directories(dir);
         json doc = rekeyed_shot(shot, truth, v.key_every);
         if (v.occluder) {
@@ -218,8 +220,7 @@ int main(int argc, char** argv) {
                              : method == "paper"     ? "--mode paper"
                                                      : "--mode default";
           if (method != "interpolate") args += extra;
-          std::fprintf(stderr, "%s, %s: %s\n", clip_name.c_str(), v.name().c_str(),
-                       method.c_str());
+          std::fprintf(stderr, "%s, %s: %s\n", clip_name.c_str(), v.name().c_str(), method.c_str());
           Row row;
           row.clip = clip_name;
           row.variant = v.name();
@@ -244,9 +245,10 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  std::printf("Solver benchmark, kagami %s, %s (%u hardware threads), whole kagami-solve "
-              "process.\n\n",
-              kagami::version(), cpu_model().c_str(), std::thread::hardware_concurrency());
+  std::printf(
+      "Solver benchmark, kagami %s, %s (%u hardware threads), whole kagami-solve "
+      "process.\n\n",
+      kagami::version(), cpu_model().c_str(), std::thread::hardware_concurrency());
   std::string current;
   for (const Row& r : rows) {
     if (r.clip != current) {

@@ -198,9 +198,9 @@ nlohmann::json settings_arg(const py::object& settings) {
 
 // Blocking solve; progress(dict) and cancel() -> bool are called with the GIL held, between
 // solver iterations.
-py::object solve(const std::string& shot_path, const py::object& motion_path,
-                 bool interpolate_only, const py::object& mode, const py::object& progress,
-                 const py::object& cancel, const py::object& settings) {
+py::object solve(const std::string& shot_path, const py::object& motion_path, bool interpolate_only,
+                 const py::object& mode, const py::object& progress, const py::object& cancel,
+                 const py::object& settings) {
   const Shot shot = load_or_raise(shot_path);
   const SolverSettings s = settings_or_raise(shot, mode_arg(mode), settings_arg(settings));
   std::atomic<bool> cancelled{false};

@@ -3,9 +3,8 @@
 
 #include <sys/stat.h>
 
-#include <cstdlib>
-
 #include <cstdio>
+#include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -76,7 +75,9 @@ cv::Mat to_grey_float(const cv::Mat& image) {
     grey = image;
   }
   cv::Mat out;
-  const double scale = grey.depth() == CV_16U ? 1.0 / 65535.0 : grey.depth() == CV_8U ? 1.0 / 255.0 : 1.0;
+  const double scale = grey.depth() == CV_16U  ? 1.0 / 65535.0
+                       : grey.depth() == CV_8U ? 1.0 / 255.0
+                                               : 1.0;
   grey.convertTo(out, CV_32F, scale);
   return out;
 }

@@ -170,8 +170,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
   auto positive = [&](const std::string& key, const json& v, bool allow_zero) {
     const double x = finite_number(v, where + "." + key);
     if (x < 0 || (!allow_zero && x == 0)) {
-      throw ShotError(where + "." + key + ": must be " + (allow_zero ? ">= 0" : "> 0") +
-                      ", got " + describe(v));
+      throw ShotError(where + "." + key + ": must be " + (allow_zero ? ">= 0" : "> 0") + ", got " +
+                      describe(v));
     }
     return x;
   };
@@ -257,7 +257,9 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else {
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-                      "anchor_keys, foreground, foreground_tau, foreground_blur, depth_prior, tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, min_pyramid_width, points_per_link, "
+                      "anchor_keys, foreground, foreground_tau, foreground_blur, depth_prior, "
+                      "tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, "
+                      "min_pyramid_width, points_per_link, "
                       "max_iterations, blur, min_facing, threads, quaternion_norm)");
     }
   }
@@ -345,8 +347,7 @@ Shot shot_from_json(const json& document, const std::string& path) {
     throw ShotError(w + ": footage: must be a file name or an image-sequence pattern");
   }
   const std::string footage_name = footage.get<std::string>();
-  shot.footage_path =
-      footage_name[0] == '/' ? footage_name : folder_of(path) + footage_name;
+  shot.footage_path = footage_name[0] == '/' ? footage_name : folder_of(path) + footage_name;
   shot.footage_path = std::filesystem::absolute(shot.footage_path).lexically_normal().string();
   FootageInfo info;
   try {
@@ -419,7 +420,8 @@ Shot shot_from_json(const json& document, const std::string& path) {
                      shot.camera.to_camera(kin.tip[l]).z() > 0;
     }
     if (!any_in_front) {
-      throw ShotError(kw + ": the body is entirely behind the camera (check camera.world_to_camera)");
+      throw ShotError(kw +
+                      ": the body is entirely behind the camera (check camera.world_to_camera)");
     }
     shot.keyframes.push_back(k);
   }

@@ -73,7 +73,8 @@ struct Spline {
         q = Eigen::Quaterniond(x[0], s * link.axis(0), s * link.axis(1), s * link.axis(2));
       }
       const double n = q.norm();
-      pose.rotations[l] = n > 1e-12 ? Eigen::Quaterniond(q.coeffs() / n) : Eigen::Quaterniond::Identity();
+      pose.rotations[l] =
+          n > 1e-12 ? Eigen::Quaterniond(q.coeffs() / n) : Eigen::Quaterniond::Identity();
     }
     return pose;
   }
@@ -164,7 +165,8 @@ struct FrameView {
 
 class LevelCallback : public ceres::IterationCallback {
  public:
-  explicit LevelCallback(std::function<bool(const ceres::IterationSummary&)> f) : f_(std::move(f)) {}
+  explicit LevelCallback(std::function<bool(const ceres::IterationSummary&)> f)
+      : f_(std::move(f)) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
     return f_(s) ? ceres::SOLVER_CONTINUE : ceres::SOLVER_ABORT;
   }
@@ -215,10 +217,9 @@ class MotionSolver {
     const int max_pyramid = pyramid_.front();
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
-    footage_ = read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid,
-                            opt_.cancel, [&](double f) {
-                              report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f);
-                            });
+    footage_ =
+        read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid, opt_.cancel,
+                     [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); });
     const double footage_seconds = seconds_since(t_footage);
 
     total_units_ = 0;
@@ -257,14 +258,10 @@ class MotionSolver {
     }
     motion.spline = spline_.motion_spline();
     compute_joints(model_, motion);
-    motion.report = {{"seconds", seconds_since(start)},
-                     {"footage_seconds", footage_seconds},
-                     {"frames", end_ - begin_ + 1},
-                     {"iterations", iterations},
-                     {"settings", settings_to_json(s_)},
-                     {"knots", spline_.knot_count()},
-                     {"pyramid_levels", pyramid_},
-                     {"levels", level_reports}};
+    motion.report = {{"seconds", seconds_since(start)},  {"footage_seconds", footage_seconds},
+                     {"frames", end_ - begin_ + 1},      {"iterations", iterations},
+                     {"settings", settings_to_json(s_)}, {"knots", spline_.knot_count()},
+                     {"pyramid_levels", pyramid_},       {"levels", level_reports}};
     return motion;
   }
 
@@ -484,9 +481,9 @@ class MotionSolver {
       // Visibility and the point in l's frame, per frame.
       std::vector<std::vector<char>> visible(frames, std::vector<char>(carried.size(), 0));
       std::vector<std::vector<Eigen::Vector3d>> local(frames,
-                                                       std::vector<Eigen::Vector3d>(carried.size()));
+                                                      std::vector<Eigen::Vector3d>(carried.size()));
       std::vector<std::vector<Eigen::Vector2d>> pixel(frames,
-                                                       std::vector<Eigen::Vector2d>(carried.size()));
+                                                      std::vector<Eigen::Vector2d>(carried.size()));
       for (int fi = 0; fi < frames; ++fi) {
         const FrameView& v = views_[fi];
         const Eigen::Matrix3d& Rl = v.kin.rotation[l];
@@ -494,8 +491,8 @@ class MotionSolver {
         for (size_t c = 0; c < carried.size(); ++c) {
           const auto [d, i] = carried[c];
           double u, vv;
-          if (!point_visible(model_, camera_, v.kin, v.ids, d, points_[d][i], s_.min_facing,
-                             margin, &u, &vv))
+          if (!point_visible(model_, camera_, v.kin, v.ids, d, points_[d][i], s_.min_facing, margin,
+                             &u, &vv))
             continue;
           visible[fi][c] = 1;
           pixel[fi][c] = Eigen::Vector2d(u, vv);
@@ -540,17 +537,16 @@ class MotionSolver {
           for (size_t c = 0; c < carried.size(); ++c) {
             if (!visible[fa][c] || !visible[fb][c]) continue;
             if (root) {
-              auto* fn = new RootPairPhotometricCost{local[fa][c], local[fb][c], base_at(fa),
-                                                     seg_at(k, f - 1),
-                                                     seg_at(k, f), &camera_, &image(f - 1),
-                                                     &image(f)};
+              auto* fn = new RootPairPhotometricCost{local[fa][c],     local[fb][c], base_at(fa),
+                                                     seg_at(k, f - 1), seg_at(k, f), &camera_,
+                                                     &image(f - 1),    &image(f)};
               add_photo(new ceres::AutoDiffCostFunction<RootPairPhotometricCost, 1, 3, 3, 3, 3, 4,
                                                         4, 4, 4>(fn),
                         s_.beta * point_weight, b, photo_ids);
             } else {
-              auto* fn = new LinkPairPhotometricCost{&link, local[fa][c], local[fb][c],
-                                                     base_at(fa), base_at(fb), seg_at(k, f - 1),
-                                                     seg_at(k, f), &camera_, &image(f - 1),
+              auto* fn = new LinkPairPhotometricCost{&link,        local[fa][c], local[fb][c],
+                                                     base_at(fa),  base_at(fb),  seg_at(k, f - 1),
+                                                     seg_at(k, f), &camera_,     &image(f - 1),
                                                      &image(f)};
               add_photo(new ceres::AutoDiffCostFunction<LinkPairPhotometricCost, 1, 4, 4, 4, 4>(fn),
                         s_.beta * point_weight, b, photo_ids);
@@ -569,8 +565,8 @@ class MotionSolver {
             if (!visible[fb][c]) continue;
             ceres::CostFunction* cost;
             if (root) {
-              cost = new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3, 4,
-                                                     4, 4, 4>(new RootAnchorPhotometricCost{
+              cost = new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3, 4, 4,
+                                                     4, 4>(new RootAnchorPhotometricCost{
                   local[fb][c], base_at(fb), seg_at(k, f), &camera_, &foreground(f), 1.0});
             } else {
               cost = new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(
@@ -578,7 +574,8 @@ class MotionSolver {
                                                 &camera_, &foreground(f), 1.0});
             }
             foreground_ids.push_back(problem.AddResidualBlock(
-                cost, new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
+                cost,
+                new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
                 b));
           }
         }
@@ -597,15 +594,16 @@ class MotionSolver {
               const double target = image(key).sample(pixel[fk][c].x(), pixel[fk][c].y());
               if (root) {
                 auto* fn = new RootAnchorPhotometricCost{local[fb][c], base_at(fb), seg_at(k, f),
-                                                         &camera_, &image(f), target};
+                                                         &camera_,     &image(f),   target};
                 add_photo(new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3,
                                                           4, 4, 4, 4>(fn),
                           s_.anchor * w * point_weight, b, anchor_ids);
               } else {
-                auto* fn = new LinkAnchorPhotometricCost{&link, local[fb][c], base_at(fb),
-                                                         seg_at(k, f), &camera_, &image(f), target};
-                add_photo(new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(fn),
-                          s_.anchor * w * point_weight, b, anchor_ids);
+                auto* fn = new LinkAnchorPhotometricCost{
+                    &link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, &image(f), target};
+                add_photo(
+                    new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(fn),
+                    s_.anchor * w * point_weight, b, anchor_ids);
               }
             }
           }
@@ -621,8 +619,8 @@ class MotionSolver {
           fn->H = 1.0 / shot_.fps;
           for (int k = 0; k < 6; ++k) {
             const bool force = root && k < 3;
-            fn->weight[k] = std::sqrt(s_.alpha) / (force ? torque_scales_[l].force
-                                                         : torque_scales_[l].torque);
+            fn->weight[k] =
+                std::sqrt(s_.alpha) / (force ? torque_scales_[l].force : torque_scales_[l].torque);
           }
           std::vector<double*> blocks;
           std::vector<int> sizes;
@@ -699,10 +697,10 @@ class MotionSolver {
       // Free quaternion knots stay near unit length.
       for (int k = 0; k < spline_.knot_count(); ++k) {
         if (spline_.is_key[k] || !problem.HasParameterBlock(rot.value[k].data())) continue;
-        norm_ids.push_back(problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<QuaternionNormCost, 1, 4>(
-                new QuaternionNormCost{std::sqrt(s_.quaternion_norm)}),
-            nullptr, rot.value[k].data()));
+        norm_ids.push_back(
+            problem.AddResidualBlock(new ceres::AutoDiffCostFunction<QuaternionNormCost, 1, 4>(
+                                         new QuaternionNormCost{std::sqrt(s_.quaternion_norm)}),
+                                     nullptr, rot.value[k].data()));
       }
       // The artist's keyframe values never move; only handles and free knots do.
       for (int k = 0; k < spline_.knot_count(); ++k) {
@@ -734,8 +732,12 @@ class MotionSolver {
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
                    n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids);
-      return json{{"photometric", p}, {"anchor", a},     {"torque", t},
-                  {"norm", n},        {"depth", d},      {"foreground", g},
+      return json{{"photometric", p},
+                  {"anchor", a},
+                  {"torque", t},
+                  {"norm", n},
+                  {"depth", d},
+                  {"foreground", g},
                   {"total", p + a + t + n + d + g}};
     };
     if (problem.NumResidualBlocks() == 0) {
@@ -821,7 +823,7 @@ class MotionSolver {
   std::vector<FrameView> views_;
   std::vector<TorqueScale> torque_scales_;
   std::vector<TorqueModel> torque_models_;
-  std::vector<int> pyramid_;  // the levels fitted, coarse to fine
+  std::vector<int> pyramid_;             // the levels fitted, coarse to fine
   std::vector<Kinematics> initial_kin_;  // the keyframe spline's, for the depth prior
   int total_units_ = 1, done_units_ = 0;
 };

@@ -58,7 +58,8 @@ inline Camera synthetic_camera(int width, int height, double azimuth_deg = 50) {
   c.cx = (width - 1) / 2.0;
   c.cy = (height - 1) / 2.0;
   const double a = azimuth_deg * M_PI / 180;
-  const Eigen::Vector3d x(std::cos(a), std::sin(a), 0), y(0, 0, -1), z(-std::sin(a), std::cos(a), 0);
+  const Eigen::Vector3d x(std::cos(a), std::sin(a), 0), y(0, 0, -1),
+      z(-std::sin(a), std::cos(a), 0);
   const Eigen::Vector3d centre(5 * std::sin(a), -5 * std::cos(a), 0.95);
   c.world_to_camera.setIdentity();
   c.world_to_camera.row(0).head<3>() = x;
@@ -122,7 +123,8 @@ inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const 
         zb = z;
         // Surface point in the link's rest frame -> texture coordinates.
         const Eigen::Vector3d pc = sf * d;
-        const Eigen::Vector3d pw = Rc.transpose() * (pc - camera.world_to_camera.topRightCorner<3, 1>());
+        const Eigen::Vector3d pw =
+            Rc.transpose() * (pc - camera.world_to_camera.topRightCorner<3, 1>());
         const Eigen::Vector3d local = kin.rotation[l].transpose() * (pw - kin.joint[l]);
         const double sa = local.dot(axis_rest) / length;
         const double phi = std::atan2(local.dot(e2), local.dot(e1));

@@ -24,7 +24,8 @@ TEST(Footage, SequencePatterns) {
 }
 
 TEST(Footage, ImageSequenceIsReadAsGreyFloatWithPyramid) {
-  const fs::path dir = fs::temp_directory_path() / ("kagami-test-footage-" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-footage-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   // Frames 1..5 numbered from 1: frame f has value 40 f everywhere, with a bright pixel.
   for (int f = 1; f <= 5; ++f) {

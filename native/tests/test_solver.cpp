@@ -34,8 +34,7 @@ struct Solved {
   double baseline_mm, solved_mm;
 };
 
-Solved solve_both(const kagami::Shot& shot, const kagami::Motion& truth,
-                  const std::string& mode) {
+Solved solve_both(const kagami::Shot& shot, const kagami::Motion& truth, const std::string& mode) {
   Solved s;
   kagami::SolveOptions interpolate;
   interpolate.interpolate_only = true;
@@ -87,13 +86,15 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   for (const auto& level : report["levels"]) {
     EXPECT_TRUE(level["initial"].contains("photometric"));
     EXPECT_TRUE(level["final"].contains("torque"));
-    EXPECT_LE(level["final"]["total"].get<double>(), level["initial"]["total"].get<double>() + 1e-12);
+    EXPECT_LE(level["final"]["total"].get<double>(),
+              level["initial"]["total"].get<double>() + 1e-12);
   }
 }
 
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
   // Cylinders with texture rendered from a known walk-like motion, keys every 10 frames.
-  const fs::path dir = fs::temp_directory_path() / ("kagami-test-solver-" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-solver-" + std::to_string(::getpid()));
   const std::string path = kagami::testing::write_synthetic_clip(dir.string(), 31, 160, 120, 10);
   const kagami::Shot shot = kagami::load_shot(path);
   const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);

@@ -61,7 +61,8 @@ bool point_visible(const Model& model, const Camera& camera, const Kinematics& k
 class ImageSampler {
  public:
   explicit ImageSampler(const cv::Mat& grey_float);
-  template <class T> T sample(const T& u, const T& v) const {
+  template <class T>
+  T sample(const T& u, const T& v) const {
     T value;
     interpolator_.Evaluate(v, u, &value);
     return value;
@@ -81,8 +82,8 @@ template <class T>
 Eigen::Matrix<T, 3, 3> track_rotation(const Link& link, const T* q) {
   if (link.joint == JointType::Hinge) {
     const T s = q[1] * link.axis(0) + q[2] * link.axis(1) + q[3] * link.axis(2);
-    return rotation_of(Eigen::Quaternion<T>(q[0], s * link.axis(0), s * link.axis(1),
-                                            s * link.axis(2)));
+    return rotation_of(
+        Eigen::Quaternion<T>(q[0], s * link.axis(0), s * link.axis(1), s * link.axis(2)));
   }
   return rotation_of(Eigen::Quaternion<T>(q[0], q[1], q[2], q[3]));
 }
@@ -124,8 +125,8 @@ bool pixel_of(const Camera& camera, const Eigen::Matrix<T, 3, 1>& c, T* u, T* v)
 // (p0, m0, p1, m1).
 template <class T>
 bool link_point_pixel(const Camera& camera, const Link& link, const LinkBase& base,
-                      const SegmentAt& seg, const Eigen::Vector3d& point, const T* p0,
-                      const T* m0, const T* p1, const T* m1, T* u, T* v) {
+                      const SegmentAt& seg, const Eigen::Vector3d& point, const T* p0, const T* m0,
+                      const T* p1, const T* m1, T* u, T* v) {
   T q[4];
   hermite_segment(seg.t0, seg.t1, p0, m0, p1, m1, 4, seg.frame, q);
   const Eigen::Matrix<T, 3, 1> local = track_rotation(link, q) * point.cast<T>();
@@ -142,7 +143,8 @@ bool root_point_pixel(const Camera& camera, const LinkBase& base, const SegmentA
   hermite_segment(seg.t0, seg.t1, x0, dx0, x1, dx1, 3, seg.frame, p);
   hermite_segment(seg.t0, seg.t1, q0, dq0, q1, dq1, 4, seg.frame, q);
   const Eigen::Matrix<T, 3, 3> R = rotation_of(Eigen::Quaternion<T>(q[0], q[1], q[2], q[3]));
-  const Eigen::Matrix<T, 3, 1> world = Eigen::Matrix<T, 3, 1>(p[0], p[1], p[2]) + R * point.cast<T>();
+  const Eigen::Matrix<T, 3, 1> world =
+      Eigen::Matrix<T, 3, 1>(p[0], p[1], p[2]) + R * point.cast<T>();
   const Eigen::Matrix<T, 3, 1> c = times(base.rotation, world) + base.translation.cast<T>();
   return pixel_of(camera, c, u, v);
 }
@@ -205,14 +207,14 @@ struct RootPairPhotometricCost {
   const ImageSampler *image_a, *image_b;
 
   template <class T>
-  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0,
-                  const T* dq0, const T* q1, const T* dq1, T* residual) const {
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
     T u, v, ub, vb;
-    if (!detail::root_point_pixel(*camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1,
-                                  dq1, &u, &v))
+    if (!detail::root_point_pixel(*camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &u, &v))
       return false;
-    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1,
-                                  dq1, &ub, &vb))
+    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &ub, &vb))
       return false;
     residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
     return true;
@@ -228,11 +230,11 @@ struct RootAnchorPhotometricCost {
   double target;
 
   template <class T>
-  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0,
-                  const T* dq0, const T* q1, const T* dq1, T* residual) const {
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
     T u, v;
-    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1,
-                                  dq1, &u, &v))
+    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &u, &v))
       return false;
     residual[0] = image_b->sample(u, v) - T(target);
     return true;
@@ -254,7 +256,8 @@ struct LinkDepthPriorCost {
     T q[4];
     hermite_segment(seg.t0, seg.t1, p0, m0, p1, m1, 4, seg.frame, q);
     const Eigen::Matrix<T, 3, 1> local = track_rotation(*link, q) * point.cast<T>();
-    const Eigen::Matrix<T, 3, 1> c = detail::times(base.rotation, local) + base.translation.cast<T>();
+    const Eigen::Matrix<T, 3, 1> c =
+        detail::times(base.rotation, local) + base.translation.cast<T>();
     residual[0] = T(weight) * (c(2) - T(target_z));
     return true;
   }
@@ -267,15 +270,16 @@ struct RootDepthPriorCost {
   double weight, target_z;
 
   template <class T>
-  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0,
-                  const T* dq0, const T* q1, const T* dq1, T* residual) const {
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
     T p[3], q[4];
     hermite_segment(seg.t0, seg.t1, x0, dx0, x1, dx1, 3, seg.frame, p);
     hermite_segment(seg.t0, seg.t1, q0, dq0, q1, dq1, 4, seg.frame, q);
     const Eigen::Matrix<T, 3, 3> R = rotation_of(Eigen::Quaternion<T>(q[0], q[1], q[2], q[3]));
     const Eigen::Matrix<T, 3, 1> world =
         Eigen::Matrix<T, 3, 1>(p[0], p[1], p[2]) + R * point.cast<T>();
-    const Eigen::Matrix<T, 3, 1> c = detail::times(base.rotation, world) + base.translation.cast<T>();
+    const Eigen::Matrix<T, 3, 1> c =
+        detail::times(base.rotation, world) + base.translation.cast<T>();
     residual[0] = T(weight) * (c(2) - T(target_z));
     return true;
   }
@@ -285,7 +289,8 @@ struct RootDepthPriorCost {
 // scale is otherwise free): residual weight * (|q|^2 - 1).
 struct QuaternionNormCost {
   double weight;
-  template <class T> bool operator()(const T* q, T* residual) const {
+  template <class T>
+  bool operator()(const T* q, T* residual) const {
     residual[0] = T(weight) * (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] - T(1));
     return true;
   }

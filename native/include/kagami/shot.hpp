@@ -23,30 +23,31 @@ struct ShotError : std::runtime_error {
 // Kagami's best configuration on the benchmark; keys in the block override the preset.
 struct SolverSettings {
   std::string mode = "default";
-  TangentRule tangents = TangentRule::CatmullRom;  // initial spline tangents ("catmull_rom"/"paper")
+  TangentRule tangents =
+      TangentRule::CatmullRom;  // initial spline tangents ("catmull_rom"/"paper")
   double alpha = 1e-3;          // torque term weight (eq. 16); torques are divided by their
                                 // link's scale (subtree weight x reach), see torque_scale
   double beta = 1.0;            // frame-to-frame photometric term weight (eq. 16)
   double anchor = 0.3;          // weight of the term tying appearance to the nearest keyframe image
   double foreground = 0.0;      // weight of the term keeping model points off the background
                                 // (per-pixel median of the range); 0 = off
-  double foreground_tau = 0.06; // intensity difference to the background that counts as person
-  double foreground_blur = 2.0; // Gaussian blur of the foreground likelihood (pyramid pixels)
-  double depth_prior = 0.0;    // weight per m^2 keeping camera depths at the keyframe spline's
-  int anchor_keys = 1;          // 1: the nearest keyframe anchors a frame; 2: both neighbours
-  double tukey_sigma = 0.1;     // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
-  bool subtree_points = true;   // a level's problem also sees its descendants' points (carried
-                                // rigidly), so the pelvis is fitted with the whole body
-  int carried_points = 96;      // at most this many descendants' points per link and level
-  int knot_spacing = 5;         // extra free knots every this many frames between keys; 0 = none
-  int sweeps = 1;               // level-by-level passes (visibility recomputed before each)
+  double foreground_tau = 0.06;  // intensity difference to the background that counts as person
+  double foreground_blur = 2.0;  // Gaussian blur of the foreground likelihood (pyramid pixels)
+  double depth_prior = 0.0;      // weight per m^2 keeping camera depths at the keyframe spline's
+  int anchor_keys = 1;           // 1: the nearest keyframe anchors a frame; 2: both neighbours
+  double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
+  bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
+                               // rigidly), so the pelvis is fitted with the whole body
+  int carried_points = 96;     // at most this many descendants' points per link and level
+  int knot_spacing = 5;        // extra free knots every this many frames between keys; 0 = none
+  int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
-  int min_pyramid_width = 160;  // coarser pyramid levels than this many pixels wide are not used
-  int points_per_link = 32;     // surface sample points per link cylinder
-  int max_iterations = 8;      // Levenberg-Marquardt iterations per level, sweep and pyramid level
-  double blur = 2.0;            // Gaussian blur (pixels of the pyramid level) before sampling
-  double min_facing = 0.3;      // a point is used when its normal faces the camera by this cosine
-  int threads = 2;              // Ceres threads
+  int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
+  int points_per_link = 32;        // surface sample points per link cylinder
+  int max_iterations = 8;   // Levenberg-Marquardt iterations per level, sweep and pyramid level
+  double blur = 2.0;        // Gaussian blur (pixels of the pyramid level) before sampling
+  double min_facing = 0.3;  // a point is used when its normal faces the camera by this cosine
+  int threads = 2;          // Ceres threads
   double quaternion_norm = 1e-3;  // weight keeping free quaternion knots near unit length
 };
 
@@ -59,16 +60,16 @@ void apply_solver_block(SolverSettings& settings, const nlohmann::json& block,
 nlohmann::json settings_to_json(const SolverSettings& settings);
 
 struct Shot {
-  std::string path;          // the shot file as given
-  std::string footage_path;  // resolved against the shot file's folder
-  int first_frame = 1;       // frame number of the footage's first image
+  std::string path;                    // the shot file as given
+  std::string footage_path;            // resolved against the shot file's folder
+  int first_frame = 1;                 // frame number of the footage's first image
   int frame_begin = 1, frame_end = 1;  // inclusive range to solve
   double fps = 30;
   Camera camera;
   Model body;
   std::vector<Keyframe> keyframes;  // sorted by frame, at least two, inside the range
   nlohmann::json solver_block = nlohmann::json::object();  // the file's "solver" object
-  SolverSettings settings;  // the block applied on its mode's preset
+  SolverSettings settings;                                 // the block applied on its mode's preset
 };
 
 // Reads and validates a shot file; throws ShotError with one line "FILE: FIELD: what is wrong".

@@ -14,17 +14,17 @@ namespace kagami {
 
 // What the solver is doing, for progress displays.
 struct SolveProgress {
-  std::string stage;      // "footage", "solve", "finish"
-  int pyramid = -1;       // image pyramid level being fitted
-  int sweep = -1;         // level-by-level pass
-  int level = -1;         // tree level being solved (0 = pelvis)
-  int iteration = -1;     // Levenberg-Marquardt iteration within the level
-  double cost = 0;        // current cost of the level's problem
-  double fraction = 0;    // 0-1 estimate of the whole solve
+  std::string stage;    // "footage", "solve", "finish"
+  int pyramid = -1;     // image pyramid level being fitted
+  int sweep = -1;       // level-by-level pass
+  int level = -1;       // tree level being solved (0 = pelvis)
+  int iteration = -1;   // Levenberg-Marquardt iteration within the level
+  double cost = 0;      // current cost of the level's problem
+  double fraction = 0;  // 0-1 estimate of the whole solve
 };
 
 struct SolveOptions {
-  bool interpolate_only = false;  // the keyframe spline alone (the baseline)
+  bool interpolate_only = false;                       // the keyframe spline alone (the baseline)
   std::function<void(const SolveProgress&)> progress;  // called from the solving thread
   const std::atomic<bool>* cancel = nullptr;  // when set to true, solve_motion throws Cancelled
 };

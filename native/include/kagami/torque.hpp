@@ -27,18 +27,21 @@ struct TrackAt {
 struct LinkTorqueCost {
   const Model* model;
   int link;
-  double H;       // frame interval (s)
+  double H;          // frame interval (s)
   double weight[6];  // per residual: sqrt(alpha) / the torque scale of this link (torque_scale)
   Pose poses[3];
   TrackAt rotation[3], position[3];
 
   int residual_count() const {
     const Link& l = model->links[link];
-    return l.joint == JointType::Free ? 6 : l.joint == JointType::Ball ? 3
-           : l.joint == JointType::Hinge ? 1 : 0;
+    return l.joint == JointType::Free    ? 6
+           : l.joint == JointType::Ball  ? 3
+           : l.joint == JointType::Hinge ? 1
+                                         : 0;
   }
 
-  template <class T> bool operator()(T const* const* params, T* residuals) const {
+  template <class T>
+  bool operator()(T const* const* params, T* residuals) const {
     PoseT<T> pose[3];
     for (int i = 0; i < 3; ++i) {
       pose[i].root_position = poses[i].root_position.cast<T>();
@@ -53,8 +56,8 @@ struct LinkTorqueCost {
       const Link& l = model->links[link];
       if (l.joint == JointType::Hinge) {
         const T s = q[1] * l.axis(0) + q[2] * l.axis(1) + q[3] * l.axis(2);
-        pose[i].rotations[link] = Eigen::Quaternion<T>(q[0], s * l.axis(0), s * l.axis(1),
-                                                       s * l.axis(2));
+        pose[i].rotations[link] =
+            Eigen::Quaternion<T>(q[0], s * l.axis(0), s * l.axis(1), s * l.axis(2));
       } else {
         pose[i].rotations[link] = Eigen::Quaternion<T>(q[0], q[1], q[2], q[3]);
       }
