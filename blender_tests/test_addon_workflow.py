@@ -202,17 +202,34 @@ def test_2_keys_solve_beats_keys_alone():
     assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
     assert rig.animation_data.action == artist and fcurves.snapshot(artist) == before
     assert all(rig.pose.bones[n].rotation_mode == m for n, m in ARTIST_MODES.items())
-    # solving again from the keys replaces the solved action; a sub-range solves only its frames
+    # a sub-range solve re-solves only its frames; the earlier solve's keys outside it stay exactly
     frames = [k["frame"] for k in shot["keyframes"]]
+    begin, end = frames[1], frames[-1]
+    root_location = f'pose.bones["{rig.pose.bones[0].name}"].location'
+
+    def outside_keys(action):
+        curve = action.fcurves.find(root_location, index=0)
+        return [(tuple(k.co), tuple(k.handle_left), tuple(k.handle_right)) for k in curve.keyframe_points
+                if k.co[0] < begin or k.co[0] > end]
+
+    kept = outside_keys(solved)
+    assert kept, "the full solve has keys before the sub-range"
     scene.kagami.use_sub_range = True
-    scene.kagami.solve_start, scene.kagami.solve_end = frames[1], frames[-1]
+    scene.kagami.solve_start, scene.kagami.solve_end = begin, end
     assert bpy.ops.kagami.solve() == {"FINISHED"}
     sub = rig.animation_data.action
-    curve = sub.fcurves.find(f'pose.bones["{rig.pose.bones[0].name}"].location', index=0)
-    keyed = [kp.co[0] for kp in curve.keyframe_points]
-    assert min(keyed) >= frames[1] and max(keyed) <= frames[-1], keyed
+    assert outside_keys(sub) == kept
+    inside = [k.co[0] for k in sub.fcurves.find(root_location, index=0).keyframe_points if begin <= k.co[0] <= end]
+    assert inside and min(inside) == begin and max(inside) == end, inside
+    assert list(sub["kagami_frames"]) == [scene.frame_start, scene.frame_end]
     assert fcurves.snapshot(artist) == before
     assert [a.name for a in bpy.data.actions if a.get("kagami_solved_from") is not None] == [sub.name]
+    # without an earlier solve, a sub-range solve covers its frames alone
+    bpy.data.actions.remove(sub)
+    assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
+    assert bpy.ops.kagami.solve(interpolate_only=True) == {"FINISHED"}
+    keyed = [k.co[0] for k in rig.animation_data.action.fcurves.find(root_location, index=0).keyframe_points]
+    assert min(keyed) >= begin and max(keyed) <= end, keyed
     scene.kagami.use_sub_range = False
 
 

@@ -112,10 +112,34 @@ def _fill_fcurve(fcurve, bezier_keys):
         kp.handle_right = right
 
 
-def write_solved_action(rig, motion, name):
+def _copy_keys_outside(source, target, frame_range):
+    """Copy the keys of `source` lying outside frame_range onto `target` (same curves), exactly."""
+    begin, end = frame_range
+    for fc in source.fcurves:
+        keep = [kp for kp in fc.keyframe_points if kp.co[0] < begin or kp.co[0] > end]
+        if not keep:
+            continue
+        dst = target.fcurves.find(fc.data_path, index=fc.array_index)
+        if dst is None:
+            dst = target.fcurves.new(fc.data_path, index=fc.array_index, action_group=fc.group.name if fc.group else "")
+        start = len(dst.keyframe_points)
+        dst.keyframe_points.add(len(keep))
+        for kp, src in zip(list(dst.keyframe_points)[start:], keep):
+            kp.interpolation = src.interpolation
+            kp.handle_left_type = src.handle_left_type
+            kp.handle_right_type = src.handle_right_type
+            kp.co = src.co
+            kp.handle_left = src.handle_left
+            kp.handle_right = src.handle_right
+
+
+def write_solved_action(rig, motion, name, keep_outside=None):
     """New action with the motion: per bone, rotation_quaternion (and the root's location) as
     Bezier keys whose points and handles are the solver's spline control points; the per-frame
-    solve error as keys on the rig's "kagami_solve_error" property. Returns the action."""
+    solve error as keys on the rig's "kagami_solve_error" property. Returns the action.
+
+    keep_outside=(action, (begin, end)): a sub-range solve; the keys of that earlier solved
+    action outside [begin, end] are kept, so re-solving part of a shot leaves the rest as it was."""
     import bpy
 
     rest, root = rest_frames(rig)
@@ -140,6 +164,8 @@ def write_solved_action(rig, motion, name):
         for kp, (frame, err) in zip(fc.keyframe_points, errors):
             kp.co = (frame, err)
             kp.interpolation = "LINEAR"
+    if keep_outside is not None:
+        _copy_keys_outside(keep_outside[0], action, keep_outside[1])
     for fc in action.fcurves:
         fc.update()
     return action

@@ -139,14 +139,22 @@ def apply_motion(context, rig, motion, artist_action_name, frame_range, label="s
 
     The artist's action gets a fake user (so it survives while unassigned) and its name is kept
     on the rig; bones switch to QUATERNION mode while the solved action shows (their own modes are
-    remembered and come back with Show Keys). A previous solved action of the rig is replaced."""
+    remembered and come back with Show Keys). A previous solved action of the rig is replaced;
+    when the new motion covers only part of it (a sub-range solve from the same keys), its keys
+    outside the new range are kept."""
     artist = bpy.data.actions.get(artist_action_name) if artist_action_name else None
     name = f"{rig.name}.{label}"
     old = bpy.data.actions.get(name)
+    keep_outside = None
     if old is not None and old.get("kagami_solved_from") is not None:
         old.name = name + ".old"
+        old_frames = list(old.get("kagami_frames", frame_range))
+        same_keys = artist is not None and old["kagami_solved_from"] == artist.name
+        if same_keys and (old_frames[0] < frame_range[0] or old_frames[1] > frame_range[1]):
+            keep_outside = (old, tuple(frame_range))
+            frame_range = (min(old_frames[0], frame_range[0]), max(old_frames[1], frame_range[1]))
     try:
-        action = fcurves.write_solved_action(rig, motion, name)
+        action = fcurves.write_solved_action(rig, motion, name, keep_outside)
     except (ValueError, KeyError, shot_io.FormatError) as exc:
         if old is not None:
             old.name = name
