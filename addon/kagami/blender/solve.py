@@ -2,6 +2,7 @@
 # runs the native SolveJob, and applies its motion as a new action in one undoable step.
 import json
 import os
+import shutil
 import tempfile
 
 import bpy
@@ -107,8 +108,12 @@ class SolveSession:
         self.folder = tempfile.mkdtemp(prefix="kagami-solve-")
         self.shot_path = os.path.join(self.folder, "shot.json")
         self.frame_range = solve_range(context)
-        self.shot, rig, action = build_shot(context, self.shot_path, self.frame_range)
-        kn = native.require("SolveJob")
+        try:
+            self.shot, rig, action = build_shot(context, self.shot_path, self.frame_range)
+            kn = native.require("SolveJob")
+        except Exception:
+            self.close()
+            raise
         self.rig_name = rig.name
         self.artist_action_name = action.name
         self.interpolate_only = interpolate_only
@@ -117,12 +122,17 @@ class SolveSession:
             self.job = kn.SolveJob(self.shot_path, interpolate_only=interpolate_only)
             self.job.start()
         except (ValueError, RuntimeError) as exc:
+            self.close()
             raise SolveError(f"The solver refused the shot: {exc}") from None
         self.state = {"state": "running", "fraction": 0.0, "message": "starting"}
 
     def poll(self):
         self.state = dict(self.job.poll())
         return self.state
+
+    def close(self):
+        """Remove the private folder once the job has ended (the shot file was read at start)."""
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def cancel(self):
         self.job.cancel()

@@ -44,6 +44,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
 
     def _finish(self, context, session):
         """Apply a finished job's motion in one step; returns the operator's result."""
+        session.close()
         state = session.state
         self._outcome({"cancelled": "cancelled", "failed": "failed"}.get(state["state"], "failed"))
         if state["state"] == "cancelled":
@@ -128,6 +129,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             session.cancel()
             while session.poll()["state"] == "running":  # the job stops between iterations
                 time.sleep(0.01)
+            session.close()
             self._cleanup(context)
             self._outcome("cancelled")
             self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
@@ -151,6 +153,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
     def cancel(self, context):  # Blender closing the window mid-solve
         if self._session is not None:
             self._session.cancel()
+            self._session.close()
         self._cleanup(context)
 
 
