@@ -217,6 +217,9 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.foreground_blur = positive(key, v, true);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
+    } else if (key == "depth_prior_root_only") {
+      if (!v.is_boolean()) throw ShotError(where + ".depth_prior_root_only: must be true or false");
+      s.depth_prior_root_only = v.get<bool>();
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
@@ -258,6 +261,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
                       "anchor_keys, foreground, foreground_tau, foreground_blur, depth_prior, "
+                      "depth_prior_root_only, "
                       "tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, "
                       "min_pyramid_width, points_per_link, "
                       "max_iterations, blur, min_facing, threads, quaternion_norm)");
@@ -277,6 +281,7 @@ json settings_to_json(const SolverSettings& s) {
           {"foreground_tau", s.foreground_tau},
           {"foreground_blur", s.foreground_blur},
           {"depth_prior", s.depth_prior},
+          {"depth_prior_root_only", s.depth_prior_root_only},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
           {"knot_spacing", s.knot_spacing},

@@ -664,7 +664,7 @@ class MotionSolver {
         }
       }
       // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
-      if (s_.depth_prior > 0) {
+      if (s_.depth_prior > 0 && (root || !s_.depth_prior_root_only)) {
         const double w = std::sqrt(s_.depth_prior);
         const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
         const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();

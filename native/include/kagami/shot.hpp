@@ -33,8 +33,9 @@ struct SolverSettings {
                                 // (per-pixel median of the range); 0 = off
   double foreground_tau = 0.06;  // intensity difference to the background that counts as person
   double foreground_blur = 2.0;  // Gaussian blur of the foreground likelihood (pyramid pixels)
-  double depth_prior = 0.0;      // weight per m^2 keeping camera depths at the keyframe spline's
-  int anchor_keys = 1;           // 1: the nearest keyframe anchors a frame; 2: both neighbours
+  double depth_prior = 100.0;    // weight per m^2 keeping camera depths at the keyframe spline's
+  bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
+  int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
                                // rigidly), so the pelvis is fitted with the whole body
