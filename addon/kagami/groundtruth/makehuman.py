@@ -101,25 +101,6 @@ class Garment:
         self.deleted = deleted
 
 
-def _read_obj_all(path):
-    verts, uvs, faces, face_uvs = [], [], [], []
-    with open(path, "r", encoding="utf-8") as f:
-        for line in f:
-            if line.startswith("v "):
-                verts.append([float(x) for x in line.split()[1:4]])
-            elif line.startswith("vt "):
-                uvs.append([float(x) for x in line.split()[1:3]])
-            elif line.startswith("f "):
-                idx, tex = [], []
-                for corner in line.split()[1:]:
-                    parts = corner.split("/")
-                    idx.append(int(parts[0]) - 1)
-                    tex.append(int(parts[1]) - 1 if len(parts) > 1 and parts[1] else -1)
-                faces.append(idx)
-                face_uvs.append(tex)
-    return np.array(verts), np.array(uvs), faces, face_uvs
-
-
 def load_garment(mhclo_path, mh):
     """Fit a MakeHuman garment (.mhclo + its .obj) to the loaded body: each garment vertex is a
     weighted sum of three base-mesh vertices plus a scaled offset; its skin weights are the same
@@ -160,7 +141,7 @@ def load_garment(mhclo_path, mh):
                 mode = None
     if obj_file is None or not refs:
         raise ValueError(f"{mhclo_path}: not a MakeHuman clothes file (no obj_file or verts)")
-    gverts, guvs, gfaces, gface_uvs = _read_obj_all(os.path.join(os.path.dirname(mhclo_path), obj_file))
+    gverts, guvs, gfaces, gface_uvs = _read_obj(os.path.join(os.path.dirname(mhclo_path), obj_file))
     if len(gverts) != len(refs):
         raise ValueError(f"{mhclo_path}: {len(refs)} fitted vertices but {obj_file} has {len(gverts)}")
     raw = mh.raw_vertices
@@ -181,7 +162,9 @@ def load_garment(mhclo_path, mh):
     return Garment(os.path.splitext(os.path.basename(mhclo_path))[0], vertices, gfaces, uv_list, weights, deleted)
 
 
-def _read_obj_group(path, group):
+def _read_obj(path, group=None):
+    """Vertices, UVs, faces and face UV indices of an OBJ file; with `group`, only the faces of
+    that group (the vertex list stays whole, so face indices keep their meaning)."""
     verts, uvs, faces, face_uvs = [], [], [], []
     current = None
     with open(path, "r", encoding="utf-8") as f:
@@ -192,7 +175,7 @@ def _read_obj_group(path, group):
                 uvs.append([float(x) for x in line.split()[1:3]])
             elif line.startswith("g "):
                 current = line.split(maxsplit=1)[1].strip()
-            elif line.startswith("f ") and current == group:
+            elif line.startswith("f ") and (group is None or current == group):
                 idx, tex = [], []
                 for corner in line.split()[1:]:
                     parts = corner.split("/")
@@ -212,7 +195,7 @@ def load_makehuman(asset_dir=None, leg_length=None):
     for k, p in paths.items():
         if not os.path.isfile(p):
             raise FileNotFoundError(f"MakeHuman asset missing: {p}")
-    all_verts, all_uvs, faces, face_uvs = _read_obj_group(paths["obj"], "body")
+    all_verts, all_uvs, faces, face_uvs = _read_obj(paths["obj"], group="body")
     if not faces:
         raise ValueError(f"{paths['obj']}: no faces in group 'body'")
     with open(paths["skel"], encoding="utf-8") as f:
