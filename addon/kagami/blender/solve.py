@@ -107,8 +107,8 @@ class SolveSession:
     def __init__(self, context, interpolate_only=False):
         self.folder = tempfile.mkdtemp(prefix="kagami-solve-")
         self.shot_path = os.path.join(self.folder, "shot.json")
-        self.frame_range = solve_range(context)
         try:
+            self.frame_range = solve_range(context)
             self.shot, rig, action = build_shot(context, self.shot_path, self.frame_range)
             kn = native.require("SolveJob")
         except Exception:
