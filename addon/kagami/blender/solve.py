@@ -40,7 +40,7 @@ def artist_action(rig):
         return current
     if remembered and remembered in bpy.data.actions:
         return bpy.data.actions[remembered]
-    return current if current is not None and current.get("kagami_solved_from") is None else None
+    return None
 
 
 def solve_range(context):
