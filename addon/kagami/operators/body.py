@@ -76,7 +76,10 @@ class KAGAMI_OT_body_from_shot(bpy.types.Operator):
         name = os.path.basename(self.filepath) or "shot file"
         try:
             with open(bpy.path.abspath(self.filepath), encoding="utf-8") as f:
-                body = json.load(f).get("body")
+                shot = json.load(f)
+            if not isinstance(shot, dict):
+                raise ValueError("not a kagami-shot/1 file (expected a JSON object)")
+            body = shot.get("body")
             if not isinstance(body, dict) or not body.get("links"):
                 raise ValueError("body: missing or without links")
             if native.available():

@@ -105,8 +105,10 @@ class KAGAMI_OT_camera_from_shot(bpy.types.Operator, ImportHelper):
         from ..core import shot_io
 
         try:
-            with open(self.filepath, encoding="utf-8") as f:
+            with open(bpy.path.abspath(self.filepath), encoding="utf-8") as f:
                 shot = json.load(f)
+            if not isinstance(shot, dict):
+                raise ValueError("not a kagami-shot/1 file (expected a JSON object)")
             shot_io.validate_camera(shot.get("camera"))
             scene = context.scene
             if scene.camera is None:
