@@ -59,24 +59,36 @@ def _channel_value(pose_bone, channels, channel, frame):
     return current
 
 
-def pose_at(rig, action, frame, fallback_modes=None):
-    """Contract pose the action gives at `frame` (curves evaluated directly: the scene's frame and
-    the rig's assigned action are left alone). Channels without curves keep the bones' values."""
+def poses_at(rig, action, frames, fallback_modes=None):
+    """Contract poses the action gives at each of `frames` (curves evaluated directly: the scene's
+    frame and the rig's assigned action are left alone). Channels without curves keep the bones'
+    values. The rest frames, curves and rotation modes are read once for all frames."""
     rest, root = rest_frames(rig)
     curves = _bone_fcurves(action)
-    basis = {}
+    object_matrix = np.array(rig.matrix_world)
+    bones = []
     for name in rest:
         pb = rig.pose.bones[name]
         channels = curves.get(name, {})
-        mode = keyed_rotation_mode(pb, channels, fallback_modes)
-        q = keys.basis_quaternion(
-            mode,
-            quaternion=_channel_value(pb, channels, "rotation_quaternion", frame),
-            euler=_channel_value(pb, channels, "rotation_euler", frame),
-            axis_angle=_channel_value(pb, channels, "rotation_axis_angle", frame),
-        )
-        basis[name] = (q, _channel_value(pb, channels, "location", frame))
-    return keys.contract_pose(rest, root, basis, np.array(rig.matrix_world))
+        bones.append((name, pb, channels, keyed_rotation_mode(pb, channels, fallback_modes)))
+    poses = []
+    for frame in frames:
+        basis = {}
+        for name, pb, channels, mode in bones:
+            q = keys.basis_quaternion(
+                mode,
+                quaternion=_channel_value(pb, channels, "rotation_quaternion", frame),
+                euler=_channel_value(pb, channels, "rotation_euler", frame),
+                axis_angle=_channel_value(pb, channels, "rotation_axis_angle", frame),
+            )
+            basis[name] = (q, _channel_value(pb, channels, "location", frame))
+        poses.append(keys.contract_pose(rest, root, basis, object_matrix))
+    return poses
+
+
+def pose_at(rig, action, frame, fallback_modes=None):
+    """Contract pose the action gives at one frame (see poses_at)."""
+    return poses_at(rig, action, [frame], fallback_modes)[0]
 
 
 def key_frames(rig, action, frame_range=None):
@@ -176,9 +188,9 @@ def action_motion(rig, action, frames, fps, fallback_modes=None):
     from ..core import pose_math
 
     body = rig_module.body_of(rig)
+    frames = list(frames)
     poses = []
-    for frame in frames:
-        pose = pose_at(rig, action, frame, fallback_modes)
+    for frame, pose in zip(frames, poses_at(rig, action, frames, fallback_modes)):
         fk = pose_math.forward_kinematics(body, pose)
         poses.append((frame, pose, fk["joints"], fk["tips"]))
     return shot_io.motion_from_poses(fps, poses, {"source": f"Blender action {action.name}"})

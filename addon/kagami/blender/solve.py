@@ -82,7 +82,7 @@ def build_shot(context, shot_path, frame_range=None):
             f"[{begin}, {end}]; key at least two poses in Pose Mode"
         )
     modes = fcurves.remembered_modes(rig)
-    keyframes = [{"frame": f, **fcurves.pose_at(rig, action, f, modes)} for f in frames]
+    keyframes = [{"frame": f, **pose} for f, pose in zip(frames, fcurves.poses_at(rig, action, frames, modes))]
     try:
         camera = camera_module.read_camera(scene.camera, scene)
         body = body_module.body_from_rig(rig)
