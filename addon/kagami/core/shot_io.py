@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from .pose_math import matrix_to_quat, quat_conj
+from .pose_math import matrix_to_quat, quat_align, quat_conj
 from .rotations import conjugation_matrix, left_multiplication_matrix
 
 SHOT_FORMAT = "kagami-shot/1"
@@ -233,9 +233,7 @@ def aligned_quaternions(quats):
     out = []
     for q in quats:
         q = np.asarray(q, dtype=float)
-        if out and np.dot(out[-1], q) < 0:
-            q = -q
-        out.append(q)
+        out.append(quat_align(q, out[-1]) if out else q)
     return out
 
 
