@@ -146,21 +146,16 @@ def retarget(bvh, body, bvh_frames, roles=CMU_ROLES, ground_percentile=10.0, gro
         align[link["name"]] = min_rotation(tip, dirs[link["name"]])
     src_index = {n: bvh.index[roles[n][0]] for n in names}
     root_src = bvh.index[roles[names[0]][0]]
-    poses = []
-    for f in bvh_frames:
+
+    def pose_at(f):
         rot, pos = bvh.pose(int(f))
         world = [rot[src_index[n]] @ align[n] for n in names]
-        poses.append(pose_math.pose_from_world_rotations(body, pos[root_src], world))
+        return pose_math.pose_from_world_rotations(body, pos[root_src], world)
+
+    poses = [pose_at(f) for f in bvh_frames]
     if not poses:
         raise ValueError("retarget: no frames selected")
-    if ground_frames is None:
-        ground = poses
-    else:
-        ground = []
-        for f in ground_frames:
-            rot, pos = bvh.pose(int(f))
-            world = [rot[src_index[n]] @ align[n] for n in names]
-            ground.append(pose_math.pose_from_world_rotations(body, pos[root_src], world))
+    ground = poses if ground_frames is None else [pose_at(f) for f in ground_frames]
     lows = np.array([lowest_foot_height(body, p) for p in ground])
     rest_low = lowest_foot_height(body, pose_math.identity_pose(body))
     dz = rest_low - float(np.percentile(lows, ground_percentile))
