@@ -444,8 +444,7 @@ def fit_camera(args, points, target):
 # --------------------------------------------------------------------------------- masses
 def native_masses(body, mass):
     """Per-link masses from kagami_native.default_body(height, mass) by link name, or None."""
-    candidates = [os.environ.get("KAGAMI_BUILD_DIR", ""), os.path.join(PROJECT_DIR, "build-h2"),
-                  os.path.join(PROJECT_DIR, "build")]
+    candidates = [os.environ.get("KAGAMI_BUILD_DIR", ""), os.path.join(PROJECT_DIR, "build")]
     for c in candidates:
         d = os.path.join(c, "addon", "kagami") if c else ""
         if d and os.path.isdir(d) and d not in sys.path:
