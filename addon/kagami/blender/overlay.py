@@ -61,17 +61,19 @@ def build(context, rig):
             obj.hide_render = True
             obj.hide_select = True
             obj.color = (0.1, 1.0, 0.4, 1.0)
-        update_link(rig, obj)
+        update_link(rig, obj, link)
     for stale in existing.values():
         bpy.data.objects.remove(stale)
 
 
-def update_link(rig, obj):
-    """Reshape one cylinder from its bone (length, radii) and re-seat it on the bone."""
+def update_link(rig, obj, link=None):
+    """Reshape one cylinder from its bone (length, radii) and re-seat it on the bone; `link` is the
+    body's link of that bone (looked up in the rig's body when not given)."""
     bone = rig.data.bones[obj["kagami_link"]]
     head = Vector(bone.head_local)
     tip = Vector(bone.tail_local) - head
-    link = next(l for l in rig_module.body_of(rig)["links"] if l["name"] == bone.name)
+    if link is None:
+        link = next(l for l in rig_module.body_of(rig)["links"] if l["name"] == bone.name)
     if Vector(link["tip"]).length < rig_module.MIN_BONE_LENGTH:
         length = Vector(link["tip"]).length  # a near-zero link is drawn as a disc, as the solver sees it
     else:
