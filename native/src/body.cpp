@@ -5,7 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <sstream>
+
+#include "json_read.hpp"
 
 namespace kagami {
 
@@ -25,12 +26,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string fmt(double x) {
-  std::ostringstream s;
-  s.precision(6);
-  s << x;
-  return s.str();
-}
+using json_read::fmt;
 
 // Message prefix naming a link: body: links[3] 'forearm_l'
 std::string link_where(int index, const std::string& name) {
@@ -41,23 +37,15 @@ std::string link_where(int index, const std::string& name) {
 
 [[noreturn]] void fail(const std::string& where, const std::string& field,
                        const std::string& what) {
-  throw BodyError(where + ": " + field + ": " + what);
+  json_read::fail<BodyError>(where, field, what);
 }
 
 double read_number(const json& j, const std::string& where, const std::string& field) {
-  if (!j.is_number()) fail(where, field, "must be a number, got " + j.dump());
-  const double x = j.get<double>();
-  if (!std::isfinite(x)) fail(where, field, "must be finite, got " + fmt(x));
-  return x;
+  return json_read::read_number<BodyError>(j, where, field);
 }
 
 Eigen::Vector3d read_vec3(const json& j, const std::string& where, const std::string& field) {
-  if (!j.is_array() || j.size() != 3)
-    fail(where, field, "must be an array of 3 numbers, got " + j.dump());
-  Eigen::Vector3d v;
-  for (int k = 0; k < 3; ++k)
-    v(k) = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
-  return v;
+  return json_read::read_vec3<BodyError>(j, where, field);
 }
 
 const json& require(const json& link, const char* field, const std::string& where) {

@@ -3,7 +3,8 @@
 #include "kagami/pose.hpp"
 
 #include <cmath>
-#include <sstream>
+
+#include "json_read.hpp"
 
 namespace kagami {
 
@@ -11,23 +12,15 @@ namespace {
 
 using nlohmann::json;
 
-std::string fmt(double x) {
-  std::ostringstream s;
-  s.precision(6);
-  s << x;
-  return s.str();
-}
+using json_read::fmt;
 
 [[noreturn]] void fail(const std::string& where, const std::string& field,
                        const std::string& what) {
-  throw PoseError((where.empty() ? "" : where + ": ") + field + ": " + what);
+  json_read::fail<PoseError>(where, field, what);
 }
 
 double read_number(const json& j, const std::string& where, const std::string& field) {
-  if (!j.is_number()) fail(where, field, "must be a number, got " + j.dump());
-  const double x = j.get<double>();
-  if (!std::isfinite(x)) fail(where, field, "must be finite, got " + fmt(x));
-  return x;
+  return json_read::read_number<PoseError>(j, where, field);
 }
 
 Eigen::Quaterniond read_quaternion(const json& j, const std::string& where,
@@ -89,11 +82,7 @@ Pose pose_from_json(const Model& model, const json& j, const std::string& where)
   Pose pose = identity_pose(model);
   auto rp = j.find("root_position");
   if (rp == j.end()) fail(where, "root_position", "missing");
-  if (!rp->is_array() || rp->size() != 3)
-    fail(where, "root_position", "must be an array of 3 numbers, got " + rp->dump());
-  for (int k = 0; k < 3; ++k)
-    pose.root_position(k) =
-        read_number((*rp)[k], where, "root_position[" + std::to_string(k) + "]");
+  pose.root_position = json_read::read_vec3<PoseError>(*rp, where, "root_position");
   auto rr = j.find("root_rotation");
   if (rr == j.end()) fail(where, "root_rotation", "missing");
   if (!model.links.empty()) pose.rotations[0] = read_quaternion(*rr, where, "root_rotation");
