@@ -32,32 +32,17 @@ void HermiteTrack::evaluate(double frame, double* out, double* d1, double* d2) c
   const int K = static_cast<int>(knots.size());
   if (K < 2 || value.rows() != K)
     throw SplineError("HermiteTrack::evaluate: track has fewer than 2 knots");
-  if (frame <= knots.front() || frame >= knots.back()) {
-    const int k = frame <= knots.front() ? 0 : K - 1;
+  if (frame < knots.front() || frame > knots.back()) {
+    const int k = frame < knots.front() ? 0 : K - 1;
     for (int d = 0; d < D; ++d) {
       out[d] = value(k, d);
       if (d1) d1[d] = 0;
       if (d2) d2[d] = 0;
     }
-    // Exactly on the end knots the curve has its one-sided derivatives.
-    if ((d1 || d2) && (frame == knots.front() || frame == knots.back())) {
-      const int s = k == 0 ? 0 : K - 2;
-      const double h = knots[s + 1] - knots[s];
-      const double u = k == 0 ? 0.0 : 1.0;
-      for (int d = 0; d < D; ++d) {
-        const double p0 = value(s, d), p1 = value(s + 1, d);
-        const double m0 = tangent_out(s, d) * h, m1 = tangent_in(s + 1, d) * h;
-        if (d1)
-          d1[d] = ((6 * u * u - 6 * u) * p0 + (3 * u * u - 4 * u + 1) * m0 +
-                   (-6 * u * u + 6 * u) * p1 + (3 * u * u - 2 * u) * m1) /
-                  h;
-        if (d2)
-          d2[d] = ((12 * u - 6) * p0 + (6 * u - 4) * m0 + (-12 * u + 6) * p1 + (6 * u - 2) * m1) /
-                  (h * h);
-      }
-    }
     return;
   }
+  // Exactly on the end knots the end segment (u = 0 or 1) gives the key value and the curve's
+  // one-sided derivatives.
   const int s = segment(frame);
   const double t0 = knots[s], t1 = knots[s + 1], h = t1 - t0;
   const double u = (frame - t0) / h;
