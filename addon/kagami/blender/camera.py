@@ -6,6 +6,17 @@ from mathutils import Matrix
 from ..core import pose_math
 
 
+def _apply_intrinsics(cam, render, params):
+    """Lens, sensor, shift and pixel aspect from blender_camera_params: fx, fy, cx, cy."""
+    cam.sensor_fit = params["sensor_fit"]
+    cam.sensor_width = params["sensor_width"]
+    cam.lens = params["lens"]
+    cam.shift_x = params["shift_x"]
+    cam.shift_y = params["shift_y"]
+    render.pixel_aspect_x = params["pixel_aspect_x"]
+    render.pixel_aspect_y = params["pixel_aspect_y"]
+
+
 def apply_camera(cam_obj, camera, scene=None):
     """Set an existing camera object (and the scene's render size) from a contract camera."""
     scene = scene or bpy.context.scene
@@ -15,11 +26,6 @@ def apply_camera(cam_obj, camera, scene=None):
     cam = cam_obj.data
     cam.type = "PERSP"
     cam.lens_unit = "MILLIMETERS"
-    cam.sensor_fit = params["sensor_fit"]
-    cam.sensor_width = params["sensor_width"]
-    cam.lens = params["lens"]
-    cam.shift_x = params["shift_x"]
-    cam.shift_y = params["shift_y"]
     if cam_obj.parent is not None:
         cam_obj.parent = None
     cam_obj.matrix_world = Matrix(params["matrix_world"].tolist())
@@ -27,9 +33,22 @@ def apply_camera(cam_obj, camera, scene=None):
     render.resolution_x = params["resolution_x"]
     render.resolution_y = params["resolution_y"]
     render.resolution_percentage = 100
-    render.pixel_aspect_x = params["pixel_aspect_x"]
-    render.pixel_aspect_y = params["pixel_aspect_y"]
+    _apply_intrinsics(cam, render, params)
     return cam_obj
+
+
+def set_intrinsics(cam_obj, fx, cx=None, cy=None, sensor_width=36.0, scene=None):
+    """Give a perspective camera the focal length fx = fy and principal point (cx, cy) in pixels
+    of the scene's render size (None: the image centre), on a sensor of `sensor_width` mm; its
+    placement stays. Returns the contract camera it now renders."""
+    scene = scene or bpy.context.scene
+    camera = read_camera(cam_obj, scene)
+    camera["fx"] = camera["fy"] = fx
+    camera["cx"] = (camera["width"] - 1) / 2.0 if cx is None else cx
+    camera["cy"] = (camera["height"] - 1) / 2.0 if cy is None else cy
+    params = pose_math.blender_camera_params(camera, sensor_width=sensor_width)
+    _apply_intrinsics(cam_obj.data, scene.render, params)
+    return camera
 
 
 def create_camera(camera, name="KagamiCamera", collection=None, scene=None, make_active=True):

@@ -72,19 +72,15 @@ class KAGAMI_OT_set_camera_intrinsics(bpy.types.Operator):
             self.report({"ERROR"}, "No camera: import footage first (it creates one) or add a camera")
             return {"CANCELLED"}
         try:
-            camera = camera_module.read_camera(scene.camera, scene)
-            camera["fx"] = camera["fy"] = self.focal_px
-            camera["cx"] = self.cx if self.cx >= 0 else (camera["width"] - 1) / 2.0
-            camera["cy"] = self.cy if self.cy >= 0 else (camera["height"] - 1) / 2.0
-            from ..core import pose_math
-
-            params = pose_math.blender_camera_params(camera, sensor_width=self.sensor_width)
+            camera_module.set_intrinsics(
+                scene.camera,
+                self.focal_px,
+                cx=self.cx if self.cx >= 0 else None,
+                cy=self.cy if self.cy >= 0 else None,
+                sensor_width=self.sensor_width,
+                scene=scene,
+            )
             data = scene.camera.data
-            data.sensor_fit = params["sensor_fit"]
-            data.sensor_width = params["sensor_width"]
-            data.lens = params["lens"]
-            data.shift_x = params["shift_x"]
-            data.shift_y = params["shift_y"]
         except ValueError as exc:
             self.report({"ERROR"}, f"Camera: {exc}")
             return {"CANCELLED"}
