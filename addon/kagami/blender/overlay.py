@@ -63,7 +63,7 @@ def build(context, rig):
             obj.color = (0.1, 1.0, 0.4, 1.0)
         update_link(rig, obj, link)
     for stale in existing.values():
-        bpy.data.objects.remove(stale)
+        _remove_object(stale)
 
 
 def update_link(rig, obj, link=None):
@@ -94,12 +94,17 @@ def update_for_bone(rig, bone_name):
             update_link(rig, obj)
 
 
+def _remove_object(obj):
+    """Remove a cylinder object and its mesh (unless something else uses the mesh)."""
+    mesh = obj.data
+    bpy.data.objects.remove(obj)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
+
+
 def remove(rig):
     for obj in overlay_objects(rig):
-        mesh = obj.data
-        bpy.data.objects.remove(obj)
-        if mesh.users == 0:
-            bpy.data.meshes.remove(mesh)
+        _remove_object(obj)
     coll = bpy.data.collections.get(rig.name + COLLECTION_SUFFIX)
     if coll is not None and not coll.objects:
         bpy.data.collections.remove(coll)
