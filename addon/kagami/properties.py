@@ -4,6 +4,11 @@ import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 
+# Shared with the Create Body operator's own height and mass, so the scene's values always fit it.
+BODY_HEIGHT_RANGE = {"default": 1.75, "min": 0.5, "max": 2.5, "unit": "LENGTH"}
+BODY_MASS_RANGE = {"default": 70.0, "min": 10.0, "max": 250.0}
+
+
 def _is_kagami_rig(_self, obj):
     return obj.type == "ARMATURE" and bool(obj.get("kagami_body"))
 
@@ -35,17 +40,12 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     body_height: FloatProperty(
         name="Height",
         description="Standing height of the person, for a new body rig",
-        default=1.75,
-        min=0.5,
-        max=2.5,
-        unit="LENGTH",
+        **BODY_HEIGHT_RANGE,
     )
     body_mass: FloatProperty(
         name="Mass",
         description="Body mass of the person in kilograms, for a new body rig",
-        default=70.0,
-        min=10.0,
-        max=250.0,
+        **BODY_MASS_RANGE,
     )
     rig: PointerProperty(
         name="Rig",

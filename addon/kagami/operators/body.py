@@ -11,6 +11,7 @@ from ..blender import body as body_module
 from ..blender import overlay
 from ..blender import rig as rig_module
 from ..blender.solve import SolveError, find_rig
+from ..properties import BODY_HEIGHT_RANGE, BODY_MASS_RANGE
 
 
 def _new_rig(context, body, name):
@@ -35,8 +36,8 @@ class KAGAMI_OT_create_body(bpy.types.Operator):
     bl_label = "Create Body"
     bl_options = {"REGISTER", "UNDO"}
 
-    height: FloatProperty(name="Height", description="Standing height of the person", default=1.75, min=0.5, max=2.5, unit="LENGTH")
-    mass: FloatProperty(name="Mass", description="Body mass in kilograms", default=70.0, min=10.0, max=250.0)
+    height: FloatProperty(name="Height", description="Standing height of the person", **BODY_HEIGHT_RANGE)
+    mass: FloatProperty(name="Mass", description="Body mass in kilograms", **BODY_MASS_RANGE)
 
     def invoke(self, context, event):
         self.height = context.scene.kagami.body_height
