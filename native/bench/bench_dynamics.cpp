@@ -164,18 +164,26 @@ void BM_MujocoInverse(benchmark::State& bench) {
 }
 BENCHMARK(BM_MujocoInverse);
 
-// The same recursion on Jets, as the solver runs it inside Ceres; the first N coordinates of v
-// carry the derivative seeds.
+// The state as Jets, as the solver runs the recursion inside Ceres: the first N coordinates of q
+// and of v carry the derivative seeds.
+template <int N>
+struct JetState {
+  using J = ceres::Jet<double, N>;
+  VectorX<J> q, v, a;
+  explicit JetState(const State& s) : q(s.q.cast<J>()), v(s.v.cast<J>()), a(s.a.cast<J>()) {
+    for (int k = 0; k < N; ++k) {
+      if (k < s.model.nv) v(k).v[k] = 1;
+      if (k < s.model.nq) q(k).v[k] = 1;
+    }
+  }
+};
+
 template <int N>
 void BM_KagamiRneaJet(benchmark::State& bench) {
-  using J = ceres::Jet<double, N>;
   const State& s = state();
-  DynamicsDataT<J> data(s.model);
-  VectorX<J> q = s.q.cast<J>(), v = s.v.cast<J>(), a = s.a.cast<J>();
-  for (int k = 0; k < N; ++k) {
-    if (k < s.model.nv) v(k).v[k] = 1;
-    if (k < s.model.nq) q(k).v[k] = 1;
-  }
+  DynamicsDataT<ceres::Jet<double, N>> data(s.model);
+  const JetState<N> j(s);
+  const auto &q = j.q, &v = j.v, &a = j.a;
   for (auto _ : bench) {
     rnea(s.model, data, q, v, a);
     benchmark::DoNotOptimize(data.tau.data());
@@ -186,14 +194,10 @@ void BM_KagamiRneaJet(benchmark::State& bench) {
 // residual needs.
 template <int N>
 void BM_KagamiRneaLinkJet(benchmark::State& bench) {
-  using J = ceres::Jet<double, N>;
   const State& s = state();
-  DynamicsDataT<J> data(s.model);
-  VectorX<J> q = s.q.cast<J>(), v = s.v.cast<J>(), a = s.a.cast<J>();
-  for (int k = 0; k < N; ++k) {
-    if (k < s.model.nv) v(k).v[k] = 1;
-    if (k < s.model.nq) q(k).v[k] = 1;
-  }
+  DynamicsDataT<ceres::Jet<double, N>> data(s.model);
+  const JetState<N> j(s);
+  const auto &q = j.q, &v = j.v, &a = j.a;
   int link = 0;
   for (auto _ : bench) {
     rnea_link(s.model, data, q, v, a, link);
