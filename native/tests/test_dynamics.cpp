@@ -47,6 +47,23 @@ Eigen::VectorXd rest_q(const Model& m) {
   return q;
 }
 
+// A random state drawn from rng: random unit quaternions on the root and the ball joints,
+// hinge_angle on every hinge, then normal components of v and a.
+void random_state(const Model& m, std::mt19937& rng, double hinge_angle, Eigen::VectorXd& q,
+                  Eigen::VectorXd& v, Eigen::VectorXd& a) {
+  std::normal_distribution<double> n(0, 1);
+  q = rest_q(m);
+  v.resize(m.nv);
+  a.resize(m.nv);
+  for (const Link& l : m.links) {
+    if (l.joint == JointType::Ball || l.joint == JointType::Free)
+      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
+          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
+    if (l.joint == JointType::Hinge) q(l.idx_q) = hinge_angle;
+  }
+  for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
+}
+
 }  // namespace
 
 TEST(Dynamics, StaticGravityTorqueOfAHorizontalArm) {
@@ -175,15 +192,8 @@ TEST(Dynamics, JetDerivativesMatchFiniteDifferences) {
   b["links"][12]["axis"] = {1, 0, 0};
   const Model m = body_from_json(b);
   std::mt19937 rng(6);
-  std::normal_distribution<double> n(0, 1);
-  Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
-  for (const Link& l : m.links) {
-    if (l.joint == JointType::Ball || l.joint == JointType::Free)
-      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
-          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
-    if (l.joint == JointType::Hinge) q(l.idx_q) = 0.7;
-  }
-  for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
+  Eigen::VectorXd q, v, a;
+  random_state(m, rng, 0.7, q, v, a);
   // Seeds: 4 coordinates of q (root quaternion x, a ball w, the hinge angle, a ball z),
   // 4 of v and 4 of a.
   const int hinge_q = m.links[12].idx_q;
@@ -328,15 +338,8 @@ TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
   b["links"][7]["dof"] = "fixed";
   const Model m = body_from_json(b);
   std::mt19937 rng(8);
-  std::normal_distribution<double> n(0, 1);
-  Eigen::VectorXd q = rest_q(m), v(m.nv), a(m.nv);
-  for (const Link& l : m.links) {
-    if (l.joint == JointType::Ball || l.joint == JointType::Free)
-      q.segment<4>(l.idx_q + (l.parent < 0 ? 3 : 0)) =
-          Eigen::Vector4d(n(rng), n(rng), n(rng), n(rng)).normalized();
-    if (l.joint == JointType::Hinge) q(l.idx_q) = 0.4;
-  }
-  for (int k = 0; k < m.nv; ++k) v(k) = n(rng), a(k) = n(rng);
+  Eigen::VectorXd q, v, a;
+  random_state(m, rng, 0.4, q, v, a);
   DynamicsData full(m), one(m);
   rnea(m, full, q, v, a);
   for (int i = 0; i < m.size(); ++i) {
