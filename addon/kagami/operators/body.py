@@ -28,6 +28,15 @@ def _new_rig(context, body, name):
     return rig
 
 
+def _rig_or_report(operator, context):
+    """The Kagami rig the operator works on, or None once the reason there is none is reported."""
+    try:
+        return find_rig(context)
+    except SolveError as exc:
+        operator.report({"ERROR"}, str(exc))
+        return None
+
+
 class KAGAMI_OT_create_body(bpy.types.Operator):
     """Create the 17-link Kagami body rig from the person's height and mass, with the solver's
     cylinder overlay"""
@@ -115,10 +124,8 @@ class KAGAMI_OT_set_link_length(bpy.types.Operator):
         return active.name if active is not None else ""
 
     def invoke(self, context, event):
-        try:
-            rig = find_rig(context)
-        except SolveError as exc:
-            self.report({"ERROR"}, str(exc))
+        rig = _rig_or_report(self, context)
+        if rig is None:
             return {"CANCELLED"}
         name = self._bone_name(context, rig)
         if name in rig.data.bones:
@@ -126,10 +133,8 @@ class KAGAMI_OT_set_link_length(bpy.types.Operator):
         return context.window_manager.invoke_props_dialog(self)
 
     def execute(self, context):
-        try:
-            rig = find_rig(context)
-        except SolveError as exc:
-            self.report({"ERROR"}, str(exc))
+        rig = _rig_or_report(self, context)
+        if rig is None:
             return {"CANCELLED"}
         name = self._bone_name(context, rig)
         if name not in rig.data.bones:
@@ -173,10 +178,8 @@ class KAGAMI_OT_update_overlay(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        try:
-            rig = find_rig(context)
-        except SolveError as exc:
-            self.report({"ERROR"}, str(exc))
+        rig = _rig_or_report(self, context)
+        if rig is None:
             return {"CANCELLED"}
         overlay.build(context, rig)
         return {"FINISHED"}
@@ -190,10 +193,8 @@ class KAGAMI_OT_remove_overlay(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        try:
-            rig = find_rig(context)
-        except SolveError as exc:
-            self.report({"ERROR"}, str(exc))
+        rig = _rig_or_report(self, context)
+        if rig is None:
             return {"CANCELLED"}
         overlay.remove(rig)
         return {"FINISHED"}
