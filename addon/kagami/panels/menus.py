@@ -4,6 +4,8 @@ import bpy
 
 
 class KAGAMI_MT_main(bpy.types.Menu):
+    """Kagami's steps: footage and camera, body rig, solve, shot and motion files"""
+
     bl_idname = "KAGAMI_MT_main"
     bl_label = "Kagami"
 
