@@ -3,6 +3,8 @@
 import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from .blender import body as body_module
+
 
 # Shared with the Create Body operator's own height and mass, so the scene's values always fit it.
 BODY_HEIGHT_RANGE = {"default": 1.75, "min": 0.5, "max": 2.5, "unit": "LENGTH"}
@@ -10,7 +12,7 @@ BODY_MASS_RANGE = {"default": 70.0, "min": 10.0, "max": 250.0}
 
 
 def _is_kagami_rig(_self, obj):
-    return obj.type == "ARMATURE" and bool(obj.get("kagami_body"))
+    return body_module.is_kagami_rig(obj)
 
 
 def _radius_changed(bone, context):
