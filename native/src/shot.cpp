@@ -151,6 +151,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.anchor = 0;
     s.depth_prior = 0;
     s.foreground = 0;
+    s.tracks = 0;
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
@@ -215,6 +216,16 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.foreground_tau = positive(key, v, false);
     } else if (key == "foreground_blur") {
       s.foreground_blur = positive(key, v, true);
+    } else if (key == "tracks") {
+      s.tracks = positive(key, v, true);
+    } else if (key == "track_sigma") {
+      s.track_sigma = positive(key, v, false);
+    } else if (key == "track_halflife") {
+      s.track_halflife = positive(key, v, false);
+    } else if (key == "track_consistency") {
+      s.track_consistency = positive(key, v, false);
+    } else if (key == "track_pyramid") {
+      s.track_pyramid = integer(key, v, 0, 5);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
     } else if (key == "depth_prior_root_only") {
@@ -260,7 +271,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else {
       throw ShotError(where + "." + key +
                       ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-                      "anchor_keys, foreground, foreground_tau, foreground_blur, depth_prior, "
+                      "anchor_keys, foreground, foreground_tau, foreground_blur, tracks, track_sigma, "
+                      "track_halflife, track_consistency, track_pyramid, depth_prior, "
                       "depth_prior_root_only, "
                       "tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, "
                       "min_pyramid_width, points_per_link, "
@@ -280,6 +292,11 @@ json settings_to_json(const SolverSettings& s) {
           {"foreground", s.foreground},
           {"foreground_tau", s.foreground_tau},
           {"foreground_blur", s.foreground_blur},
+          {"tracks", s.tracks},
+          {"track_sigma", s.track_sigma},
+          {"track_halflife", s.track_halflife},
+          {"track_consistency", s.track_consistency},
+          {"track_pyramid", s.track_pyramid},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"subtree_points", s.subtree_points},

@@ -6,11 +6,14 @@
 #include <ceres/ceres.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 #include <set>
+#include <thread>
 
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
@@ -214,13 +217,17 @@ class MotionSolver {
       if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
     }
     // Footage.
-    const int max_pyramid = pyramid_.front();
+    const int max_pyramid =
+        std::max(pyramid_.front(), s_.tracks > 0 ? s_.track_pyramid : 0);
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ =
         read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid, opt_.cancel,
                      [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); });
     const double footage_seconds = seconds_since(t_footage);
+    const Clock::time_point t_tracks = Clock::now();
+    if (s_.tracks > 0) compute_tracks();
+    const double track_seconds = seconds_since(t_tracks);
 
     total_units_ = 0;
     for (size_t p = 0; p < pyramid_.size(); ++p) {
@@ -259,6 +266,7 @@ class MotionSolver {
     motion.spline = spline_.motion_spline();
     compute_joints(model_, motion);
     motion.report = {{"seconds", seconds_since(start)},  {"footage_seconds", footage_seconds},
+                     {"track_seconds", track_seconds},
                      {"frames", end_ - begin_ + 1},      {"iterations", iterations},
                      {"settings", settings_to_json(s_)}, {"knots", spline_.knot_count()},
                      {"pyramid_levels", pyramid_},       {"levels", level_reports}};
@@ -359,6 +367,145 @@ class MotionSolver {
         fg = blurred;
       }
       foreground_.push_back(std::make_unique<ImageSampler>(fg));
+    }
+  }
+
+  // Point tracks (tracks > 0): dense optical flow (DIS) between consecutive frames, both ways,
+  // at pyramid level track_pyramid; every model point visible at a keyframe (whose pose is the
+  // artist's, exact) is followed frame by frame towards the neighbouring keys while the forward
+  // and backward flows agree. tracks_[frame][point] holds up to two targets (slot 0: from the
+  // key before, slot 1: from the key after), in pixels of track_camera_.
+  struct TrackTarget {
+    float u = 0, v = 0, steps = -1;  // steps < 0: none
+  };
+  static Eigen::Vector2d flow_at(const cv::Mat& flow, double u, double v) {
+    const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
+    const double ax = u - x0, ay = v - y0;
+    Eigen::Vector2d out(0, 0);
+    for (int dy = 0; dy < 2; ++dy) {
+      for (int dx = 0; dx < 2; ++dx) {
+        const int x = std::clamp(x0 + dx, 0, flow.cols - 1), y = std::clamp(y0 + dy, 0, flow.rows - 1);
+        const double w = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
+        const cv::Vec2f& f = flow.at<cv::Vec2f>(y, x);
+        out += w * Eigen::Vector2d(f[0], f[1]);
+      }
+    }
+    return out;
+  }
+  void compute_tracks() {
+    const int level = std::min<int>(s_.track_pyramid, static_cast<int>(footage_.levels.size()) - 1);
+    track_camera_ = pyramid_camera(shot_.camera, level);
+    const int n = end_ - begin_ + 1;
+    std::vector<cv::Mat> grey(n), forward(n), backward(n);  // forward[i]: i -> i+1, backward[i]: i -> i-1
+    for (int i = 0; i < n; ++i) footage_.image(level, begin_ + i).convertTo(grey[i], CV_8U, 255.0);
+    // The flow is needed only around the person: for frame pair (i, i + 1), rect[i] is the box
+    // of the keyframe spline's joints and tips at both frames, widened by a third of its size
+    // + 16 px (the spline can be that far off between keys).
+    std::vector<cv::Rect> rect(n);
+    {
+      const Eigen::Matrix3d Rc = track_camera_.world_to_camera.topLeftCorner<3, 3>();
+      const Eigen::Vector3d tc = track_camera_.world_to_camera.topRightCorner<3, 1>();
+      const int W = grey[0].cols, H = grey[0].rows;
+      for (int i = 0; i + 1 < n; ++i) {
+        double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
+        for (int fi : {i, i + 1}) {
+          const Kinematics& kin = initial_kin_[fi];
+          for (int l = 0; l < model_.size(); ++l) {
+            for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
+              const Eigen::Vector3d c = Rc * x + tc;
+              if (c.z() < 1e-3) continue;
+              const double u = c.x() / c.z() * track_camera_.fx + track_camera_.cx;
+              const double v = c.y() / c.z() * track_camera_.fy + track_camera_.cy;
+              x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v), y1 = std::max(y1, v);
+            }
+          }
+        }
+        if (x1 < x0) continue;
+        const double m = std::max(x1 - x0, y1 - y0) / 3 + 16;
+        const int ax = std::clamp(static_cast<int>(x0 - m), 0, W - 1);
+        const int ay = std::clamp(static_cast<int>(y0 - m), 0, H - 1);
+        const int bx = std::clamp(static_cast<int>(x1 + m) + 1, ax + 1, W);
+        const int by = std::clamp(static_cast<int>(y1 + m) + 1, ay + 1, H);
+        rect[i] = cv::Rect(ax, ay, bx - ax, by - ay);
+      }
+    }
+    // Forward and backward flows in two threads (DIS itself is mostly serial).
+    std::atomic<bool> stopped{false};
+    auto flows = [&](bool fwd) {
+      cv::Ptr<cv::DISOpticalFlow> dis =
+          cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+      // Sparser patches and fewer descent steps than the preset: as accurate on the samples'
+      // tracks, a third faster.
+      dis->setPatchStride(4);
+      dis->setGradientDescentIterations(12);
+      for (int i = 0; i + 1 < n && !stopped.load(); ++i) {
+        if (opt_.cancel && opt_.cancel->load()) stopped = true;
+        if (rect[i].width < 16 || rect[i].height < 16) continue;
+        // DIS wants continuous images: copy the boxes.
+        const cv::Mat a = grey[i](rect[i]).clone(), b = grey[i + 1](rect[i]).clone();
+        try {
+          if (fwd) {
+            dis->calc(a, b, forward[i]);
+          } else {
+            dis->calc(b, a, backward[i + 1]);
+          }
+        } catch (const cv::Exception&) {
+          (fwd ? forward[i] : backward[i + 1]) = cv::Mat();  // no flow: tracks stop here
+        }
+      }
+    };
+    std::thread other(flows, false);
+    flows(true);
+    other.join();
+    check_cancel();
+    point_offset_.assign(model_.size() + 1, 0);
+    for (int l = 0; l < model_.size(); ++l)
+      point_offset_[l + 1] = point_offset_[l] + static_cast<int>(points_[l].size());
+    const int total = point_offset_.back();
+    tracks_.assign(n, std::vector<std::array<TrackTarget, 2>>(total));
+    const double w = track_camera_.width, h = track_camera_.height;
+    for (size_t ki = 0; ki < key_frames_.size(); ++ki) {
+      const int key = key_frames_[ki];
+      const int prev = ki > 0 ? key_frames_[ki - 1] : begin_;
+      const int next = ki + 1 < key_frames_.size() ? key_frames_[ki + 1] : end_;
+      Kinematics kin;
+      forward_kinematics(model_, spline_.pose(model_, key), kin);
+      LinkIdBuffer ids;
+      render_link_ids(model_, track_camera_, kin, ids);
+      for (int d = 0; d < model_.size(); ++d) {
+        for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
+          double u0, v0;
+          if (!point_visible(model_, track_camera_, kin, ids, d, points_[d][i], s_.min_facing, 2.0,
+                             &u0, &v0))
+            continue;
+          for (int dir : {1, -1}) {
+            const int stop = dir > 0 ? next : prev;
+            Eigen::Vector2d p(u0, v0);
+            for (int f = key; f != stop; f += dir) {
+              const int fi = f - begin_;
+              const cv::Rect& r = rect[dir > 0 ? fi : fi - 1];
+              const cv::Mat& there = dir > 0 ? forward[fi] : backward[fi];
+              const cv::Mat& back_flow = dir > 0 ? backward[fi + 1] : forward[fi - 1];
+              if (there.empty() || back_flow.empty()) break;
+              const Eigen::Vector2d o(r.x, r.y);
+              auto inside = [&](const Eigen::Vector2d& a) {
+                return a.x() >= r.x && a.y() >= r.y && a.x() <= r.x + r.width - 1 &&
+                       a.y() <= r.y + r.height - 1 && a.x() <= w - 1 && a.y() <= h - 1;
+              };
+              if (!inside(p)) break;
+              const Eigen::Vector2d q = p + flow_at(there, p.x() - o.x(), p.y() - o.y());
+              if (!inside(q)) break;
+              const Eigen::Vector2d back = q + flow_at(back_flow, q.x() - o.x(), q.y() - o.y());
+              if ((back - p).norm() > s_.track_consistency) break;
+              p = q;
+              TrackTarget& t = tracks_[fi + dir][point_offset_[d] + i][dir > 0 ? 0 : 1];
+              t.u = static_cast<float>(p.x());
+              t.v = static_cast<float>(p.y());
+              t.steps = static_cast<float>(std::abs(f + dir - key));
+            }
+          }
+        }
+      }
     }
   }
 
@@ -467,7 +614,7 @@ class MotionSolver {
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids,
-        foreground_ids;
+        foreground_ids, track_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
@@ -490,14 +637,14 @@ class MotionSolver {
         const Eigen::Vector3d& pl = v.kin.joint[l];
         for (size_t c = 0; c < carried.size(); ++c) {
           const auto [d, i] = carried[c];
+          const Eigen::Vector3d x = v.kin.joint[d] + v.kin.rotation[d] * points_[d][i].rest;
+          local[fi][c] = Rl.transpose() * (x - pl);
           double u, vv;
           if (!point_visible(model_, camera_, v.kin, v.ids, d, points_[d][i], s_.min_facing, margin,
                              &u, &vv))
             continue;
           visible[fi][c] = 1;
           pixel[fi][c] = Eigen::Vector2d(u, vv);
-          const Eigen::Vector3d x = v.kin.joint[d] + v.kin.rotation[d] * points_[d][i].rest;
-          local[fi][c] = Rl.transpose() * (x - pl);
         }
       }
       auto base_at = [&](int fi) {
@@ -577,6 +724,40 @@ class MotionSolver {
                 cost,
                 new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
                 b));
+          }
+        }
+      }
+      // Point tracks: the point's pixel against where the flow carried it from a keyframe.
+      if (s_.tracks > 0 && !tracks_.empty()) {
+        const double to_full = shot_.camera.fx / camera_.fx;  // fitted-level px -> full px
+        for (int f = begin_; f <= end_; ++f) {
+          if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+          const int fb = f - begin_;
+          const int k = spline_.segment(f);
+          const auto b = blocks_of(k);
+          for (size_t c = 0; c < carried.size(); ++c) {
+            // Not gated by visibility at the current pose: the track was checked by the flow
+            // both ways, and a wrong pose must not hide the points that would correct it.
+            const auto [d, i] = carried[c];
+            for (const TrackTarget& t : tracks_[fb][point_offset_[d] + i]) {
+              if (t.steps < 0) continue;
+              const double tu = (t.u - track_camera_.cx) / track_camera_.fx * camera_.fx + camera_.cx;
+              const double tv = (t.v - track_camera_.cy) / track_camera_.fy * camera_.fy + camera_.cy;
+              const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
+              ceres::CostFunction* cost;
+              if (root) {
+                cost = new ceres::AutoDiffCostFunction<RootTrackCost, 2, 3, 3, 3, 3, 4, 4, 4, 4>(
+                    new RootTrackCost{local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu, tv,
+                                      to_full});
+              } else {
+                cost = new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(
+                    new LinkTrackCost{&link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu,
+                                      tv, to_full});
+              }
+              ceres::LossFunction* loss = new ceres::ScaledLoss(
+                  new ceres::CauchyLoss(s_.track_sigma), weight, ceres::TAKE_OWNERSHIP);
+              track_ids.push_back(problem.AddResidualBlock(cost, loss, b));
+            }
           }
         }
       }
@@ -719,7 +900,8 @@ class MotionSolver {
     rep["residuals"] = {{"photometric", photo_ids.size()},
                         {"foreground", foreground_ids.size()},
                         {"anchor", anchor_ids.size()},
-                        {"torque", torque_ids.size()}};
+                        {"torque", torque_ids.size()},
+                        {"tracks", track_ids.size()}};
     auto term_costs = [&]() {
       auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
         if (ids.empty()) return 0.0;
@@ -731,14 +913,16 @@ class MotionSolver {
         return c;
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
-                   n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids);
+                   n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
+                   tr = cost_of(track_ids);
       return json{{"photometric", p},
                   {"anchor", a},
                   {"torque", t},
                   {"norm", n},
                   {"depth", d},
                   {"foreground", g},
-                  {"total", p + a + t + n + d + g}};
+                  {"tracks", tr},
+                  {"total", p + a + t + n + d + g + tr}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
@@ -825,6 +1009,9 @@ class MotionSolver {
   std::vector<TorqueModel> torque_models_;
   std::vector<int> pyramid_;             // the levels fitted, coarse to fine
   std::vector<Kinematics> initial_kin_;  // the keyframe spline's, for the depth prior
+  Camera track_camera_;                  // the camera of the flow's pyramid level
+  std::vector<int> point_offset_;        // first index of each link's points in tracks_
+  std::vector<std::vector<std::array<TrackTarget, 2>>> tracks_;  // [frame][point][slot]
   int total_units_ = 1, done_units_ = 0;
 };
 

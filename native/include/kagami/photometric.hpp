@@ -241,6 +241,47 @@ struct RootAnchorPhotometricCost {
   }
 };
 
+// Point tracks from dense optical flow (chained from a keyframe, where the pose is exact): the
+// surface point's pixel against its tracked pixel, residual scale * (proj - target) (2 values).
+struct LinkTrackCost {
+  const Link* link;
+  Eigen::Vector3d point_b;
+  LinkBase base_b;
+  SegmentAt seg_b;
+  const Camera* camera;
+  double target_u, target_v, scale;
+
+  template <class T>
+  bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
+    T u, v;
+    if (!detail::link_point_pixel(*camera, *link, base_b, seg_b, point_b, p0, m0, p1, m1, &u, &v))
+      return false;
+    residual[0] = T(scale) * (u - T(target_u));
+    residual[1] = T(scale) * (v - T(target_v));
+    return true;
+  }
+};
+
+struct RootTrackCost {
+  Eigen::Vector3d point_b;
+  LinkBase base;
+  SegmentAt seg_b;
+  const Camera* camera;
+  double target_u, target_v, scale;
+
+  template <class T>
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
+    T u, v;
+    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &u, &v))
+      return false;
+    residual[0] = T(scale) * (u - T(target_u));
+    residual[1] = T(scale) * (v - T(target_v));
+    return true;
+  }
+};
+
 // Monocular footage hardly sees depth: keeps a link's far end (and for the root its joint too)
 // at the camera depth it has in the keyframe spline, so that the image terms move what they can
 // see. residual = weight * (z_camera - target_z) for one point of the link.
