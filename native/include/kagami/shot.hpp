@@ -33,7 +33,7 @@ struct SolverSettings {
                                 // (per-pixel median of the range); 0 = off
   double foreground_tau = 0.06;  // intensity difference to the background that counts as person
   double foreground_blur = 2.0;  // Gaussian blur of the foreground likelihood (pyramid pixels)
-  double tracks = 1e-4;          // weight of the point-track term (dense optical flow chained
+  double tracks = 3e-4;          // weight of the point-track term (dense optical flow chained
                                  // from the keyframes); 0 = off
   double track_sigma = 3.0;      // Cauchy scale of track residuals (full-resolution pixels)
   double track_halflife = 10.0;  // a track's weight is 1 / (1 + steps / track_halflife)
