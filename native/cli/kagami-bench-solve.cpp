@@ -254,12 +254,23 @@ int main(int argc, char** argv) {
     if (r.clip != current) {
       current = r.clip;
       std::printf("\n### %s\n\n", r.clip.c_str());
-      std::printf("| keys | method | MPJPE mm | 2-D px | jitter mm/f² | s | frames/s |\n");
-      std::printf("| --- | --- | ---: | ---: | ---: | ---: | ---: |\n");
+      std::printf(
+          "| keys | method | MPJPE mm | × baseline | depth mm | 2-D px | jitter mm/f² | s | "
+          "frames/s |\n");
+      std::printf("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
     }
-    std::printf("| %s | %s | %.1f | %.2f | %.2f | %.2f | %.1f |\n", r.variant.c_str(),
-                r.method.c_str(), r.score.mpjpe_mm, r.score.error_2d_px, r.score.jitter_mm,
-                r.seconds, r.frames / r.seconds);
+    // The baseline: the same clip and variant solved with --interpolate-only, when it was run.
+    std::string ratio = "";
+    for (const Row& b : rows) {
+      if (b.clip == r.clip && b.variant == r.variant && b.method == "interpolate") {
+        char text[32];
+        std::snprintf(text, sizeof text, "%.2f", r.score.mpjpe_mm / b.score.mpjpe_mm);
+        ratio = text;
+      }
+    }
+    std::printf("| %s | %s | %.1f | %s | %.1f | %.2f | %.2f | %.2f | %.1f |\n", r.variant.c_str(),
+                r.method.c_str(), r.score.mpjpe_mm, ratio.c_str(), r.score.depth_mm,
+                r.score.error_2d_px, r.score.jitter_mm, r.seconds, r.frames / r.seconds);
   }
   if (!json_out.empty()) kagami::write_json_atomically(json_out, all);
   if (work.empty()) fs::remove_all(root);

@@ -1,5 +1,5 @@
 // kagami-eval: scores motion files against a truth file through a shot's body, camera and
-// keyframes (MPJPE mm, 2-D px, jitter mm/frame^2 over non-keyframe frames).
+// keyframes (MPJPE mm, 2-D px, jitter mm/frame^2, depth mm over non-keyframe frames).
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -18,8 +18,9 @@ namespace {
 const char* kUsage =
     "usage: kagami-eval --shot SHOT --truth TRUTH MOTION [MOTION ...] [--json]\n"
     "  Scores each MOTION (kagami-motion/1) against TRUTH over the shot's non-keyframe frames:\n"
-    "  MPJPE (mm), 2-D error through the shot's camera (px) and jitter (mm/frame^2), overall\n"
-    "  and per link. --json prints one JSON object {motion path: score} instead of tables.\n";
+    "  MPJPE (mm), 2-D error through the shot's camera (px), jitter (mm/frame^2) and depth\n"
+    "  error (mm along the camera's viewing axis), overall and per link. --json prints one\n"
+    "  JSON object {motion path: score} instead of tables.\n";
 
 struct ShotParts {
   kagami::Model body;

@@ -14,6 +14,7 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
   score.links.resize(n);
   std::vector<int> count_2d(n, 0);
   for (size_t i = 0; i < n; ++i) score.links[i].name = model.links[i].name;
+  const Eigen::Vector3d view_axis = camera.world_to_camera.block<1, 3>(2, 0).transpose();
 
   for (const MotionFrame& t : truth.frames) {
     if (keyframes.count(t.frame)) continue;
@@ -31,6 +32,7 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
     if (has_jitter) ++score.jitter_frames;
     for (size_t i = 0; i < n; ++i) {
       score.links[i].mpjpe_mm += 1000.0 * (s->joints[i] - t.joints[i]).norm();
+      score.links[i].depth_mm += 1000.0 * std::abs(view_axis.dot(s->joints[i] - t.joints[i]));
       double us, vs, ut, vt;
       if (camera.project<double>(s->joints[i], &us, &vs) &&
           camera.project<double>(t.joints[i], &ut, &vt)) {
@@ -51,14 +53,17 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
   for (size_t i = 0; i < n; ++i) {
     LinkScore& l = score.links[i];
     score.mpjpe_mm += l.mpjpe_mm;
+    score.depth_mm += l.depth_mm;
     score.error_2d_px += l.error_2d_px;
     score.jitter_mm += l.jitter_mm;
     total_2d += count_2d[i];
     l.mpjpe_mm /= score.frames;
+    l.depth_mm /= score.frames;
     l.error_2d_px = count_2d[i] ? l.error_2d_px / count_2d[i] : std::nan("");
     l.jitter_mm = score.jitter_frames ? l.jitter_mm / score.jitter_frames : std::nan("");
   }
   score.mpjpe_mm /= double(score.frames) * n;
+  score.depth_mm /= double(score.frames) * n;
   score.error_2d_px = total_2d ? score.error_2d_px / total_2d : std::nan("");
   score.jitter_mm = score.jitter_frames ? score.jitter_mm / (double(score.jitter_frames) * n)
                                         : std::nan("");
@@ -71,11 +76,13 @@ nlohmann::json score_to_json(const Score& score) {
   for (const auto& l : score.links) {
     links[l.name] = {{"mpjpe_mm", num(l.mpjpe_mm)},
                      {"error_2d_px", num(l.error_2d_px)},
-                     {"jitter_mm", num(l.jitter_mm)}};
+                     {"jitter_mm", num(l.jitter_mm)},
+                     {"depth_mm", num(l.depth_mm)}};
   }
   return {{"mpjpe_mm", num(score.mpjpe_mm)},
           {"error_2d_px", num(score.error_2d_px)},
           {"jitter_mm", num(score.jitter_mm)},
+          {"depth_mm", num(score.depth_mm)},
           {"frames", score.frames},
           {"jitter_frames", score.jitter_frames},
           {"links", links}};
@@ -84,16 +91,16 @@ nlohmann::json score_to_json(const Score& score) {
 std::string score_table(const Score& score) {
   std::ostringstream out;
   char line[160];
-  std::snprintf(line, sizeof line, "%-14s %10s %10s %12s\n", "link", "MPJPE mm", "2-D px",
-                "jitter mm/f2");
+  std::snprintf(line, sizeof line, "%-14s %10s %10s %12s %10s\n", "link", "MPJPE mm", "2-D px",
+                "jitter mm/f2", "depth mm");
   out << line;
   for (const auto& l : score.links) {
-    std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f\n", l.name.c_str(), l.mpjpe_mm,
-                  l.error_2d_px, l.jitter_mm);
+    std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f %10.1f\n", l.name.c_str(),
+                  l.mpjpe_mm, l.error_2d_px, l.jitter_mm, l.depth_mm);
     out << line;
   }
-  std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f\n", "all", score.mpjpe_mm,
-                score.error_2d_px, score.jitter_mm);
+  std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f %10.1f\n", "all", score.mpjpe_mm,
+                score.error_2d_px, score.jitter_mm, score.depth_mm);
   out << line;
   std::snprintf(line, sizeof line, "(%d non-keyframe frames scored, jitter on %d)\n", score.frames,
                 score.jitter_frames);

@@ -111,6 +111,7 @@ TEST(Metrics, ZeroAgainstItselfAndExactForAKnownShift) {
   EXPECT_DOUBLE_EQ(self.mpjpe_mm, 0.0);
   EXPECT_DOUBLE_EQ(self.error_2d_px, 0.0);
   EXPECT_DOUBLE_EQ(self.jitter_mm, 0.0);
+  EXPECT_DOUBLE_EQ(self.depth_mm, 0.0);
 
   // Every joint 2 cm up on every frame: MPJPE 20 mm, no jitter, 2-D error fx*0.02/depth.
   kagami::Motion shifted = truth;
@@ -122,6 +123,17 @@ TEST(Metrics, ZeroAgainstItselfAndExactForAKnownShift) {
   EXPECT_NEAR(s.jitter_mm, 0.0, 1e-9);
   EXPECT_GT(s.error_2d_px, 800 * 0.02 / 5.5);
   EXPECT_LT(s.error_2d_px, 800 * 0.02 / 4.5);
+  EXPECT_NEAR(s.depth_mm, 0.0, 1e-9);  // across the view: no depth error
+
+  // Every joint 3 cm further from the camera (its axis is world +Y): all of it is depth error.
+  kagami::Motion deeper = truth;
+  for (auto& f : deeper.frames) {
+    for (auto& p : f.joints) p.y() += 0.03;
+  }
+  const kagami::Score d = kagami::score_motion(model, cam, keys, truth, deeper);
+  EXPECT_NEAR(d.mpjpe_mm, 30.0, 1e-9);
+  EXPECT_NEAR(d.depth_mm, 30.0, 1e-9);
+  EXPECT_NEAR(d.links[3].depth_mm, 30.0, 1e-9);
 
   // One frame 1 cm off: jitter appears on it and its neighbours.
   kagami::Motion bumped = truth;

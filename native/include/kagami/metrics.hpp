@@ -1,5 +1,6 @@
 // Scores a motion against the truth as DESIGN.md measures it: MPJPE (mm), 2-D error through the
-// shot's camera (px) and jitter (mm/frame^2), over non-keyframe frames, overall and per link.
+// shot's camera (px) and jitter (mm/frame^2), over non-keyframe frames, overall and per link; and
+// the depth error (mm along the camera's viewing axis).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -15,13 +16,15 @@ namespace kagami {
 
 struct LinkScore {
   std::string name;
-  double mpjpe_mm = 0, error_2d_px = 0, jitter_mm = 0;
+  double mpjpe_mm = 0, error_2d_px = 0, jitter_mm = 0, depth_mm = 0;
 };
 
 struct Score {
   double mpjpe_mm = 0;     // mean |p_solved - p_true| over scored frames and links
   double error_2d_px = 0;  // same, projected through the camera (points in front of it)
   double jitter_mm = 0;    // mean |a_solved - a_true|, a = p[f+1] - 2 p[f] + p[f-1]
+  double depth_mm = 0;     // mean |error along the camera's viewing axis|: the part of the MPJPE
+                           // that one camera hardly sees (Kagami's addition)
   int frames = 0;          // scored (non-keyframe) frames
   int jitter_frames = 0;   // scored frames whose two neighbours are in both motions
   std::vector<LinkScore> links;
