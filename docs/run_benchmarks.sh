@@ -39,4 +39,15 @@ done
 clip_dirs+=("$here/samples/walk")
 
 echo "## Motion solver (kagami-bench-solve)"
-"$build/kagami-bench-solve" "${clip_dirs[@]}" 2>"$build/bench_solver.log" | tee "$build/bench_solver.md"
+work="$build/bench_work"
+"$build/kagami-bench-solve" "${clip_dirs[@]}" --work "$work" 2>"$build/bench_solver.log" |
+  tee "$build/bench_solver.md"
+
+# The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
+for clip in walk2 hop walk2_pole; do
+  d="$work/$clip/k20"
+  [ -f "$d/default.json" ] || continue
+  python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
+    --title "$clip, keys every 20" --out "$here/docs/img/bench_${clip}_k20.svg" \
+    "interpolate-only=$d/interpolate.json" "paper mode=$d/paper.json" "default=$d/default.json"
+done

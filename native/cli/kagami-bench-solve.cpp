@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
   const std::string solver = (fs::path(argv[0]).parent_path() / "kagami-solve").string();
   const fs::path root = work.empty() ? fs::temp_directory_path() /
                                            ("kagami-bench-solve-" + std::to_string(::getpid()))
-                                     : fs::path(work);
+                                     : fs::absolute(work);  // the shots name files in it
   std::vector<Row> rows;
   json all = json::array();
   try {
