@@ -250,7 +250,18 @@ def test_3_export_shot_matches_the_sample():
     from kagami import native
 
     kn = native.require("load_shot")
-    assert kn.load_shot(path)["frames"] == shot["frames"]
+    loaded = kn.load_shot(path)
+    assert loaded["frames"] == shot["frames"]
+    assert exported["solver"] == {} and loaded["solver_settings"]["mode"] == "default"
+    # the panel's Mode goes into the shot's solver block
+    bpy.context.scene.kagami.solve_mode = "paper"
+    try:
+        assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+        with open(path, encoding="utf-8") as f:
+            assert json.load(f)["solver"] == {"mode": "paper"}
+        assert kn.load_shot(path)["solver_settings"]["tangents"] == "paper"
+    finally:
+        bpy.context.scene.kagami.solve_mode = "default"
 
 
 def test_4_each_failure_is_one_clear_message():

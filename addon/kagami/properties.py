@@ -1,7 +1,14 @@
 # The add-on's settings: per scene (footage, body size, solve range) and per bone (the link's
 # cylinder radii the artist fits). Registered by register(), removed by unregister().
 import bpy
-from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
 from .blender import body as body_module
 
@@ -59,6 +66,17 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         name="Sub-range",
         description="Solve only the frames from Start to End instead of the scene's whole range",
         default=False,
+    )
+    solve_mode: EnumProperty(
+        name="Mode",
+        description="Solver configuration, written as the shot's solver mode (docs/solver.md)",
+        items=(
+            ("default", "Kagami", "Kagami's best configuration on the benchmark: point tracks from "
+             "optical flow, keyframe appearance anchor, free knots between keys"),
+            ("paper", "Paper", "The paper's configuration: eq. 10 tangents, keyframes as the only "
+             "knots, brightness constancy and joint torques only"),
+        ),
+        default="default",
     )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)

@@ -95,6 +95,7 @@ def build_shot(context, shot_path, frame_range=None):
             camera=camera,
             body=body,
             keyframes=keyframes,
+            solver={"mode": scene.kagami.solve_mode} if scene.kagami.solve_mode != "default" else None,
         )
     except (ValueError, shot_io.FormatError) as exc:
         raise SolveError(f"The shot is not valid: {exc}") from None

@@ -90,6 +90,7 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         sub.enabled = settings.use_sub_range
         sub.prop(settings, "solve_start")
         sub.prop(settings, "solve_end")
+        layout.prop(settings, "solve_mode", expand=True)
         from ..operators import solve as solve_operator
 
         if solve_operator.running:
