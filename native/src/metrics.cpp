@@ -65,8 +65,8 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
   score.mpjpe_mm /= double(score.frames) * n;
   score.depth_mm /= double(score.frames) * n;
   score.error_2d_px = total_2d ? score.error_2d_px / total_2d : std::nan("");
-  score.jitter_mm = score.jitter_frames ? score.jitter_mm / (double(score.jitter_frames) * n)
-                                        : std::nan("");
+  score.jitter_mm =
+      score.jitter_frames ? score.jitter_mm / (double(score.jitter_frames) * n) : std::nan("");
   return score;
 }
 

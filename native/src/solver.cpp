@@ -217,8 +217,7 @@ class MotionSolver {
       if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
     }
     // Footage.
-    const int max_pyramid =
-        std::max(pyramid_.front(), s_.tracks > 0 ? s_.track_pyramid : 0);
+    const int max_pyramid = std::max(pyramid_.front(), s_.tracks > 0 ? s_.track_pyramid : 0);
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ =
@@ -265,11 +264,11 @@ class MotionSolver {
     }
     motion.spline = spline_.motion_spline();
     compute_joints(model_, motion);
-    motion.report = {{"seconds", seconds_since(start)},  {"footage_seconds", footage_seconds},
-                     {"track_seconds", track_seconds},
-                     {"frames", end_ - begin_ + 1},      {"iterations", iterations},
-                     {"settings", settings_to_json(s_)}, {"knots", spline_.knot_count()},
-                     {"pyramid_levels", pyramid_},       {"levels", level_reports}};
+    motion.report = {{"seconds", seconds_since(start)}, {"footage_seconds", footage_seconds},
+                     {"track_seconds", track_seconds},  {"frames", end_ - begin_ + 1},
+                     {"iterations", iterations},        {"settings", settings_to_json(s_)},
+                     {"knots", spline_.knot_count()},   {"pyramid_levels", pyramid_},
+                     {"levels", level_reports}};
     return motion;
   }
 
@@ -384,7 +383,8 @@ class MotionSolver {
     Eigen::Vector2d out(0, 0);
     for (int dy = 0; dy < 2; ++dy) {
       for (int dx = 0; dx < 2; ++dx) {
-        const int x = std::clamp(x0 + dx, 0, flow.cols - 1), y = std::clamp(y0 + dy, 0, flow.rows - 1);
+        const int x = std::clamp(x0 + dx, 0, flow.cols - 1),
+                  y = std::clamp(y0 + dy, 0, flow.rows - 1);
         const double w = (dx ? ax : 1 - ax) * (dy ? ay : 1 - ay);
         const cv::Vec2f& f = flow.at<cv::Vec2f>(y, x);
         out += w * Eigen::Vector2d(f[0], f[1]);
@@ -396,7 +396,8 @@ class MotionSolver {
     const int level = std::min<int>(s_.track_pyramid, static_cast<int>(footage_.levels.size()) - 1);
     track_camera_ = pyramid_camera(shot_.camera, level);
     const int n = end_ - begin_ + 1;
-    std::vector<cv::Mat> grey(n), forward(n), backward(n);  // forward[i]: i -> i+1, backward[i]: i -> i-1
+    std::vector<cv::Mat> grey(n), forward(n),
+        backward(n);  // forward[i]: i -> i+1, backward[i]: i -> i-1
     for (int i = 0; i < n; ++i) footage_.image(level, begin_ + i).convertTo(grey[i], CV_8U, 255.0);
     // The flow is needed only around the person: for frame pair (i, i + 1), rect[i] is the box
     // of the keyframe spline's joints and tips at both frames, widened by a third of its size
@@ -416,7 +417,8 @@ class MotionSolver {
               if (c.z() < 1e-3) continue;
               const double u = c.x() / c.z() * track_camera_.fx + track_camera_.cx;
               const double v = c.y() / c.z() * track_camera_.fy + track_camera_.cy;
-              x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v), y1 = std::max(y1, v);
+              x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v),
+              y1 = std::max(y1, v);
             }
           }
         }
@@ -741,8 +743,10 @@ class MotionSolver {
             const auto [d, i] = carried[c];
             for (const TrackTarget& t : tracks_[fb][point_offset_[d] + i]) {
               if (t.steps < 0) continue;
-              const double tu = (t.u - track_camera_.cx) / track_camera_.fx * camera_.fx + camera_.cx;
-              const double tv = (t.v - track_camera_.cy) / track_camera_.fy * camera_.fy + camera_.cy;
+              const double tu =
+                  (t.u - track_camera_.cx) / track_camera_.fx * camera_.fx + camera_.cx;
+              const double tv =
+                  (t.v - track_camera_.cy) / track_camera_.fy * camera_.fy + camera_.cy;
               const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
               ceres::CostFunction* cost;
               if (root) {
@@ -750,9 +754,9 @@ class MotionSolver {
                     new RootTrackCost{local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu, tv,
                                       to_full});
               } else {
-                cost = new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(
-                    new LinkTrackCost{&link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu,
-                                      tv, to_full});
+                cost =
+                    new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(new LinkTrackCost{
+                        &link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu, tv, to_full});
               }
               ceres::LossFunction* loss = new ceres::ScaledLoss(
                   new ceres::CauchyLoss(s_.track_sigma), weight, ceres::TAKE_OWNERSHIP);
@@ -915,14 +919,10 @@ class MotionSolver {
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
                    n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
                    tr = cost_of(track_ids);
-      return json{{"photometric", p},
-                  {"anchor", a},
-                  {"torque", t},
-                  {"norm", n},
-                  {"depth", d},
-                  {"foreground", g},
-                  {"tracks", tr},
-                  {"total", p + a + t + n + d + g + tr}};
+      return json{{"photometric", p}, {"anchor", a},
+                  {"torque", t},      {"norm", n},
+                  {"depth", d},       {"foreground", g},
+                  {"tracks", tr},     {"total", p + a + t + n + d + g + tr}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;

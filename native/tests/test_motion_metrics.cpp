@@ -39,9 +39,7 @@ kagami::Motion sample_motion(const kagami::Model& model, int frames) {
   return m;
 }
 
-std::string temp_path(const char* name) {
-  return std::string(::testing::TempDir()) + "/" + name;
-}
+std::string temp_path(const char* name) { return std::string(::testing::TempDir()) + "/" + name; }
 
 }  // namespace
 

@@ -31,16 +31,16 @@ struct SolverSettings {
   double anchor = 0.3;          // weight of the term tying appearance to the nearest keyframe image
   double foreground = 0.0;      // weight of the term keeping model points off the background
                                 // (per-pixel median of the range); 0 = off
-  double foreground_tau = 0.06;  // intensity difference to the background that counts as person
-  double foreground_blur = 2.0;  // Gaussian blur of the foreground likelihood (pyramid pixels)
-  double tracks = 3e-4;          // weight of the point-track term (dense optical flow chained
-                                 // from the keyframes); 0 = off
-  double track_sigma = 3.0;      // Cauchy scale of track residuals (full-resolution pixels)
-  double track_halflife = 10.0;  // a track's weight is 1 / (1 + steps / track_halflife)
+  double foreground_tau = 0.06;    // intensity difference to the background that counts as person
+  double foreground_blur = 2.0;    // Gaussian blur of the foreground likelihood (pyramid pixels)
+  double tracks = 3e-4;            // weight of the point-track term (dense optical flow chained
+                                   // from the keyframes); 0 = off
+  double track_sigma = 3.0;        // Cauchy scale of track residuals (full-resolution pixels)
+  double track_halflife = 10.0;    // a track's weight is 1 / (1 + steps / track_halflife)
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
-  double depth_prior = 100.0;    // weight per m^2 keeping camera depths at the keyframe spline's
+  double depth_prior = 100.0;      // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
