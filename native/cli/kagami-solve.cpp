@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
     options.interpolate_only = interpolate_only;
     options.cancel = &interrupted;
     int last_level = -2, last_sweep = -2, last_pyramid = -2;
+    bool tracks_said = false;
     if (!quiet) {
       options.progress = [&](const kagami::SolveProgress& p) {
         if (p.stage == "solve") {
@@ -106,6 +107,9 @@ int main(int argc, char** argv) {
                        p.iteration, p.cost, 100 * p.fraction);
         } else if (p.stage == "footage" && p.fraction == 0) {
           std::fprintf(stderr, "reading footage %s\n", shot.footage_path.c_str());
+        } else if (p.stage == "tracks" && !tracks_said) {
+          std::fprintf(stderr, "tracking points by optical flow\n");
+          tracks_said = true;
         }
       };
     }

@@ -29,6 +29,7 @@ std::string progress_message(const SolveProgress& p) {
            ", level " + std::to_string(p.level) + ", iteration " + std::to_string(p.iteration);
   }
   if (p.stage == "footage") return "reading footage";
+  if (p.stage == "tracks") return "tracking points (optical flow)";
   return p.stage;
 }
 

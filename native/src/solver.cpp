@@ -277,6 +277,10 @@ class MotionSolver {
     if (opt_.cancel && opt_.cancel->load()) throw Cancelled();
   }
 
+  // Where the level-by-level solve starts on the progress bar: after the footage (10 %) and,
+  // with point tracks, their optical flow (about a third of a default solve).
+  double solve_fraction_start() const { return s_.tracks > 0 ? 0.35 : 0.1; }
+
   void report_progress(const char* stage, int pyramid, int sweep, int level, int iteration,
                        double cost, double fraction) const {
     check_cancel();
@@ -442,6 +446,14 @@ class MotionSolver {
       dis->setGradientDescentIterations(12);
       for (int i = 0; i + 1 < n && !stopped.load(); ++i) {
         if (opt_.cancel && opt_.cancel->load()) stopped = true;
+        // Progress from the calling thread only, and without check_cancel's throw (the other
+        // thread must be joined first).
+        if (fwd && opt_.progress) {
+          SolveProgress p;
+          p.stage = "tracks";
+          p.fraction = 0.1 + (solve_fraction_start() - 0.1) * double(i) / std::max(1, n - 1);
+          opt_.progress(p);
+        }
         if (rect[i].width < 16 || rect[i].height < 16) continue;
         // DIS wants continuous images: copy the boxes.
         const cv::Mat a = grey[i](rect[i]).clone(), b = grey[i + 1](rect[i]).clone();
@@ -952,7 +964,8 @@ class MotionSolver {
         p.level = r;
         p.iteration = it.iteration;
         p.cost = it.cost;
-        p.fraction = 0.1 + 0.89 * double(done_units_) / std::max(1, total_units_);
+        p.fraction = solve_fraction_start() +
+                     (0.99 - solve_fraction_start()) * double(done_units_) / std::max(1, total_units_);
         opt_.progress(p);
       }
       return true;

@@ -14,7 +14,7 @@ namespace kagami {
 
 // What the solver is doing, for progress displays.
 struct SolveProgress {
-  std::string stage;    // "footage", "solve", "finish"
+  std::string stage;    // "footage", "tracks", "solve", "finish"
   int pyramid = -1;     // image pyramid level being fitted
   int sweep = -1;       // level-by-level pass
   int level = -1;       // tree level being solved (0 = pelvis)
