@@ -435,89 +435,108 @@ class MotionSolver {
         rect[i] = cv::Rect(ax, ay, bx - ax, by - ay);
       }
     }
-    // Forward and backward flows in two threads (DIS itself is mostly serial).
-    std::atomic<bool> stopped{false};
-    auto flows = [&](bool fwd) {
-      cv::Ptr<cv::DISOpticalFlow> dis =
-          cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
-      // Sparser patches and fewer descent steps than the preset: as accurate on the samples'
-      // tracks, a third faster.
-      dis->setPatchStride(4);
-      dis->setGradientDescentIterations(12);
-      for (int i = 0; i + 1 < n && !stopped.load(); ++i) {
-        if (opt_.cancel && opt_.cancel->load()) stopped = true;
-        // Progress from the calling thread only, and without check_cancel's throw (the other
-        // thread must be joined first).
-        if (fwd && opt_.progress) {
-          SolveProgress p;
-          p.stage = "tracks";
-          p.fraction = 0.1 + (solve_fraction_start() - 0.1) * double(i) / std::max(1, n - 1);
-          opt_.progress(p);
-        }
-        if (rect[i].width < 16 || rect[i].height < 16) continue;
-        // DIS wants continuous images: copy the boxes.
-        const cv::Mat a = grey[i](rect[i]).clone(), b = grey[i + 1](rect[i]).clone();
-        try {
-          if (fwd) {
-            dis->calc(a, b, forward[i]);
-          } else {
-            dis->calc(b, a, backward[i + 1]);
-          }
-        } catch (const cv::Exception&) {
-          (fwd ? forward[i] : backward[i + 1]) = cv::Mat();  // no flow: tracks stop here
-        }
-      }
-    };
-    std::thread other(flows, false);
-    flows(true);
-    other.join();
-    check_cancel();
     point_offset_.assign(model_.size() + 1, 0);
     for (int l = 0; l < model_.size(); ++l)
       point_offset_[l + 1] = point_offset_[l] + static_cast<int>(points_[l].size());
-    const int total = point_offset_.back();
-    tracks_.assign(n, std::vector<std::array<TrackTarget, 2>>(total));
-    const double w = track_camera_.width, h = track_camera_.height;
-    for (size_t ki = 0; ki < key_frames_.size(); ++ki) {
-      const int key = key_frames_[ki];
-      const int prev = ki > 0 ? key_frames_[ki - 1] : begin_;
-      const int next = ki + 1 < key_frames_.size() ? key_frames_[ki + 1] : end_;
-      Kinematics kin;
-      forward_kinematics(model_, spline_.pose(model_, key), kin);
-      LinkIdBuffer ids;
-      render_link_ids(model_, track_camera_, kin, ids);
-      for (int d = 0; d < model_.size(); ++d) {
-        for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
-          double u0, v0;
-          if (!point_visible(model_, track_camera_, kin, ids, d, points_[d][i], s_.min_facing, 2.0,
-                             &u0, &v0))
-            continue;
-          for (int dir : {1, -1}) {
-            const int stop = dir > 0 ? next : prev;
-            Eigen::Vector2d p(u0, v0);
-            for (int f = key; f != stop; f += dir) {
-              const int fi = f - begin_;
-              const cv::Rect& r = rect[dir > 0 ? fi : fi - 1];
-              const cv::Mat& there = dir > 0 ? forward[fi] : backward[fi];
-              const cv::Mat& back_flow = dir > 0 ? backward[fi + 1] : forward[fi - 1];
-              if (there.empty() || back_flow.empty()) break;
-              const Eigen::Vector2d o(r.x, r.y);
-              auto inside = [&](const Eigen::Vector2d& a) {
-                return a.x() >= r.x && a.y() >= r.y && a.x() <= r.x + r.width - 1 &&
-                       a.y() <= r.y + r.height - 1 && a.x() <= w - 1 && a.y() <= h - 1;
-              };
-              if (!inside(p)) break;
-              const Eigen::Vector2d q = p + flow_at(there, p.x() - o.x(), p.y() - o.y());
-              if (!inside(q)) break;
-              const Eigen::Vector2d back = q + flow_at(back_flow, q.x() - o.x(), q.y() - o.y());
-              if ((back - p).norm() > s_.track_consistency) break;
-              p = q;
-              TrackTarget& t = tracks_[fi + dir][point_offset_[d] + i][dir > 0 ? 0 : 1];
-              t.u = static_cast<float>(p.x());
-              t.v = static_cast<float>(p.y());
-              t.steps = static_cast<float>(std::abs(f + dir - key));
-            }
+    tracks_.assign(n, std::vector<std::array<TrackTarget, 2>>(point_offset_.back()));
+    // Segment by segment between the keys (and the ends of the range), so that only one
+    // segment's flows are held at a time: its forward and backward flows in two threads (DIS
+    // itself is mostly serial), then the tracks from the key at its start (forwards) and from
+    // the key at its end (backwards).
+    std::vector<int> stops = {begin_, end_};
+    stops.insert(stops.end(), key_frames_.begin(), key_frames_.end());
+    std::sort(stops.begin(), stops.end());
+    stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
+    std::atomic<bool> stopped{false};
+    int pairs_done = 0;
+    for (size_t si = 0; si + 1 < stops.size(); ++si) {
+      const int a = stops[si] - begin_, b = stops[si + 1] - begin_;
+      auto flows = [&](bool fwd) {
+        cv::Ptr<cv::DISOpticalFlow> dis =
+            cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+        // Sparser patches and fewer descent steps than the preset: as accurate on the samples'
+        // tracks, a third faster.
+        dis->setPatchStride(4);
+        dis->setGradientDescentIterations(12);
+        for (int i = a; i < b && !stopped.load(); ++i) {
+          if (opt_.cancel && opt_.cancel->load()) stopped = true;
+          // Progress from the calling thread only, and without check_cancel's throw (the other
+          // thread must be joined first).
+          if (fwd && opt_.progress) {
+            SolveProgress p;
+            p.stage = "tracks";
+            p.fraction = 0.1 + (solve_fraction_start() - 0.1) * double(pairs_done++) /
+                                   std::max(1, n - 1);
+            opt_.progress(p);
           }
+          if (rect[i].width < 16 || rect[i].height < 16) continue;
+          // DIS wants continuous images: copy the boxes.
+          const cv::Mat ia = grey[i](rect[i]).clone(), ib = grey[i + 1](rect[i]).clone();
+          try {
+            if (fwd) {
+              dis->calc(ia, ib, forward[i]);
+            } else {
+              dis->calc(ib, ia, backward[i + 1]);
+            }
+          } catch (const cv::Exception&) {
+            (fwd ? forward[i] : backward[i + 1]) = cv::Mat();  // no flow: tracks stop here
+          }
+        }
+      };
+      std::thread other(flows, false);
+      flows(true);
+      other.join();
+      check_cancel();
+      const bool from_start = std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si]);
+      const bool from_end =
+          std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si + 1]);
+      if (from_start) follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
+      if (from_end) follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
+      for (int i = a; i <= b; ++i) {
+        if (i < b) forward[i].release();
+        if (i > a) backward[i].release();
+      }
+    }
+  }
+
+  // Follows every model point visible at keyframe `key` frame by frame towards `stop` (one
+  // step past it is never taken) while the forward and backward flows agree.
+  void follow_tracks(int key, int stop, const std::vector<cv::Rect>& rect,
+                     const std::vector<cv::Mat>& forward, const std::vector<cv::Mat>& backward) {
+    const int dir = stop > key ? 1 : -1;
+    const double w = track_camera_.width, h = track_camera_.height;
+    Kinematics kin;
+    forward_kinematics(model_, spline_.pose(model_, key), kin);
+    LinkIdBuffer ids;
+    render_link_ids(model_, track_camera_, kin, ids);
+    for (int d = 0; d < model_.size(); ++d) {
+      for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
+        double u0, v0;
+        if (!point_visible(model_, track_camera_, kin, ids, d, points_[d][i], s_.min_facing, 2.0,
+                           &u0, &v0))
+          continue;
+        Eigen::Vector2d p(u0, v0);
+        for (int f = key; f != stop; f += dir) {
+          const int fi = f - begin_;
+          const cv::Rect& r = rect[dir > 0 ? fi : fi - 1];
+          const cv::Mat& there = dir > 0 ? forward[fi] : backward[fi];
+          const cv::Mat& back_flow = dir > 0 ? backward[fi + 1] : forward[fi - 1];
+          if (there.empty() || back_flow.empty()) break;
+          const Eigen::Vector2d o(r.x, r.y);
+          auto inside = [&](const Eigen::Vector2d& x) {
+            return x.x() >= r.x && x.y() >= r.y && x.x() <= r.x + r.width - 1 &&
+                   x.y() <= r.y + r.height - 1 && x.x() <= w - 1 && x.y() <= h - 1;
+          };
+          if (!inside(p)) break;
+          const Eigen::Vector2d q = p + flow_at(there, p.x() - o.x(), p.y() - o.y());
+          if (!inside(q)) break;
+          const Eigen::Vector2d back = q + flow_at(back_flow, q.x() - o.x(), q.y() - o.y());
+          if ((back - p).norm() > s_.track_consistency) break;
+          p = q;
+          TrackTarget& t = tracks_[fi + dir][point_offset_[d] + i][dir > 0 ? 0 : 1];
+          t.u = static_cast<float>(p.x());
+          t.v = static_cast<float>(p.y());
+          t.steps = static_cast<float>(std::abs(f + dir - key));
         }
       }
     }
