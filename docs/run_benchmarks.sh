@@ -17,11 +17,13 @@ echo "## Inverse dynamics (kagami_bench)"
 "$build/kagami_bench" --benchmark_min_time=0.2 2>&1 | tee "$build/bench_dynamics.txt"
 
 # The clips: name | BVH | ground-truth tool options. None is the README sample's motion segment,
-# so the solver is measured on motion, cameras and occluders it was not tuned on.
+# so the solver is measured on motion, cameras and occluders it was not tuned on (walk_passerby
+# uses 131_01 too, but frames 100-336, before the samples' 548-844, seen from behind).
 clip_specs=(
   "walk2|cmu_131_02.bvh|--frames 400 636 --step 4 --camera-azimuth 20 --seed 11"
   "hop|cmu_131_03.bvh|--frames 420 656 --step 4 --camera-azimuth -40 --camera-height 1.2 --seed 12"
   "walk2_pole|cmu_131_02.bvh|--frames 400 636 --step 4 --camera-azimuth 65 --occluder pole --seed 13"
+  "walk_passerby|cmu_131_01.bvh|--frames 100 336 --step 4 --camera-azimuth 120 --camera-height 1.8 --occluder person --clothes suit --seed 21"
 )
 clip_dirs=()
 for spec in "${clip_specs[@]}"; do
@@ -44,7 +46,7 @@ work="$build/bench_work"
   tee "$build/bench_solver.md"
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
-for clip in walk2 hop walk2_pole; do
+for clip in walk2 hop walk2_pole walk_passerby; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
   python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
