@@ -152,6 +152,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.depth_prior = 0;
     s.foreground = 0;
     s.tracks = 0;
+    s.flow = 0;
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
@@ -226,6 +227,10 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_consistency = positive(key, v, false);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
+    } else if (key == "flow") {
+      s.flow = positive(key, v, true);
+    } else if (key == "flow_sigma") {
+      s.flow_sigma = positive(key, v, false);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
     } else if (key == "depth_prior_root_only") {
@@ -273,7 +278,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
           where + "." + key +
           ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
           "anchor_keys, foreground, foreground_tau, foreground_blur, tracks, track_sigma, "
-          "track_halflife, track_consistency, track_pyramid, depth_prior, "
+          "track_halflife, track_consistency, track_pyramid, flow, flow_sigma, depth_prior, "
           "depth_prior_root_only, "
           "tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, "
           "min_pyramid_width, points_per_link, "
@@ -298,6 +303,8 @@ json settings_to_json(const SolverSettings& s) {
           {"track_halflife", s.track_halflife},
           {"track_consistency", s.track_consistency},
           {"track_pyramid", s.track_pyramid},
+          {"flow", s.flow},
+          {"flow_sigma", s.flow_sigma},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"subtree_points", s.subtree_points},

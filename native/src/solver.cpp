@@ -449,6 +449,7 @@ class MotionSolver {
     stops.erase(std::unique(stops.begin(), stops.end()), stops.end());
     std::atomic<bool> stopped{false};
     int pairs_done = 0;
+    pair_flows_.assign(s_.flow > 0 ? n : 0, PairFlow());
     for (size_t si = 0; si + 1 < stops.size(); ++si) {
       const int a = stops[si] - begin_, b = stops[si + 1] - begin_;
       auto flows = [&](bool fwd) {
@@ -465,8 +466,8 @@ class MotionSolver {
           if (fwd && opt_.progress) {
             SolveProgress p;
             p.stage = "tracks";
-            p.fraction = 0.1 + (solve_fraction_start() - 0.1) * double(pairs_done++) /
-                                   std::max(1, n - 1);
+            p.fraction =
+                0.1 + (solve_fraction_start() - 0.1) * double(pairs_done++) / std::max(1, n - 1);
             opt_.progress(p);
           }
           if (rect[i].width < 16 || rect[i].height < 16) continue;
@@ -492,6 +493,16 @@ class MotionSolver {
           std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si + 1]);
       if (from_start) follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
       if (from_end) follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
+      if (s_.flow > 0) {
+        // Kept for the frame-to-frame flow term, a quarter of the size each way.
+        for (int i = a; i < b; ++i) {
+          PairFlow& pf = pair_flows_[i];
+          pf.rect = rect[i];
+          if (forward[i].empty() || backward[i + 1].empty()) continue;
+          cv::resize(forward[i], pf.forward, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+          cv::resize(backward[i + 1], pf.backward, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+        }
+      }
       for (int i = a; i <= b; ++i) {
         if (i < b) forward[i].release();
         if (i > a) backward[i].release();
@@ -647,7 +658,7 @@ class MotionSolver {
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids,
-        foreground_ids, track_ids;
+        foreground_ids, track_ids, flow_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
@@ -757,6 +768,39 @@ class MotionSolver {
                 cost,
                 new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
                 b));
+          }
+        }
+      }
+      // Frame-to-frame optical flow: the 2-D velocity of every visible point.
+      if (s_.flow > 0 && !pair_flows_.empty()) {
+        const double to_full = shot_.camera.fx / camera_.fx;
+        const double to_track = track_camera_.fx / camera_.fx;
+        for (int f = begin_ + 1; f <= end_; ++f) {
+          const int fa = f - 1 - begin_, fb = f - begin_;
+          const int k = spline_.segment(f - 1);
+          const auto b = blocks_of(k);
+          for (size_t c = 0; c < carried.size(); ++c) {
+            if (!visible[fa][c]) continue;
+            const Eigen::Vector2d pt((pixel[fa][c].x() - camera_.cx) * to_track + track_camera_.cx,
+                                     (pixel[fa][c].y() - camera_.cy) * to_track + track_camera_.cy);
+            Eigen::Vector2d d;
+            if (!pair_flows_[fa].at(pt, 4 * s_.track_consistency, &d)) continue;
+            d /= to_track;  // fitted-level pixels
+            ceres::CostFunction* cost;
+            if (root) {
+              cost = new ceres::AutoDiffCostFunction<RootPairFlowCost, 2, 3, 3, 3, 3, 4, 4, 4, 4>(
+                  new RootPairFlowCost{local[fa][c], local[fb][c], base_at(fa), seg_at(k, f - 1),
+                                       seg_at(k, f), &camera_, d.x(), d.y(), to_full});
+            } else {
+              cost = new ceres::AutoDiffCostFunction<LinkPairFlowCost, 2, 4, 4, 4, 4>(
+                  new LinkPairFlowCost{&link, local[fa][c], local[fb][c], base_at(fa), base_at(fb),
+                                       seg_at(k, f - 1), seg_at(k, f), &camera_, d.x(), d.y(),
+                                       to_full});
+            }
+            ceres::LossFunction* loss =
+                new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
+                                      ceres::TAKE_OWNERSHIP);
+            flow_ids.push_back(problem.AddResidualBlock(cost, loss, b));
           }
         }
       }
@@ -932,11 +976,9 @@ class MotionSolver {
     json names = json::array();
     for (int l : levels_[r]) names.push_back(model_.links[l].name);
     rep["links"] = names;
-    rep["residuals"] = {{"photometric", photo_ids.size()},
-                        {"foreground", foreground_ids.size()},
-                        {"anchor", anchor_ids.size()},
-                        {"torque", torque_ids.size()},
-                        {"tracks", track_ids.size()}};
+    rep["residuals"] = {{"photometric", photo_ids.size()}, {"foreground", foreground_ids.size()},
+                        {"anchor", anchor_ids.size()},     {"torque", torque_ids.size()},
+                        {"tracks", track_ids.size()},      {"flow", flow_ids.size()}};
     auto term_costs = [&]() {
       auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
         if (ids.empty()) return 0.0;
@@ -949,11 +991,10 @@ class MotionSolver {
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
                    n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
-                   tr = cost_of(track_ids);
-      return json{{"photometric", p}, {"anchor", a},
-                  {"torque", t},      {"norm", n},
-                  {"depth", d},       {"foreground", g},
-                  {"tracks", tr},     {"total", p + a + t + n + d + g + tr}};
+                   tr = cost_of(track_ids), fl = cost_of(flow_ids);
+      return json{{"photometric", p}, {"anchor", a}, {"torque", t},
+                  {"norm", n},        {"depth", d},  {"foreground", g},
+                  {"tracks", tr},     {"flow", fl},  {"total", p + a + t + n + d + g + tr + fl}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
@@ -983,8 +1024,8 @@ class MotionSolver {
         p.level = r;
         p.iteration = it.iteration;
         p.cost = it.cost;
-        p.fraction = solve_fraction_start() +
-                     (0.99 - solve_fraction_start()) * double(done_units_) / std::max(1, total_units_);
+        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
+                                                  double(done_units_) / std::max(1, total_units_);
         opt_.progress(p);
       }
       return true;
@@ -1044,6 +1085,28 @@ class MotionSolver {
   Camera track_camera_;                  // the camera of the flow's pyramid level
   std::vector<int> point_offset_;        // first index of each link's points in tracks_
   std::vector<std::vector<std::array<TrackTarget, 2>>> tracks_;  // [frame][point][slot]
+  // Flow of pair (i, i + 1) (flow > 0): forward and backward, quarter size, in track-level
+  // pixels, over the box rect (track-level pixels).
+  struct PairFlow {
+    cv::Rect rect;
+    cv::Mat forward, backward;
+    // The displacement at track-level pixel p when the two flows agree within `tolerance`.
+    bool at(const Eigen::Vector2d& p, double tolerance, Eigen::Vector2d* d) const {
+      if (forward.empty()) return false;
+      auto sample = [&](const cv::Mat& m, const Eigen::Vector2d& x, Eigen::Vector2d* out) {
+        const double u = (x.x() - rect.x - 1.5) / 4, v = (x.y() - rect.y - 1.5) / 4;
+        if (u < 0 || v < 0 || u > m.cols - 1 || v > m.rows - 1) return false;
+        *out = flow_at(m, u, v);
+        return true;
+      };
+      Eigen::Vector2d f, b;
+      if (!sample(forward, p, &f) || !sample(backward, p + f, &b)) return false;
+      if ((f + b).norm() > tolerance) return false;
+      *d = f;
+      return true;
+    }
+  };
+  std::vector<PairFlow> pair_flows_;
   int total_units_ = 1, done_units_ = 0;
 };
 

@@ -282,6 +282,51 @@ struct RootTrackCost {
   }
 };
 
+// Optical flow between consecutive frames as a 2-D velocity of a surface point: residual
+// scale * ((pixel_b - pixel_a) - flow), flow the displacement the dense flow gives at the
+// point's pixel in frame a (2 values). Same parameters as the pair photometric costs.
+struct LinkPairFlowCost {
+  const Link* link;
+  Eigen::Vector3d point_a, point_b;
+  LinkBase base_a, base_b;
+  SegmentAt seg_a, seg_b;
+  const Camera* camera;
+  double flow_u, flow_v, scale;
+
+  template <class T>
+  bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
+    T u, v, ub, vb;
+    if (!detail::link_point_pixel(*camera, *link, base_a, seg_a, point_a, p0, m0, p1, m1, &u, &v) ||
+        !detail::link_point_pixel(*camera, *link, base_b, seg_b, point_b, p0, m0, p1, m1, &ub, &vb))
+      return false;
+    residual[0] = T(scale) * (ub - u - T(flow_u));
+    residual[1] = T(scale) * (vb - v - T(flow_v));
+    return true;
+  }
+};
+
+struct RootPairFlowCost {
+  Eigen::Vector3d point_a, point_b;
+  LinkBase base;
+  SegmentAt seg_a, seg_b;
+  const Camera* camera;
+  double flow_u, flow_v, scale;
+
+  template <class T>
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
+    T u, v, ub, vb;
+    if (!detail::root_point_pixel(*camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &u, &v) ||
+        !detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &ub, &vb))
+      return false;
+    residual[0] = T(scale) * (ub - u - T(flow_u));
+    residual[1] = T(scale) * (vb - v - T(flow_v));
+    return true;
+  }
+};
+
 // Monocular footage hardly sees depth: keeps a link's far end (and for the root its joint too)
 // at the camera depth it has in the keyframe spline, so that the image terms move what they can
 // see. residual = weight * (z_camera - target_z) for one point of the link.
