@@ -217,7 +217,7 @@ class MotionSolver {
       if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
     }
     // Footage.
-    const int max_pyramid = std::max(pyramid_.front(), s_.tracks > 0 ? s_.track_pyramid : 0);
+    const int max_pyramid = std::max(pyramid_.front(), uses_flow() ? s_.track_pyramid : 0);
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ =
@@ -225,7 +225,7 @@ class MotionSolver {
                      [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); });
     const double footage_seconds = seconds_since(t_footage);
     const Clock::time_point t_tracks = Clock::now();
-    if (s_.tracks > 0) compute_tracks();
+    if (uses_flow()) compute_tracks();
     const double track_seconds = seconds_since(t_tracks);
 
     total_units_ = 0;
@@ -279,7 +279,9 @@ class MotionSolver {
 
   // Where the level-by-level solve starts on the progress bar: after the footage (10 %) and,
   // with point tracks, their optical flow (about a third of a default solve).
-  double solve_fraction_start() const { return s_.tracks > 0 ? 0.35 : 0.1; }
+  double solve_fraction_start() const { return uses_flow() ? 0.35 : 0.1; }
+  // The optical flow is computed for the point tracks and the frame-to-frame flow term.
+  bool uses_flow() const { return s_.tracks > 0 || s_.flow > 0; }
 
   void report_progress(const char* stage, int pyramid, int sweep, int level, int iteration,
                        double cost, double fraction) const {
@@ -491,8 +493,8 @@ class MotionSolver {
       const bool from_start = std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si]);
       const bool from_end =
           std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si + 1]);
-      if (from_start) follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
-      if (from_end) follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
+      if (from_start && s_.tracks > 0) follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
+      if (from_end && s_.tracks > 0) follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
       if (s_.flow > 0) {
         // Kept for the frame-to-frame flow term, a quarter of the size each way.
         for (int i = a; i < b; ++i) {
