@@ -493,8 +493,10 @@ class MotionSolver {
       const bool from_start = std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si]);
       const bool from_end =
           std::binary_search(key_frames_.begin(), key_frames_.end(), stops[si + 1]);
-      if (from_start && s_.tracks > 0) follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
-      if (from_end && s_.tracks > 0) follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
+      if (from_start && s_.tracks > 0)
+        follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
+      if (from_end && s_.tracks > 0)
+        follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
       if (s_.flow > 0) {
         // Kept for the frame-to-frame flow term, a quarter of the size each way.
         for (int i = a; i < b; ++i) {

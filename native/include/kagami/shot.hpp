@@ -40,7 +40,7 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
-  double flow = 3e-4;        // weight of the frame-to-frame optical-flow term (the tracks' flows)
+  double flow = 3e-4;          // weight of the frame-to-frame optical-flow term (the tracks' flows)
   double flow_sigma = 2.0;     // Cauchy scale of flow residuals (full-resolution pixels)
   double depth_prior = 100.0;  // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
