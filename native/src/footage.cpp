@@ -65,6 +65,29 @@ cv::VideoCapture open_video(const std::string& path) {
   return capture;
 }
 
+// BGR float 0-1, halved `level` times as cv::pyrDown does.
+cv::Mat to_colour_float(const cv::Mat& image, int level) {
+  cv::Mat bgr;
+  if (image.channels() == 3) {
+    bgr = image;
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, bgr, cv::COLOR_BGRA2BGR);
+  } else {
+    cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
+  }
+  cv::Mat out;
+  const double scale = bgr.depth() == CV_16U  ? 1.0 / 65535.0
+                       : bgr.depth() == CV_8U ? 1.0 / 255.0
+                                              : 1.0;
+  bgr.convertTo(out, CV_32FC3, scale);
+  for (int l = 0; l < level; ++l) {
+    cv::Mat down;
+    cv::pyrDown(out, down);
+    out = down;
+  }
+  return out;
+}
+
 cv::Mat to_grey_float(const cv::Mat& image) {
   cv::Mat grey;
   if (image.channels() == 3) {
@@ -135,13 +158,15 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
 
 Footage read_footage(const std::string& path, int first_frame, int frame_begin, int frame_end,
                      int max_level, const std::atomic<bool>* cancel,
-                     const std::function<void(double)>& progress) {
+                     const std::function<void(double)>& progress, int colour_level) {
   Footage footage;
   footage.frame_begin = frame_begin;
   footage.frame_end = frame_end;
   const int count = frame_end - frame_begin + 1;
   if (count < 1) throw FootageError(path + ": empty frame range");
   footage.levels.assign(max_level + 1, std::vector<cv::Mat>(count));
+  footage.colour_level = colour_level;
+  if (colour_level >= 0) footage.colour.assign(count, cv::Mat());
 
   auto store = [&](int index, const cv::Mat& image) {
     if (image.empty()) {
@@ -162,6 +187,7 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
     for (int l = 1; l <= max_level; ++l) {
       cv::pyrDown(footage.levels[l - 1][index], footage.levels[l][index]);
     }
+    if (colour_level >= 0) footage.colour[index] = to_colour_float(image, colour_level);
     if (progress) progress(double(index + 1) / count);
   };
   auto check_cancel = [&] {

@@ -231,6 +231,16 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.flow = positive(key, v, true);
     } else if (key == "flow_sigma") {
       s.flow_sigma = positive(key, v, false);
+    } else if (key == "silhouette") {
+      s.silhouette = positive(key, v, true);
+    } else if (key == "silhouette_tau") {
+      s.silhouette_tau = positive(key, v, false);
+    } else if (key == "silhouette_sigma") {
+      s.silhouette_sigma = positive(key, v, false);
+    } else if (key == "silhouette_reach") {
+      s.silhouette_reach = positive(key, v, false);
+    } else if (key == "silhouette_stride") {
+      s.silhouette_stride = integer(key, v, 1, 16);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
     } else if (key == "depth_prior_root_only") {
@@ -305,6 +315,11 @@ json settings_to_json(const SolverSettings& s) {
           {"track_pyramid", s.track_pyramid},
           {"flow", s.flow},
           {"flow_sigma", s.flow_sigma},
+          {"silhouette", s.silhouette},
+          {"silhouette_tau", s.silhouette_tau},
+          {"silhouette_sigma", s.silhouette_sigma},
+          {"silhouette_reach", s.silhouette_reach},
+          {"silhouette_stride", s.silhouette_stride},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"subtree_points", s.subtree_points},

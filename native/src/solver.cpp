@@ -220,9 +220,10 @@ class MotionSolver {
     const int max_pyramid = std::max(pyramid_.front(), uses_flow() ? s_.track_pyramid : 0);
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
-    footage_ =
-        read_footage(shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid, opt_.cancel,
-                     [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); });
+    footage_ = read_footage(
+        shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid, opt_.cancel,
+        [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); },
+        s_.silhouette > 0 ? *std::min_element(pyramid_.begin(), pyramid_.end()) : -1);
     const double footage_seconds = seconds_since(t_footage);
     const Clock::time_point t_tracks = Clock::now();
     if (uses_flow()) compute_tracks();
@@ -322,6 +323,57 @@ class MotionSolver {
     }
   }
 
+  // Foreground masks for the silhouette term at pyramid level `pyramid`: a pixel is foreground
+  // when its colour differs from the per-pixel median of the range (the background: the camera
+  // does not move) by more than silhouette_tau (Euclidean, 0-1 BGR) after a light blur; an
+  // opening removes specks of noise and compression.
+  void compute_masks(int pyramid) {
+    const int n = end_ - begin_ + 1;
+    std::vector<cv::Mat> colour(n);
+    for (int i = 0; i < n; ++i) {
+      colour[i] = footage_.colour[i];
+      for (int l = footage_.colour_level; l < pyramid; ++l) {
+        cv::Mat down;
+        cv::pyrDown(colour[i], down);
+        colour[i] = down;
+      }
+      cv::GaussianBlur(colour[i], colour[i], cv::Size(), 1.0);
+    }
+    const int samples = std::min(n, 31);
+    cv::Mat background(colour[0].size(), CV_32FC3);
+    std::vector<float> values(samples);
+    for (int y = 0; y < background.rows; ++y) {
+      check_cancel();
+      for (int x = 0; x < background.cols; ++x) {
+        for (int ch = 0; ch < 3; ++ch) {
+          for (int i = 0; i < samples; ++i) {
+            const int fi = samples > 1 ? i * (n - 1) / (samples - 1) : 0;
+            values[i] = colour[fi].at<cv::Vec3f>(y, x)[ch];
+          }
+          std::nth_element(values.begin(), values.begin() + samples / 2, values.end());
+          background.at<cv::Vec3f>(y, x)[ch] = values[samples / 2];
+        }
+      }
+    }
+    const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
+    const float tau2 = static_cast<float>(s_.silhouette_tau * s_.silhouette_tau);
+    masks_.assign(n, cv::Mat());
+    for (int i = 0; i < n; ++i) {
+      check_cancel();
+      cv::Mat mask(background.size(), CV_8U);
+      for (int y = 0; y < mask.rows; ++y) {
+        const cv::Vec3f* c = colour[i].ptr<cv::Vec3f>(y);
+        const cv::Vec3f* bg = background.ptr<cv::Vec3f>(y);
+        unsigned char* m = mask.ptr<unsigned char>(y);
+        for (int x = 0; x < mask.cols; ++x) {
+          const cv::Vec3f d = c[x] - bg[x];
+          m[x] = d.dot(d) > tau2 ? 255 : 0;
+        }
+      }
+      cv::morphologyEx(mask, masks_[i], cv::MORPH_OPEN, kernel);
+    }
+  }
+
   void prepare_images(int pyramid) {
     camera_ = pyramid_camera(shot_.camera, pyramid);
     images_.clear();
@@ -336,6 +388,8 @@ class MotionSolver {
       }
       images_.push_back(std::make_unique<ImageSampler>(img));
     }
+    masks_.clear();
+    if (s_.silhouette > 0) compute_masks(pyramid);
     if (s_.foreground <= 0) return;
     // The camera does not move (one camera per shot): the per-pixel median over the range is
     // the background wherever the person moves on. A pixel's foreground likelihood is how far it
@@ -656,16 +710,70 @@ class MotionSolver {
     return out;
   }
 
+  struct Uncovered {
+    double u, v, radius;
+    int link;
+  };
+  std::vector<std::vector<Uncovered>> uncovered_pixels() const {
+    std::vector<std::vector<Uncovered>> out(end_ - begin_ + 1);
+    if (s_.silhouette <= 0 || masks_.empty()) return out;
+    const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
+    const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
+    const int n = model_.size();
+    std::vector<Eigen::Vector2d> a(n), b(n);
+    std::vector<double> ra(n), rb(n);
+    std::vector<char> ok(n);
+    for (int f = begin_; f <= end_; ++f) {
+      if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+      const FrameView& v = views_[f - begin_];
+      for (int l = 0; l < n; ++l) {
+        const Eigen::Vector3d ca = Rc * v.kin.joint[l] + tc, cb = Rc * v.kin.tip[l] + tc;
+        ok[l] = ca.z() > 1e-3 && cb.z() > 1e-3;
+        if (!ok[l]) continue;
+        a[l] = Eigen::Vector2d(ca.x() / ca.z() * camera_.fx + camera_.cx,
+                               ca.y() / ca.z() * camera_.fy + camera_.cy);
+        b[l] = Eigen::Vector2d(cb.x() / cb.z() * camera_.fx + camera_.cx,
+                               cb.y() / cb.z() * camera_.fy + camera_.cy);
+        ra[l] = model_.links[l].radius_joint * camera_.fx / ca.z();
+        rb[l] = model_.links[l].radius_tip * camera_.fx / cb.z();
+      }
+      const cv::Mat& mask = masks_[f - begin_];
+      const int stride = s_.silhouette_stride;
+      for (int y = stride / 2; y < mask.rows; y += stride) {
+        const unsigned char* row = mask.ptr<unsigned char>(y);
+        for (int x = stride / 2; x < mask.cols; x += stride) {
+          if (!row[x] || v.ids.at(x, y) >= 0) continue;
+          const Eigen::Vector2d p(x, y);
+          double best = s_.silhouette_reach;
+          int best_link = -1;
+          double best_radius = 0;
+          for (int l = 0; l < n; ++l) {
+            if (!ok[l]) continue;
+            const Eigen::Vector2d e = b[l] - a[l];
+            const double t = std::clamp((p - a[l]).dot(e) / (e.squaredNorm() + 1e-9), 0.0, 1.0);
+            const double radius = ra[l] + t * (rb[l] - ra[l]);
+            const double d = (a[l] + t * e - p).norm() - radius;
+            if (d < best) best = d, best_link = l, best_radius = radius;
+          }
+          if (best_link >= 0)
+            out[f - begin_].push_back({double(x), double(y), best_radius, best_link});
+        }
+      }
+    }
+    return out;
+  }
+
   json solve_level(int pyramid, int sweep, int r) {
     const Clock::time_point t0 = Clock::now();
     check_cancel();
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids,
-        foreground_ids, track_ids, flow_ids;
+        foreground_ids, track_ids, flow_ids, silhouette_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
+    const std::vector<std::vector<Uncovered>> uncovered = uncovered_pixels();
 
     for (int l : levels_[r]) {
       const Link& link = model_.links[l];
@@ -805,6 +913,42 @@ class MotionSolver {
                 new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
                                       ceres::TAKE_OWNERSHIP);
             flow_ids.push_back(problem.AddResidualBlock(cost, loss, b));
+          }
+        }
+      }
+      if (s_.silhouette > 0) {
+        std::vector<char> carries(model_.size(), 0);
+        for (int d = 0; d < model_.size(); ++d) {
+          for (int a = d; a >= 0 && !carries[d]; a = model_.links[a].parent) {
+            carries[d] = a == l;
+            if (!s_.subtree_points) break;
+          }
+        }
+        for (int f = begin_; f <= end_; ++f) {
+          const int fb = f - begin_;
+          if (uncovered[fb].empty()) continue;
+          const int k = spline_.segment(f);
+          const auto b = blocks_of(k);
+          const FrameView& v = views_[fb];
+          const Eigen::Matrix3d& Rl = v.kin.rotation[l];
+          const Eigen::Vector3d& pl = v.kin.joint[l];
+          for (const Uncovered& px : uncovered[fb]) {
+            if (!carries[px.link]) continue;
+            const Eigen::Vector3d ea = Rl.transpose() * (v.kin.joint[px.link] - pl);
+            const Eigen::Vector3d eb = Rl.transpose() * (v.kin.tip[px.link] - pl);
+            ceres::CostFunction* cost;
+            if (root) {
+              cost = new ceres::AutoDiffCostFunction<RootSilhouetteCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
+                  new RootSilhouetteCost{ea, eb, base_at(fb), seg_at(k, f), &camera_, px.u, px.v,
+                                         px.radius});
+            } else {
+              cost = new ceres::AutoDiffCostFunction<LinkSilhouetteCost, 1, 4, 4, 4, 4>(
+                  new LinkSilhouetteCost{&link, ea, eb, base_at(fb), seg_at(k, f), &camera_, px.u,
+                                         px.v, px.radius});
+            }
+            ceres::LossFunction* loss = new ceres::ScaledLoss(
+                new ceres::CauchyLoss(s_.silhouette_sigma), s_.silhouette, ceres::TAKE_OWNERSHIP);
+            silhouette_ids.push_back(problem.AddResidualBlock(cost, loss, b));
           }
         }
       }
@@ -980,9 +1124,10 @@ class MotionSolver {
     json names = json::array();
     for (int l : levels_[r]) names.push_back(model_.links[l].name);
     rep["links"] = names;
-    rep["residuals"] = {{"photometric", photo_ids.size()}, {"foreground", foreground_ids.size()},
-                        {"anchor", anchor_ids.size()},     {"torque", torque_ids.size()},
-                        {"tracks", track_ids.size()},      {"flow", flow_ids.size()}};
+    rep["residuals"] = {{"photometric", photo_ids.size()},    {"foreground", foreground_ids.size()},
+                        {"anchor", anchor_ids.size()},        {"torque", torque_ids.size()},
+                        {"tracks", track_ids.size()},         {"flow", flow_ids.size()},
+                        {"silhouette", silhouette_ids.size()}};
     auto term_costs = [&]() {
       auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
         if (ids.empty()) return 0.0;
@@ -995,10 +1140,12 @@ class MotionSolver {
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
                    n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
-                   tr = cost_of(track_ids), fl = cost_of(flow_ids);
-      return json{{"photometric", p}, {"anchor", a}, {"torque", t},
-                  {"norm", n},        {"depth", d},  {"foreground", g},
-                  {"tracks", tr},     {"flow", fl},  {"total", p + a + t + n + d + g + tr + fl}};
+                   tr = cost_of(track_ids), fl = cost_of(flow_ids), si = cost_of(silhouette_ids);
+      return json{{"photometric", p}, {"anchor", a},
+                  {"torque", t},      {"norm", n},
+                  {"depth", d},       {"foreground", g},
+                  {"tracks", tr},     {"flow", fl},
+                  {"silhouette", si}, {"total", p + a + t + n + d + g + tr + fl + si}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
@@ -1080,6 +1227,7 @@ class MotionSolver {
   Footage footage_;
   Camera camera_;
   std::vector<std::unique_ptr<ImageSampler>> images_;
+  std::vector<cv::Mat> masks_;  // foreground mask per frame (silhouette > 0), CV_8U
   std::vector<std::unique_ptr<ImageSampler>> foreground_;  // foreground likelihood per frame
   std::vector<FrameView> views_;
   std::vector<TorqueScale> torque_scales_;

@@ -52,6 +52,15 @@ TEST(Footage, ImageSequenceIsReadAsGreyFloatWithPyramid) {
   EXPECT_EQ(footage.image(2, 3).rows, 12);
   EXPECT_NEAR(footage.image(2, 4).at<float>(5, 5), 160 / 255.0, 1e-5);
 
+  // Colour kept at one pyramid level on request (BGR, 0-1).
+  EXPECT_TRUE(footage.colour.empty());
+  const kagami::Footage coloured = kagami::read_footage(pattern, 1, 2, 4, 1, nullptr, {}, 1);
+  ASSERT_EQ(coloured.colour.size(), 3u);
+  EXPECT_EQ(coloured.colour_level, 1);
+  EXPECT_EQ(coloured.colour[1].type(), CV_32FC3);
+  EXPECT_EQ(coloured.colour[1].cols, 32);
+  EXPECT_NEAR(coloured.colour[1].at<cv::Vec3f>(20, 25)[2], 120 / 255.0, 1e-5);
+
   // A sequence numbered from 0 with first_frame 1: image 0 is frame 1.
   EXPECT_THROW(kagami::read_footage(pattern, 1, 4, 6, 0), kagami::FootageError);
   std::atomic<bool> cancel{true};

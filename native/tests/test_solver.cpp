@@ -105,6 +105,26 @@ TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
   fs::remove_all(dir);
 }
 
+TEST(Solver, SilhouetteTermFindsUncoveredForegroundOnTheTinyClip) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  const kagami::SolverSettings settings =
+      kagami::resolve_settings(shot, "default", nlohmann::json{{"silhouette", 2e-6}});
+  const kagami::Motion solved = kagami::solve_motion(shot, settings, kagami::SolveOptions());
+  size_t pixels = 0;
+  for (const auto& level : solved.report["levels"])
+    pixels += level["residuals"]["silhouette"].get<size_t>();
+  // The keyframe spline leaves some of the person uncovered between keys.
+  EXPECT_GT(pixels, 100u);
+  kagami::SolveOptions interpolate;
+  interpolate.interpolate_only = true;
+  const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
+  const double with_silhouette = mpjpe(shot, truth, solved);
+  std::printf("tiny with silhouette: baseline %.2f mm, solved %.2f mm, %zu uncovered pixels\n",
+              baseline, with_silhouette, pixels);
+  EXPECT_LT(with_silhouette, 0.8 * baseline);
+}
+
 TEST(Solver, CancelStopsWithinASecond) {
   const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
   kagami::SolverSettings settings = kagami::resolve_settings(shot, "default");

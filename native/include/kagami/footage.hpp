@@ -44,15 +44,18 @@ struct Footage {
   int frame_begin = 0, frame_end = -1;
   int width = 0, height = 0;
   std::vector<std::vector<cv::Mat>> levels;  // [pyramid level][frame index], CV_32F
+  int colour_level = -1;                     // pyramid level of `colour` (-1: none kept)
+  std::vector<cv::Mat> colour;               // [frame index] CV_32FC3 BGR 0-1 at colour_level
   int frame_count() const { return frame_end - frame_begin + 1; }
   const cv::Mat& image(int level, int frame) const { return levels[level][frame - frame_begin]; }
 };
 
 // Reads the shot frames [frame_begin, frame_end]; footage image 0 is shot frame `first_frame`.
 // Builds pyramid levels 0..max_level (each pyrDown of the one above). Checks `cancel` between
-// images (throws Cancelled); `progress` (0-1) may be empty.
+// images (throws Cancelled); `progress` (0-1) may be empty. colour_level >= 0 also keeps every
+// image in colour at that pyramid level (grey footage: its grey in all three channels).
 Footage read_footage(const std::string& path, int first_frame, int frame_begin, int frame_end,
                      int max_level, const std::atomic<bool>* cancel = nullptr,
-                     const std::function<void(double)>& progress = {});
+                     const std::function<void(double)>& progress = {}, int colour_level = -1);
 
 }  // namespace kagami

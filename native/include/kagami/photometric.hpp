@@ -327,6 +327,65 @@ struct RootPairFlowCost {
   }
 };
 
+// The silhouette: a foreground pixel that no link of the model covers pulls the nearest link's
+// capsule over it. The capsule of a link (this one or a descendant carried rigidly) is given by
+// its joint and tip in this link's frame; residual = max(0, d - radius), d the pixel's distance
+// to the projected axis, radius the capsule's projected radius there (from the assignment).
+namespace detail {
+template <class T>
+T uncovered_distance(const T& au, const T& av, const T& bu, const T& bv, double pu, double pv,
+                     double radius) {
+  const T eu = bu - au, ev = bv - av;
+  const T len2 = eu * eu + ev * ev + T(1e-9);
+  T t = ((T(pu) - au) * eu + (T(pv) - av) * ev) / len2;
+  if (t < T(0)) t = T(0);
+  if (t > T(1)) t = T(1);
+  const T du = au + t * eu - T(pu), dv = av + t * ev - T(pv);
+  const T d = sqrt(du * du + dv * dv + T(1e-6)) - T(radius);
+  return d > T(0) ? d : T(0);
+}
+}  // namespace detail
+
+struct LinkSilhouetteCost {
+  const Link* link;
+  Eigen::Vector3d a_b, b_b;  // the capsule's ends in the link's frame
+  LinkBase base_b;
+  SegmentAt seg_b;
+  const Camera* camera;
+  double pu, pv, radius;
+
+  template <class T>
+  bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
+    T au, av, bu, bv;
+    if (!detail::link_point_pixel(*camera, *link, base_b, seg_b, a_b, p0, m0, p1, m1, &au, &av) ||
+        !detail::link_point_pixel(*camera, *link, base_b, seg_b, b_b, p0, m0, p1, m1, &bu, &bv))
+      return false;
+    residual[0] = detail::uncovered_distance(au, av, bu, bv, pu, pv, radius);
+    return true;
+  }
+};
+
+struct RootSilhouetteCost {
+  Eigen::Vector3d a_b, b_b;
+  LinkBase base;
+  SegmentAt seg_b;
+  const Camera* camera;
+  double pu, pv, radius;
+
+  template <class T>
+  bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
+                  const T* q1, const T* dq1, T* residual) const {
+    T au, av, bu, bv;
+    if (!detail::root_point_pixel(*camera, base, seg_b, a_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &au, &av) ||
+        !detail::root_point_pixel(*camera, base, seg_b, b_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
+                                  &bu, &bv))
+      return false;
+    residual[0] = detail::uncovered_distance(au, av, bu, bv, pu, pv, radius);
+    return true;
+  }
+};
+
 // Monocular footage hardly sees depth: keeps a link's far end (and for the root its joint too)
 // at the camera depth it has in the keyframe spline, so that the image terms move what they can
 // see. residual = weight * (z_camera - target_z) for one point of the link.

@@ -40,9 +40,15 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
-  double flow = 3e-4;          // weight of the frame-to-frame optical-flow term (the tracks' flows)
-  double flow_sigma = 2.0;     // Cauchy scale of flow residuals (full-resolution pixels)
-  double depth_prior = 100.0;  // weight per m^2 keeping camera depths at the keyframe spline's
+  double flow = 3e-4;       // weight of the frame-to-frame optical-flow term (the tracks' flows)
+  double flow_sigma = 2.0;  // Cauchy scale of flow residuals (full-resolution pixels)
+  double silhouette = 0.0;  // weight of the term pulling the model over foreground pixels it
+                            // does not cover (foreground: differs from the median background)
+  double silhouette_tau = 0.1;     // colour distance (0-1 BGR) to the background that is foreground
+  double silhouette_sigma = 2.0;   // Cauchy scale of the uncovered distance (pixels of the level)
+  double silhouette_reach = 10.0;  // pixels farther than this beyond every capsule are ignored
+  int silhouette_stride = 2;       // every this many pixels of the level, both ways
+  double depth_prior = 100.0;      // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
