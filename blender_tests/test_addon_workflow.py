@@ -261,8 +261,16 @@ def test_3_export_shot_matches_the_sample():
         with open(path, encoding="utf-8") as f:
             assert json.load(f)["solver"] == {"mode": "paper"}
         assert kn.load_shot(path)["solver_settings"]["tangents"] == "paper"
+        # Clean Plate turns the silhouette term on (Kagami mode only)
+        bpy.context.scene.kagami.solve_mode = "default"
+        bpy.context.scene.kagami.solve_clean_plate = True
+        assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+        with open(path, encoding="utf-8") as f:
+            assert json.load(f)["solver"] == {"silhouette": 2e-6}
+        assert kn.load_shot(path)["solver_settings"]["silhouette"] == 2e-6
     finally:
         bpy.context.scene.kagami.solve_mode = "default"
+        bpy.context.scene.kagami.solve_clean_plate = False
 
 
 def test_4_each_failure_is_one_clear_message():

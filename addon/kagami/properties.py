@@ -78,6 +78,12 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         ),
         default="default",
     )
+    solve_clean_plate: BoolProperty(
+        name="Clean Plate",
+        description="Nothing but the person moves in the footage: also fit the person's silhouette "
+        "against the background (the solver's silhouette term; hurts when others pass in front)",
+        default=False,
+    )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)
 

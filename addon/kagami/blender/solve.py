@@ -66,6 +66,20 @@ def footage_path(context):
     return path
 
 
+# The silhouette weight the Clean Plate option sets (docs/solver.md).
+CLEAN_PLATE_SILHOUETTE = 2e-6
+
+
+def solver_block(settings):
+    """The shot's "solver" block from the panel's Mode and Clean Plate options."""
+    block = {}
+    if settings.solve_mode != "default":
+        block["mode"] = settings.solve_mode
+    if settings.solve_clean_plate and settings.solve_mode == "default":
+        block["silhouette"] = CLEAN_PLATE_SILHOUETTE
+    return block
+
+
 def build_shot(context, shot_path, frame_range=None):
     """The scene as a kagami-shot/1 dict to be written at shot_path; SolveError when incomplete."""
     scene = context.scene
@@ -95,7 +109,7 @@ def build_shot(context, shot_path, frame_range=None):
             camera=camera,
             body=body,
             keyframes=keyframes,
-            solver={"mode": scene.kagami.solve_mode} if scene.kagami.solve_mode != "default" else None,
+            solver=solver_block(scene.kagami),
         )
     except (ValueError, shot_io.FormatError) as exc:
         raise SolveError(f"The shot is not valid: {exc}") from None

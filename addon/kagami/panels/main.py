@@ -91,6 +91,9 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         sub.prop(settings, "solve_start")
         sub.prop(settings, "solve_end")
         layout.prop(settings, "solve_mode", expand=True)
+        row = layout.row()
+        row.enabled = settings.solve_mode == "default"
+        row.prop(settings, "solve_clean_plate")
         from ..operators import solve as solve_operator
 
         if solve_operator.running:
