@@ -148,6 +148,27 @@ bool root_point_pixel(const Camera& camera, const LinkBase& base, const SegmentA
   const Eigen::Matrix<T, 3, 1> c = times(base.rotation, world) + base.translation.cast<T>();
   return pixel_of(camera, c, u, v);
 }
+// Pixels of two points at once (two frames of one point, or two points of one frame), for the
+// costs that compare them; false when either is not in front of the camera.
+template <class T>
+bool link_point_pixels(const Camera& camera, const Link& link, const LinkBase& base_a,
+                       const SegmentAt& seg_a, const Eigen::Vector3d& point_a,
+                       const LinkBase& base_b, const SegmentAt& seg_b,
+                       const Eigen::Vector3d& point_b, const T* p0, const T* m0, const T* p1,
+                       const T* m1, T* ua, T* va, T* ub, T* vb) {
+  return link_point_pixel(camera, link, base_a, seg_a, point_a, p0, m0, p1, m1, ua, va) &&
+         link_point_pixel(camera, link, base_b, seg_b, point_b, p0, m0, p1, m1, ub, vb);
+}
+template <class T>
+bool root_point_pixels(const Camera& camera, const LinkBase& base, const SegmentAt& seg_a,
+                       const Eigen::Vector3d& point_a, const SegmentAt& seg_b,
+                       const Eigen::Vector3d& point_b, const T* x0, const T* dx0, const T* x1,
+                       const T* dx1, const T* q0, const T* dq0, const T* q1, const T* dq1, T* ua,
+                       T* va, T* ub, T* vb) {
+  return root_point_pixel(camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1, dq1, ua,
+                          va) &&
+         root_point_pixel(camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1, ub, vb);
+}
 }  // namespace detail
 
 // Brightness constancy along the motion of a non-root link between frames a and b (METHOD.md
@@ -166,9 +187,8 @@ struct LinkPairPhotometricCost {
   template <class T>
   bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
     T u, v, ub, vb;
-    if (!detail::link_point_pixel(*camera, *link, base_a, seg_a, point_a, p0, m0, p1, m1, &u, &v))
-      return false;
-    if (!detail::link_point_pixel(*camera, *link, base_b, seg_b, point_b, p0, m0, p1, m1, &ub, &vb))
+    if (!detail::link_point_pixels(*camera, *link, base_a, seg_a, point_a, base_b, seg_b, point_b,
+                                   p0, m0, p1, m1, &u, &v, &ub, &vb))
       return false;
     residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
     return true;
@@ -210,11 +230,8 @@ struct RootPairPhotometricCost {
   bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
                   const T* q1, const T* dq1, T* residual) const {
     T u, v, ub, vb;
-    if (!detail::root_point_pixel(*camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &u, &v))
-      return false;
-    if (!detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &ub, &vb))
+    if (!detail::root_point_pixels(*camera, base, seg_a, point_a, seg_b, point_b, x0, dx0, x1, dx1,
+                                   q0, dq0, q1, dq1, &u, &v, &ub, &vb))
       return false;
     residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
     return true;
@@ -296,8 +313,8 @@ struct LinkPairFlowCost {
   template <class T>
   bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
     T u, v, ub, vb;
-    if (!detail::link_point_pixel(*camera, *link, base_a, seg_a, point_a, p0, m0, p1, m1, &u, &v) ||
-        !detail::link_point_pixel(*camera, *link, base_b, seg_b, point_b, p0, m0, p1, m1, &ub, &vb))
+    if (!detail::link_point_pixels(*camera, *link, base_a, seg_a, point_a, base_b, seg_b, point_b,
+                                   p0, m0, p1, m1, &u, &v, &ub, &vb))
       return false;
     residual[0] = T(scale) * (ub - u - T(flow_u));
     residual[1] = T(scale) * (vb - v - T(flow_v));
@@ -316,10 +333,8 @@ struct RootPairFlowCost {
   bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
                   const T* q1, const T* dq1, T* residual) const {
     T u, v, ub, vb;
-    if (!detail::root_point_pixel(*camera, base, seg_a, point_a, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &u, &v) ||
-        !detail::root_point_pixel(*camera, base, seg_b, point_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &ub, &vb))
+    if (!detail::root_point_pixels(*camera, base, seg_a, point_a, seg_b, point_b, x0, dx0, x1, dx1,
+                                   q0, dq0, q1, dq1, &u, &v, &ub, &vb))
       return false;
     residual[0] = T(scale) * (ub - u - T(flow_u));
     residual[1] = T(scale) * (vb - v - T(flow_v));
@@ -357,8 +372,8 @@ struct LinkSilhouetteCost {
   template <class T>
   bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
     T au, av, bu, bv;
-    if (!detail::link_point_pixel(*camera, *link, base_b, seg_b, a_b, p0, m0, p1, m1, &au, &av) ||
-        !detail::link_point_pixel(*camera, *link, base_b, seg_b, b_b, p0, m0, p1, m1, &bu, &bv))
+    if (!detail::link_point_pixels(*camera, *link, base_b, seg_b, a_b, base_b, seg_b, b_b, p0, m0,
+                                   p1, m1, &au, &av, &bu, &bv))
       return false;
     residual[0] = detail::uncovered_distance(au, av, bu, bv, pu, pv, radius);
     return true;
@@ -376,10 +391,8 @@ struct RootSilhouetteCost {
   bool operator()(const T* x0, const T* dx0, const T* x1, const T* dx1, const T* q0, const T* dq0,
                   const T* q1, const T* dq1, T* residual) const {
     T au, av, bu, bv;
-    if (!detail::root_point_pixel(*camera, base, seg_b, a_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &au, &av) ||
-        !detail::root_point_pixel(*camera, base, seg_b, b_b, x0, dx0, x1, dx1, q0, dq0, q1, dq1,
-                                  &bu, &bv))
+    if (!detail::root_point_pixels(*camera, base, seg_b, a_b, seg_b, b_b, x0, dx0, x1, dx1, q0, dq0,
+                                   q1, dq1, &au, &av, &bu, &bv))
       return false;
     residual[0] = detail::uncovered_distance(au, av, bu, bv, pu, pv, radius);
     return true;
