@@ -323,6 +323,29 @@ class MotionSolver {
     }
   }
 
+  // The camera does not move (one camera per shot): the per-pixel, per-channel median of up to
+  // 31 frames spread over the range is the background wherever the person moves on. `frames`
+  // are the range's images (CV_32F, any number of channels).
+  cv::Mat median_background(const std::vector<cv::Mat>& frames) const {
+    const int n = static_cast<int>(frames.size());
+    const int samples = std::min(n, 31);
+    const int channels = frames[0].channels();
+    cv::Mat background(frames[0].size(), frames[0].type());
+    std::vector<float> values(samples);
+    for (int y = 0; y < background.rows; ++y) {
+      check_cancel();
+      float* out = background.ptr<float>(y);
+      for (int x = 0; x < background.cols * channels; ++x) {
+        for (int i = 0; i < samples; ++i) {
+          values[i] = frames[samples > 1 ? i * (n - 1) / (samples - 1) : 0].ptr<float>(y)[x];
+        }
+        std::nth_element(values.begin(), values.begin() + samples / 2, values.end());
+        out[x] = values[samples / 2];
+      }
+    }
+    return background;
+  }
+
   // Foreground masks for the silhouette term at pyramid level `pyramid`: a pixel is foreground
   // when its colour differs from the per-pixel median of the range (the background: the camera
   // does not move) by more than silhouette_tau (Euclidean, 0-1 BGR) after a light blur; an
@@ -331,30 +354,16 @@ class MotionSolver {
     const int n = end_ - begin_ + 1;
     std::vector<cv::Mat> colour(n);
     for (int i = 0; i < n; ++i) {
-      colour[i] = footage_.colour[i];
+      cv::Mat image = footage_.colour[i];
       for (int l = footage_.colour_level; l < pyramid; ++l) {
         cv::Mat down;
-        cv::pyrDown(colour[i], down);
-        colour[i] = down;
+        cv::pyrDown(image, down);
+        image = down;
       }
-      cv::GaussianBlur(colour[i], colour[i], cv::Size(), 1.0);
+      // Into a new image: `image` may still be the footage's own.
+      cv::GaussianBlur(image, colour[i], cv::Size(), 1.0);
     }
-    const int samples = std::min(n, 31);
-    cv::Mat background(colour[0].size(), CV_32FC3);
-    std::vector<float> values(samples);
-    for (int y = 0; y < background.rows; ++y) {
-      check_cancel();
-      for (int x = 0; x < background.cols; ++x) {
-        for (int ch = 0; ch < 3; ++ch) {
-          for (int i = 0; i < samples; ++i) {
-            const int fi = samples > 1 ? i * (n - 1) / (samples - 1) : 0;
-            values[i] = colour[fi].at<cv::Vec3f>(y, x)[ch];
-          }
-          std::nth_element(values.begin(), values.begin() + samples / 2, values.end());
-          background.at<cv::Vec3f>(y, x)[ch] = values[samples / 2];
-        }
-      }
-    }
+    const cv::Mat background = median_background(colour);
     const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
     const float tau2 = static_cast<float>(s_.silhouette_tau * s_.silhouette_tau);
     masks_.assign(n, cv::Mat());
@@ -394,21 +403,7 @@ class MotionSolver {
     // The camera does not move (one camera per shot): the per-pixel median over the range is
     // the background wherever the person moves on. A pixel's foreground likelihood is how far it
     // is from the background, 1 - exp(-(i - b)^2 / tau^2), blurred to widen the basin.
-    const int n = end_ - begin_ + 1;
-    const int samples = std::min(n, 31);
-    const cv::Mat& first = footage_.image(pyramid, begin_);
-    cv::Mat background(first.size(), CV_32F);
-    std::vector<float> values(samples);
-    for (int y = 0; y < first.rows; ++y) {
-      for (int x = 0; x < first.cols; ++x) {
-        for (int i = 0; i < samples; ++i) {
-          const int f = begin_ + (samples > 1 ? i * (n - 1) / (samples - 1) : 0);
-          values[i] = footage_.image(pyramid, f).at<float>(y, x);
-        }
-        std::nth_element(values.begin(), values.begin() + samples / 2, values.end());
-        background.at<float>(y, x) = values[samples / 2];
-      }
-    }
+    const cv::Mat background = median_background(footage_.levels[pyramid]);
     const float inv_tau2 = static_cast<float>(1.0 / (s_.foreground_tau * s_.foreground_tau));
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
@@ -437,6 +432,11 @@ class MotionSolver {
   struct TrackTarget {
     float u = 0, v = 0, steps = -1;  // steps < 0: none
   };
+  // A pixel of camera `from` in camera `to`, two pyramid levels of the same camera.
+  static Eigen::Vector2d pixel_in(const Camera& from, const Camera& to, double u, double v) {
+    return Eigen::Vector2d((u - from.cx) / from.fx * to.fx + to.cx,
+                           (v - from.cy) / from.fy * to.fy + to.cy);
+  }
   static Eigen::Vector2d flow_at(const cv::Mat& flow, double u, double v) {
     const int x0 = static_cast<int>(std::floor(u)), y0 = static_cast<int>(std::floor(v));
     const double ax = u - x0, ay = v - y0;
@@ -464,8 +464,6 @@ class MotionSolver {
     // + 16 px (the spline can be that far off between keys).
     std::vector<cv::Rect> rect(n);
     {
-      const Eigen::Matrix3d Rc = track_camera_.world_to_camera.topLeftCorner<3, 3>();
-      const Eigen::Vector3d tc = track_camera_.world_to_camera.topRightCorner<3, 1>();
       const int W = grey[0].cols, H = grey[0].rows;
       for (int i = 0; i + 1 < n; ++i) {
         double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
@@ -473,10 +471,8 @@ class MotionSolver {
           const Kinematics& kin = initial_kin_[fi];
           for (int l = 0; l < model_.size(); ++l) {
             for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
-              const Eigen::Vector3d c = Rc * x + tc;
-              if (c.z() < 1e-3) continue;
-              const double u = c.x() / c.z() * track_camera_.fx + track_camera_.cx;
-              const double v = c.y() / c.z() * track_camera_.fy + track_camera_.cy;
+              double u, v, z;
+              if (!track_camera_.project(x, &u, &v, &z) || z < 1e-3) continue;
               x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v),
               y1 = std::max(y1, v);
             }
@@ -717,8 +713,6 @@ class MotionSolver {
   std::vector<std::vector<Uncovered>> uncovered_pixels() const {
     std::vector<std::vector<Uncovered>> out(end_ - begin_ + 1);
     if (s_.silhouette <= 0 || masks_.empty()) return out;
-    const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
-    const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
     const int n = model_.size();
     std::vector<Eigen::Vector2d> a(n), b(n);
     std::vector<double> ra(n), rb(n);
@@ -727,15 +721,12 @@ class MotionSolver {
       if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
       const FrameView& v = views_[f - begin_];
       for (int l = 0; l < n; ++l) {
-        const Eigen::Vector3d ca = Rc * v.kin.joint[l] + tc, cb = Rc * v.kin.tip[l] + tc;
-        ok[l] = ca.z() > 1e-3 && cb.z() > 1e-3;
+        double za, zb;
+        ok[l] = camera_.project(v.kin.joint[l], &a[l].x(), &a[l].y(), &za) &&
+                camera_.project(v.kin.tip[l], &b[l].x(), &b[l].y(), &zb) && za > 1e-3 && zb > 1e-3;
         if (!ok[l]) continue;
-        a[l] = Eigen::Vector2d(ca.x() / ca.z() * camera_.fx + camera_.cx,
-                               ca.y() / ca.z() * camera_.fy + camera_.cy);
-        b[l] = Eigen::Vector2d(cb.x() / cb.z() * camera_.fx + camera_.cx,
-                               cb.y() / cb.z() * camera_.fy + camera_.cy);
-        ra[l] = model_.links[l].radius_joint * camera_.fx / ca.z();
-        rb[l] = model_.links[l].radius_tip * camera_.fx / cb.z();
+        ra[l] = model_.links[l].radius_joint * camera_.fx / za;
+        rb[l] = model_.links[l].radius_tip * camera_.fx / zb;
       }
       const cv::Mat& mask = masks_[f - begin_];
       const int stride = s_.silhouette_stride;
@@ -893,8 +884,8 @@ class MotionSolver {
           const auto b = blocks_of(k);
           for (size_t c = 0; c < carried.size(); ++c) {
             if (!visible[fa][c]) continue;
-            const Eigen::Vector2d pt((pixel[fa][c].x() - camera_.cx) * to_track + track_camera_.cx,
-                                     (pixel[fa][c].y() - camera_.cy) * to_track + track_camera_.cy);
+            const Eigen::Vector2d pt =
+                pixel_in(camera_, track_camera_, pixel[fa][c].x(), pixel[fa][c].y());
             Eigen::Vector2d d;
             if (!pair_flows_[fa].at(pt, 4 * s_.track_consistency, &d)) continue;
             d /= to_track;  // fitted-level pixels
@@ -966,20 +957,17 @@ class MotionSolver {
             const auto [d, i] = carried[c];
             for (const TrackTarget& t : tracks_[fb][point_offset_[d] + i]) {
               if (t.steps < 0) continue;
-              const double tu =
-                  (t.u - track_camera_.cx) / track_camera_.fx * camera_.fx + camera_.cx;
-              const double tv =
-                  (t.v - track_camera_.cy) / track_camera_.fy * camera_.fy + camera_.cy;
+              const Eigen::Vector2d target = pixel_in(track_camera_, camera_, t.u, t.v);
               const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
               ceres::CostFunction* cost;
               if (root) {
                 cost = new ceres::AutoDiffCostFunction<RootTrackCost, 2, 3, 3, 3, 3, 4, 4, 4, 4>(
-                    new RootTrackCost{local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu, tv,
-                                      to_full});
+                    new RootTrackCost{local[fb][c], base_at(fb), seg_at(k, f), &camera_, target.x(),
+                                      target.y(), to_full});
               } else {
-                cost =
-                    new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(new LinkTrackCost{
-                        &link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, tu, tv, to_full});
+                cost = new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(
+                    new LinkTrackCost{&link, local[fb][c], base_at(fb), seg_at(k, f), &camera_,
+                                      target.x(), target.y(), to_full});
               }
               ceres::LossFunction* loss = new ceres::ScaledLoss(
                   new ceres::CauchyLoss(s_.track_sigma), weight, ceres::TAKE_OWNERSHIP);
