@@ -65,6 +65,11 @@ cv::VideoCapture open_video(const std::string& path) {
   return capture;
 }
 
+// What maps an image's integer depth to 0-1 (float images are taken as they are).
+double unit_scale(const cv::Mat& image) {
+  return image.depth() == CV_16U ? 1.0 / 65535.0 : image.depth() == CV_8U ? 1.0 / 255.0 : 1.0;
+}
+
 // BGR float 0-1, halved `level` times as cv::pyrDown does.
 cv::Mat to_colour_float(const cv::Mat& image, int level) {
   cv::Mat bgr;
@@ -76,10 +81,7 @@ cv::Mat to_colour_float(const cv::Mat& image, int level) {
     cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
   }
   cv::Mat out;
-  const double scale = bgr.depth() == CV_16U  ? 1.0 / 65535.0
-                       : bgr.depth() == CV_8U ? 1.0 / 255.0
-                                              : 1.0;
-  bgr.convertTo(out, CV_32FC3, scale);
+  bgr.convertTo(out, CV_32FC3, unit_scale(bgr));
   for (int l = 0; l < level; ++l) {
     cv::Mat down;
     cv::pyrDown(out, down);
@@ -98,10 +100,7 @@ cv::Mat to_grey_float(const cv::Mat& image) {
     grey = image;
   }
   cv::Mat out;
-  const double scale = grey.depth() == CV_16U  ? 1.0 / 65535.0
-                       : grey.depth() == CV_8U ? 1.0 / 255.0
-                                               : 1.0;
-  grey.convertTo(out, CV_32F, scale);
+  grey.convertTo(out, CV_32F, unit_scale(grey));
   return out;
 }
 
