@@ -71,8 +71,9 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         name="Mode",
         description="Solver configuration, written as the shot's solver mode (docs/solver.md)",
         items=(
-            ("default", "Kagami", "Kagami's best configuration on the benchmark: point tracks from "
-             "optical flow, keyframe appearance anchor, free knots between keys"),
+            ("default", "Kagami", "Kagami's best configuration on the benchmark: point tracks and "
+             "frame-to-frame motion from optical flow, keyframe appearance anchor, free knots "
+             "between keys"),
             ("paper", "Paper", "The paper's configuration: eq. 10 tangents, keyframes as the only "
              "knots, brightness constancy and joint torques only"),
         ),

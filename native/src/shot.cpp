@@ -284,15 +284,11 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "quaternion_norm") {
       s.quaternion_norm = positive(key, v, true);
     } else {
-      throw ShotError(
-          where + "." + key +
-          ": unknown setting (known: mode, tangents, alpha, beta, anchor, "
-          "anchor_keys, foreground, foreground_tau, foreground_blur, tracks, track_sigma, "
-          "track_halflife, track_consistency, track_pyramid, flow, flow_sigma, depth_prior, "
-          "depth_prior_root_only, "
-          "tukey_sigma, subtree_points, carried_points, knot_spacing, sweeps, pyramid, "
-          "min_pyramid_width, points_per_link, "
-          "max_iterations, blur, min_facing, threads, quaternion_norm)");
+      // The known keys are the ones settings_to_json writes (the same set this parser reads).
+      const json defaults = settings_to_json(SolverSettings());
+      std::string known;
+      for (const auto& k : defaults.items()) known += (known.empty() ? "" : ", ") + k.key();
+      throw ShotError(where + "." + key + ": unknown setting (known: " + known + ")");
     }
   }
 }
