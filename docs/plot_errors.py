@@ -77,7 +77,8 @@ def main():
         c = COLOURS[i % len(COLOURS)]
         path = " ".join(f"{x(f):.1f},{y(e):.1f}" for f, e in pts)
         svg.append(f'<polyline points="{path}" fill="none" stroke="{c}" stroke-width="2"/>')
-        mean = sum(e for _, e in pts if _ not in keys) / max(1, sum(1 for f, _ in pts if f not in keys))
+        between = [e for f, e in pts if f not in keys]  # kagami-eval's frames: not the keys
+        mean = sum(between) / max(1, len(between))
         ly = T + 10 + 20 * i
         svg.append(f'<line x1="{W - R + 12}" x2="{W - R + 32}" y1="{ly}" y2="{ly}" stroke="{c}" '
                    'stroke-width="2"/>')
