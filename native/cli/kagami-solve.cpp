@@ -98,13 +98,22 @@ int main(int argc, char** argv) {
       options.progress = [&](const kagami::SolveProgress& p) {
         if (p.stage == "solve") {
           if (p.level != last_level || p.sweep != last_sweep || p.pyramid != last_pyramid) {
-            std::fprintf(stderr, "pyramid %d sweep %d level %d\n", p.pyramid, p.sweep, p.level);
+            if (p.level < 0) {
+              std::fprintf(stderr, "joint refinement of every link\n");
+            } else {
+              std::fprintf(stderr, "pyramid %d sweep %d level %d\n", p.pyramid, p.sweep, p.level);
+            }
             last_level = p.level;
             last_sweep = p.sweep;
             last_pyramid = p.pyramid;
           }
-          std::fprintf(stderr, "  level %d iteration %d cost %.6g (%3.0f%%)\n", p.level,
-                       p.iteration, p.cost, 100 * p.fraction);
+          if (p.level < 0) {
+            std::fprintf(stderr, "  joint iteration %d cost %.6g (%3.0f%%)\n", p.iteration, p.cost,
+                         100 * p.fraction);
+          } else {
+            std::fprintf(stderr, "  level %d iteration %d cost %.6g (%3.0f%%)\n", p.level,
+                         p.iteration, p.cost, 100 * p.fraction);
+          }
         } else if (p.stage == "footage" && p.fraction == 0) {
           std::fprintf(stderr, "reading footage %s\n", shot.footage_path.c_str());
         } else if (p.stage == "tracks" && !tracks_said) {

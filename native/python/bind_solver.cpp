@@ -24,6 +24,8 @@ namespace kagami::python {
 namespace {
 
 std::string progress_message(const SolveProgress& p) {
+  if (p.stage == "solve" && p.level < 0)
+    return "joint refinement, iteration " + std::to_string(p.iteration);
   if (p.stage == "solve") {
     return "pyramid " + std::to_string(p.pyramid) + ", sweep " + std::to_string(p.sweep + 1) +
            ", level " + std::to_string(p.level) + ", iteration " + std::to_string(p.iteration);

@@ -150,12 +150,14 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.tangents = TangentRule::Paper;
     s.anchor = 0;
     s.depth_prior = 0;
+    s.pose_prior = 0;
     s.foreground = 0;
     s.tracks = 0;
     s.flow = 0;
     s.knot_spacing = 0;
     s.subtree_points = false;
     s.sweeps = 1;
+    s.joint_iterations = 0;
     s.pyramid = {1};
     return s;
   }
@@ -243,6 +245,10 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.silhouette_stride = integer(key, v, 1, 16);
     } else if (key == "depth_prior") {
       s.depth_prior = positive(key, v, true);
+    } else if (key == "pose_prior") {
+      s.pose_prior = positive(key, v, true);
+    } else if (key == "pose_prior_spread") {
+      s.pose_prior_spread = positive(key, v, false);
     } else if (key == "depth_prior_root_only") {
       if (!v.is_boolean()) throw ShotError(where + ".depth_prior_root_only: must be true or false");
       s.depth_prior_root_only = v.get<bool>();
@@ -255,6 +261,11 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.subtree_points = v.get<bool>();
     } else if (key == "sweeps") {
       s.sweeps = integer(key, v, 1, 20);
+    } else if (key == "joint_iterations") {
+      s.joint_iterations = integer(key, v, 0, 1000);
+    } else if (key == "joint_anchor") {
+      if (!v.is_boolean()) throw ShotError(where + ".joint_anchor: must be true or false");
+      s.joint_anchor = v.get<bool>();
     } else if (key == "pyramid") {
       if (!v.is_array() || v.empty()) {
         throw ShotError(where + ".pyramid: must be a non-empty array of levels, coarse to fine");
@@ -316,12 +327,16 @@ json settings_to_json(const SolverSettings& s) {
           {"silhouette_sigma", s.silhouette_sigma},
           {"silhouette_reach", s.silhouette_reach},
           {"silhouette_stride", s.silhouette_stride},
+          {"pose_prior", s.pose_prior},
+          {"pose_prior_spread", s.pose_prior_spread},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
           {"knot_spacing", s.knot_spacing},
           {"sweeps", s.sweeps},
+          {"joint_iterations", s.joint_iterations},
+          {"joint_anchor", s.joint_anchor},
           {"pyramid", s.pyramid},
           {"min_pyramid_width", s.min_pyramid_width},
           {"points_per_link", s.points_per_link},

@@ -5,6 +5,8 @@
 
 #include <ceres/ceres.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -15,6 +17,7 @@
 #include <set>
 #include <thread>
 
+#include "kagami/chain.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
 #include "kagami/photometric.hpp"
@@ -203,6 +206,9 @@ class MotionSolver {
       forward_kinematics(model_, spline_.pose(model_, f), initial_kin_[f - begin_]);
     }
     points_ = link_surface_points(model_, s_.points_per_link);
+    point_offset_.assign(model_.size() + 1, 0);
+    for (int l = 0; l < model_.size(); ++l)
+      point_offset_[l + 1] = point_offset_[l] + static_cast<int>(points_[l].size());
     for (int l = 0; l < model_.size(); ++l) torque_scales_.push_back(torque_scale(model_, l));
     build_torque_models();
     levels_.assign(model_.max_level() + 1, {});
@@ -237,6 +243,7 @@ class MotionSolver {
         }
       }
     }
+    if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
     json level_reports = json::array();
     int iterations = 0;
     for (int pyramid : pyramid_) {
@@ -249,6 +256,11 @@ class MotionSolver {
           level_reports.push_back(rep);
         }
       }
+    }
+    if (s_.joint_iterations > 0) {
+      json rep = solve_joint();
+      iterations += rep["iterations"].get<int>();
+      level_reports.push_back(rep);
     }
 
     // Per-frame photometric error on the finest fitted level.
@@ -487,9 +499,6 @@ class MotionSolver {
         rect[i] = cv::Rect(ax, ay, bx - ax, by - ay);
       }
     }
-    point_offset_.assign(model_.size() + 1, 0);
-    for (int l = 0; l < model_.size(); ++l)
-      point_offset_[l + 1] = point_offset_[l] + static_cast<int>(points_[l].size());
     tracks_.assign(n, std::vector<std::array<TrackTarget, 2>>(point_offset_.back()));
     // Segment by segment between the keys (and the ends of the range), so that only one
     // segment's flows are held at a time: its forward and backward flows in two threads (DIS
@@ -754,13 +763,392 @@ class MotionSolver {
     return out;
   }
 
+  // Where link l's parent puts it at frame index fi (the current views), with the camera.
+  LinkBase link_base_at(int l, int fi) const {
+    const Link& link = model_.links[l];
+    if (link.parent < 0)
+      return link_base(camera_, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
+    const FrameView& v = views_[fi];
+    return link_base(camera_, v.kin.rotation[link.parent], v.kin.joint[l]);
+  }
+  SegmentAt segment_at(int k, int f) const {
+    SegmentAt s;
+    s.t0 = spline_.knots[k];
+    s.t1 = spline_.knots[k + 1];
+    s.frame = f;
+    return s;
+  }
+  // The parameter blocks of link l's segment k: (the root's position segment, then) its rotation
+  // segment p0, m0, p1, m1.
+  std::vector<double*> link_blocks(int l, int k) {
+    Track& rot = spline_.rotation[l];
+    Track& pos = spline_.position;
+    std::vector<double*> b;
+    if (model_.links[l].parent < 0) {
+      b = {pos.value[k].data(), pos.out(k), pos.value[k + 1].data(), pos.in(k + 1)};
+    }
+    for (double* p : {rot.value[k].data(), rot.out(k), rot.value[k + 1].data(), rot.in(k + 1)})
+      b.push_back(p);
+    return b;
+  }
+
+  // Joint torques, the root's depth prior, and the knots' norms and fixed keys of link l.
+  void add_torque(ceres::Problem& problem, int l, std::vector<ceres::ResidualBlockId>& torque_ids) {
+    const Link& link = model_.links[l];
+    const bool root = link.parent < 0;
+    Track& rot = spline_.rotation[l];
+    Track& pos = spline_.position;
+    // Joint torques by inverse dynamics over frame triples.
+    if (s_.alpha > 0) {
+      for (int f = begin_ + 1; f < end_; ++f) {
+        auto* fn = new LinkTorqueCost;
+        const TorqueModel& tm = torque_models_[l];
+        fn->model = &tm.model;
+        fn->link = tm.link;
+        fn->H = 1.0 / shot_.fps;
+        for (int k = 0; k < 6; ++k) {
+          const bool force = root && k < 3;
+          fn->weight[k] =
+              std::sqrt(s_.alpha) / (force ? torque_scales_[l].force : torque_scales_[l].torque);
+        }
+        std::vector<double*> blocks;
+        std::vector<int> sizes;
+        auto index_of = [&](double* p, int size) {
+          const auto it = std::find(blocks.begin(), blocks.end(), p);
+          if (it != blocks.end()) return static_cast<int>(it - blocks.begin());
+          blocks.push_back(p);
+          sizes.push_back(size);
+          return static_cast<int>(blocks.size()) - 1;
+        };
+        for (int i = 0; i < 3; ++i) {
+          const int fi = f - 1 + i;
+          fn->poses[i] = reduced_pose(tm, views_[fi - begin_].pose);
+          const int k = spline_.segment(fi);
+          TrackAt& ra = fn->rotation[i];
+          ra.t0 = spline_.knots[k];
+          ra.t1 = spline_.knots[k + 1];
+          ra.frame = fi;
+          ra.p0 = index_of(rot.value[k].data(), 4);
+          ra.m0 = index_of(rot.out(k), 4);
+          ra.p1 = index_of(rot.value[k + 1].data(), 4);
+          ra.m1 = index_of(rot.in(k + 1), 4);
+          if (root) {
+            TrackAt& pa = fn->position[i];
+            pa = ra;
+            pa.p0 = index_of(pos.value[k].data(), 3);
+            pa.m0 = index_of(pos.out(k), 3);
+            pa.p1 = index_of(pos.value[k + 1].data(), 3);
+            pa.m1 = index_of(pos.in(k + 1), 3);
+          }
+        }
+        const int nres = fn->residual_count();
+        if (nres == 0) {
+          delete fn;
+          continue;
+        }
+        auto* cost = new ceres::DynamicAutoDiffCostFunction<LinkTorqueCost, 8>(fn);
+        for (int size : sizes) cost->AddParameterBlock(size);
+        cost->SetNumResiduals(nres);
+        torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, blocks));
+      }
+    }
+  }
+  void add_depth_prior(ceres::Problem& problem, int l,
+                       std::vector<ceres::ResidualBlockId>& depth_ids) {
+    const Link& link = model_.links[l];
+    const bool root = link.parent < 0;
+    auto base_at = [&](int fi) { return link_base_at(l, fi); };
+    auto seg_at = [&](int k, int f) { return segment_at(k, f); };
+    auto blocks_of = [&](int k) { return link_blocks(l, k); };
+    // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
+    if (s_.depth_prior > 0 && (root || !s_.depth_prior_root_only)) {
+      const double w = std::sqrt(s_.depth_prior);
+      const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
+      const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
+      for (int f = begin_; f <= end_; ++f) {
+        if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+        const int fb = f - begin_;
+        const int k = spline_.segment(f);
+        const auto b = blocks_of(k);
+        const Kinematics& kin0 = initial_kin_[fb];
+        const double tip_z = (Rc * kin0.tip[l] + tc).z();
+        if (root) {
+          const double joint_z = (Rc * kin0.joint[l] + tc).z();
+          depth_ids.push_back(problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
+                  new RootDepthPriorCost{Eigen::Vector3d::Zero(), base_at(fb), seg_at(k, f), w,
+                                         joint_z}),
+              nullptr, b));
+          depth_ids.push_back(problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
+                  new RootDepthPriorCost{link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+              nullptr, b));
+        } else if (link.tip.norm() > 1e-6) {
+          depth_ids.push_back(problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
+                  new LinkDepthPriorCost{&link, link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+              nullptr, b));
+        }
+      }
+    }
+  }
+  void add_norms_and_keys(ceres::Problem& problem, int l,
+                          std::vector<ceres::ResidualBlockId>& norm_ids) {
+    const bool root = model_.links[l].parent < 0;
+    Track& rot = spline_.rotation[l];
+    Track& pos = spline_.position;
+    // Free quaternion knots stay near unit length.
+    for (int k = 0; k < spline_.knot_count(); ++k) {
+      if (spline_.is_key[k] || !problem.HasParameterBlock(rot.value[k].data())) continue;
+      norm_ids.push_back(
+          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<QuaternionNormCost, 1, 4>(
+                                       new QuaternionNormCost{std::sqrt(s_.quaternion_norm)}),
+                                   nullptr, rot.value[k].data()));
+    }
+    // The artist's keyframe values never move; only handles and free knots do.
+    for (int k = 0; k < spline_.knot_count(); ++k) {
+      if (!spline_.is_key[k]) continue;
+      if (problem.HasParameterBlock(rot.value[k].data()))
+        problem.SetParameterBlockConstant(rot.value[k].data());
+      if (root && problem.HasParameterBlock(pos.value[k].data()))
+        problem.SetParameterBlockConstant(pos.value[k].data());
+    }
+  }
+
+  // The pose prior of link l (pose_prior > 0, ball joints): the two directions of the quaternion
+  // vector part its keyframe values use least, with their mean and spread. False when there is
+  // none to add.
+  bool pose_prior_of(int l, PosePriorCost* out) const {
+    if (s_.pose_prior <= 0 || model_.links[l].joint != JointType::Ball) return false;
+    const Track& t = spline_.rotation[l];
+    std::vector<Eigen::Vector3d> v;
+    for (int k = 0; k < spline_.knot_count(); ++k) {
+      if (!spline_.is_key[k]) continue;
+      const Eigen::Vector4d q(t.value[k][0], t.value[k][1], t.value[k][2], t.value[k][3]);
+      v.push_back(q.tail<3>() / q.norm());
+    }
+    if (v.size() < 2) return false;
+    Eigen::Matrix3d M = Eigen::Matrix3d::Zero();
+    for (const auto& x : v) M += x * x.transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(M);  // ascending eigenvalues
+    for (int i = 0; i < 2; ++i) {
+      const Eigen::Vector3d a = eig.eigenvectors().col(i);
+      double m = 0, m2 = 0;
+      for (const auto& x : v) m += x.dot(a), m2 += x.dot(a) * x.dot(a);
+      m /= v.size();
+      const double spread = std::sqrt(std::max(0.0, m2 / v.size() - m * m));
+      out->axis[i] = a;
+      out->mean[i] = m;
+      out->weight[i] = std::sqrt(s_.pose_prior) / (spread + s_.pose_prior_spread);
+    }
+    return true;
+  }
+  void add_pose_prior(ceres::Problem& problem, int l, std::vector<ceres::ResidualBlockId>& ids) {
+    PosePriorCost prior;
+    if (!pose_prior_of(l, &prior)) return;
+    for (int f = begin_; f <= end_; ++f) {
+      if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+      const int k = spline_.segment(f);
+      const auto b = link_blocks(l, k);
+      auto* fn = new PosePriorCost(prior);
+      fn->seg = segment_at(k, f);
+      ids.push_back(problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<PosePriorCost, 2, 4, 4, 4, 4>(fn), nullptr,
+          std::vector<double*>(b.end() - 4, b.end())));
+    }
+  }
+
+  // The chain root ... d at frame f, its segments' blocks added to `cb`.
+  ChainFrame chain_frame(int d, int f, ChainBlocks& cb) {
+    ChainFrame cf;
+    for (int a = d; a >= 0; a = model_.links[a].parent) cf.chain.push_back(a);
+    std::reverse(cf.chain.begin(), cf.chain.end());
+    const int k = spline_.segment(f);
+    cf.seg = segment_at(k, f);
+    Track& pos = spline_.position;
+    cf.pos = {cb.index_of(pos.value[k].data(), 3), cb.index_of(pos.out(k), 3),
+              cb.index_of(pos.value[k + 1].data(), 3), cb.index_of(pos.in(k + 1), 3)};
+    for (int a : cf.chain) {
+      Track& t = spline_.rotation[a];
+      if (model_.links[a].joint == JointType::Fixed) {
+        double q[4];
+        spline_.evaluate(t, f, q);
+        cf.rot.push_back({-1, -1, -1, -1});
+        cf.fixed_q.emplace_back(q[0], q[1], q[2], q[3]);
+      } else {
+        cf.rot.push_back({cb.index_of(t.value[k].data(), 4), cb.index_of(t.out(k), 4),
+                          cb.index_of(t.value[k + 1].data(), 4), cb.index_of(t.in(k + 1), 4)});
+        cf.fixed_q.emplace_back(Eigen::Vector4d::Zero());
+      }
+    }
+    return cf;
+  }
+  template <class Functor>
+  ceres::ResidualBlockId add_chain_cost(ceres::Problem& problem, Functor* fn,
+                                        const ChainBlocks& cb, int residuals,
+                                        ceres::LossFunction* loss) {
+    auto* cost = new ceres::DynamicAutoDiffCostFunction<Functor, 8>(fn);
+    for (int size : cb.sizes) cost->AddParameterBlock(size);
+    cost->SetNumResiduals(residuals);
+    return problem.AddResidualBlock(cost, loss, cb.blocks);
+  }
+
+  // Joint refinement (joint_iterations > 0): every link's spline at once, each point's pixel a
+  // function of its whole chain from the root, on the point tracks, the frame-to-frame flow and
+  // the keyframes' appearance, with the torque, depth and norm terms of the level pass.
+  json solve_joint() {
+    const Clock::time_point t0 = Clock::now();
+    check_cancel();
+    compute_views();
+    ceres::Problem problem;
+    std::vector<ceres::ResidualBlockId> track_ids, flow_ids, anchor_ids, torque_ids, depth_ids,
+        norm_ids, pose_ids;
+    const double point_weight = 1.0 / std::max(1, s_.points_per_link);
+    const double to_full = shot_.camera.fx / camera_.fx;
+    const int frames = end_ - begin_ + 1;
+    // Visibility and pixel of every point at every frame (current pose).
+    std::vector<std::vector<char>> visible(frames, std::vector<char>(point_offset_.back(), 0));
+    std::vector<std::vector<Eigen::Vector2d>> pixel(
+        frames, std::vector<Eigen::Vector2d>(point_offset_.back()));
+    for (int fi = 0; fi < frames; ++fi) {
+      const FrameView& v = views_[fi];
+      for (int d = 0; d < model_.size(); ++d) {
+        for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
+          double u, vv;
+          if (!point_visible(model_, camera_, v.kin, v.ids, d, points_[d][i], s_.min_facing, 2.0,
+                             &u, &vv))
+            continue;
+          visible[fi][point_offset_[d] + i] = 1;
+          pixel[fi][point_offset_[d] + i] = Eigen::Vector2d(u, vv);
+        }
+      }
+    }
+    for (int f = begin_; f <= end_; ++f) {
+      check_cancel();
+      const int fb = f - begin_;
+      const bool key = std::binary_search(key_frames_.begin(), key_frames_.end(), f);
+      for (int d = 0; d < model_.size(); ++d) {
+        for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
+          const int pi = point_offset_[d] + i;
+          const Eigen::Vector3d& point = points_[d][i].rest;
+          if (s_.tracks > 0 && !key && !tracks_.empty()) {
+            for (const TrackTarget& t : tracks_[fb][pi]) {
+              if (t.steps < 0) continue;
+              const Eigen::Vector2d target = pixel_in(track_camera_, camera_, t.u, t.v);
+              const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
+              ChainBlocks cb;
+              auto* fn = new ChainTrackCost{&model_, &camera_, chain_frame(d, f, cb), point,
+                                            target.x(), target.y(), to_full};
+              track_ids.push_back(add_chain_cost(
+                  problem, fn, cb, 2,
+                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.track_sigma), weight,
+                                        ceres::TAKE_OWNERSHIP)));
+            }
+          }
+          if (s_.flow > 0 && f < end_ && !pair_flows_.empty() && visible[fb][pi]) {
+            const Eigen::Vector2d pt =
+                pixel_in(camera_, track_camera_, pixel[fb][pi].x(), pixel[fb][pi].y());
+            Eigen::Vector2d dd;
+            if (pair_flows_[fb].at(pt, 4 * s_.track_consistency, &dd)) {
+              dd /= track_camera_.fx / camera_.fx;
+              ChainBlocks cb;
+              ChainFrame fa = chain_frame(d, f, cb);
+              ChainFrame fbn = chain_frame(d, f + 1, cb);
+              auto* fn = new ChainFlowCost{&model_, &camera_, fa, fbn, point, dd.x(), dd.y(),
+                                           to_full};
+              flow_ids.push_back(add_chain_cost(
+                  problem, fn, cb, 2,
+                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
+                                        ceres::TAKE_OWNERSHIP)));
+            }
+          }
+          if (s_.joint_anchor && s_.anchor > 0 && visible[fb][pi]) {
+            for (const auto& [kf, w] : anchors_of(f)) {
+              const int fk = kf - begin_;
+              if (w <= 0 || !visible[fk][pi]) continue;
+              const double target = image(kf).sample(pixel[fk][pi].x(), pixel[fk][pi].y());
+              ChainBlocks cb;
+              auto* fn = new ChainAnchorCost{&model_, &camera_, chain_frame(d, f, cb), point,
+                                             &image(f), target};
+              anchor_ids.push_back(add_chain_cost(
+                  problem, fn, cb, 1,
+                  new ceres::ScaledLoss(new ceres::TukeyLoss(s_.tukey_sigma),
+                                        s_.anchor * w * point_weight, ceres::TAKE_OWNERSHIP)));
+            }
+          }
+        }
+      }
+    }
+    for (int l = 0; l < model_.size(); ++l) {
+      if (model_.links[l].joint == JointType::Fixed) continue;
+      add_torque(problem, l, torque_ids);
+      add_depth_prior(problem, l, depth_ids);
+      add_pose_prior(problem, l, pose_ids);
+      add_norms_and_keys(problem, l, norm_ids);
+    }
+    json rep = {{"joint", true}};
+    rep["residuals"] = {{"tracks", track_ids.size()},
+                        {"flow", flow_ids.size()},
+                        {"anchor", anchor_ids.size()},
+                        {"torque", torque_ids.size()}};
+    auto term_costs = [&]() {
+      auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
+        if (ids.empty()) return 0.0;
+        ceres::Problem::EvaluateOptions eo;
+        eo.residual_blocks = ids;
+        eo.num_threads = s_.threads;
+        double c = 0;
+        problem.Evaluate(eo, &c, nullptr, nullptr, nullptr);
+        return c;
+      };
+      const double tr = cost_of(track_ids), fl = cost_of(flow_ids), a = cost_of(anchor_ids),
+                   t = cost_of(torque_ids), d = cost_of(depth_ids), n = cost_of(norm_ids),
+                   po = cost_of(pose_ids);
+      return json{{"tracks", tr}, {"flow", fl}, {"anchor", a}, {"torque", t},
+                  {"depth", d},   {"norm", n},  {"pose", po},  {"total", tr + fl + a + t + d + n + po}};
+    };
+    rep["initial"] = term_costs();
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    options.max_num_iterations = s_.joint_iterations;
+    options.num_threads = s_.threads;
+    options.logging_type = ceres::SILENT;
+    options.function_tolerance = 1e-5;
+    const int units_before = done_units_;
+    LevelCallback callback([&](const ceres::IterationSummary& it) {
+      if (opt_.cancel && opt_.cancel->load()) return false;
+      done_units_ = units_before + std::min(it.iteration + 1, s_.joint_iterations + 1);
+      if (opt_.progress) {
+        SolveProgress p;
+        p.stage = "solve";
+        p.level = -1;
+        p.iteration = it.iteration;
+        p.cost = it.cost;
+        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
+                                                  double(done_units_) / std::max(1, total_units_);
+        opt_.progress(p);
+      }
+      return true;
+    });
+    options.callbacks.push_back(&callback);
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &problem, &summary);
+    check_cancel();
+    done_units_ = units_before + s_.joint_iterations + 1;
+    rep["final"] = term_costs();
+    rep["iterations"] = static_cast<int>(summary.iterations.size()) - 1;
+    rep["termination"] = ceres::TerminationTypeToString(summary.termination_type);
+    rep["seconds"] = seconds_since(t0);
+    return rep;
+  }
+
   json solve_level(int pyramid, int sweep, int r) {
     const Clock::time_point t0 = Clock::now();
     check_cancel();
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> photo_ids, anchor_ids, torque_ids, norm_ids, depth_ids,
-        foreground_ids, track_ids, flow_ids, silhouette_ids;
+        foreground_ids, track_ids, flow_ids, silhouette_ids, pose_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double margin = 2.0;
     const int frames = end_ - begin_ + 1;
@@ -769,8 +1157,6 @@ class MotionSolver {
     for (int l : levels_[r]) {
       const Link& link = model_.links[l];
       const bool root = link.parent < 0;
-      Track& rot = spline_.rotation[l];
-      Track& pos = spline_.position;
       const auto carried = carried_points(l);
       // Visibility and the point in l's frame, per frame.
       std::vector<std::vector<char>> visible(frames, std::vector<char>(carried.size(), 0));
@@ -794,27 +1180,9 @@ class MotionSolver {
           pixel[fi][c] = Eigen::Vector2d(u, vv);
         }
       }
-      auto base_at = [&](int fi) {
-        if (root) return link_base(camera_, Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero());
-        const FrameView& v = views_[fi];
-        return link_base(camera_, v.kin.rotation[link.parent], v.kin.joint[l]);
-      };
-      auto seg_at = [&](int k, int f) {
-        SegmentAt s;
-        s.t0 = spline_.knots[k];
-        s.t1 = spline_.knots[k + 1];
-        s.frame = f;
-        return s;
-      };
-      auto blocks_of = [&](int k) {
-        std::vector<double*> b;
-        if (root) {
-          b = {pos.value[k].data(), pos.out(k), pos.value[k + 1].data(), pos.in(k + 1)};
-        }
-        for (double* p : {rot.value[k].data(), rot.out(k), rot.value[k + 1].data(), rot.in(k + 1)})
-          b.push_back(p);
-        return b;
-      };
+      auto base_at = [&](int fi) { return link_base_at(l, fi); };
+      auto seg_at = [&](int k, int f) { return segment_at(k, f); };
+      auto blocks_of = [&](int k) { return link_blocks(l, k); };
       auto add_photo = [&](ceres::CostFunction* cost, double weight, const std::vector<double*>& b,
                            std::vector<ceres::ResidualBlockId>& ids) {
         ceres::LossFunction* loss = new ceres::ScaledLoss(new ceres::TukeyLoss(s_.tukey_sigma),
@@ -1005,107 +1373,10 @@ class MotionSolver {
           }
         }
       }
-      // Joint torques by inverse dynamics over frame triples.
-      if (s_.alpha > 0) {
-        for (int f = begin_ + 1; f < end_; ++f) {
-          auto* fn = new LinkTorqueCost;
-          const TorqueModel& tm = torque_models_[l];
-          fn->model = &tm.model;
-          fn->link = tm.link;
-          fn->H = 1.0 / shot_.fps;
-          for (int k = 0; k < 6; ++k) {
-            const bool force = root && k < 3;
-            fn->weight[k] =
-                std::sqrt(s_.alpha) / (force ? torque_scales_[l].force : torque_scales_[l].torque);
-          }
-          std::vector<double*> blocks;
-          std::vector<int> sizes;
-          auto index_of = [&](double* p, int size) {
-            const auto it = std::find(blocks.begin(), blocks.end(), p);
-            if (it != blocks.end()) return static_cast<int>(it - blocks.begin());
-            blocks.push_back(p);
-            sizes.push_back(size);
-            return static_cast<int>(blocks.size()) - 1;
-          };
-          for (int i = 0; i < 3; ++i) {
-            const int fi = f - 1 + i;
-            fn->poses[i] = reduced_pose(tm, views_[fi - begin_].pose);
-            const int k = spline_.segment(fi);
-            TrackAt& ra = fn->rotation[i];
-            ra.t0 = spline_.knots[k];
-            ra.t1 = spline_.knots[k + 1];
-            ra.frame = fi;
-            ra.p0 = index_of(rot.value[k].data(), 4);
-            ra.m0 = index_of(rot.out(k), 4);
-            ra.p1 = index_of(rot.value[k + 1].data(), 4);
-            ra.m1 = index_of(rot.in(k + 1), 4);
-            if (root) {
-              TrackAt& pa = fn->position[i];
-              pa = ra;
-              pa.p0 = index_of(pos.value[k].data(), 3);
-              pa.m0 = index_of(pos.out(k), 3);
-              pa.p1 = index_of(pos.value[k + 1].data(), 3);
-              pa.m1 = index_of(pos.in(k + 1), 3);
-            }
-          }
-          const int nres = fn->residual_count();
-          if (nres == 0) {
-            delete fn;
-            continue;
-          }
-          auto* cost = new ceres::DynamicAutoDiffCostFunction<LinkTorqueCost, 8>(fn);
-          for (int size : sizes) cost->AddParameterBlock(size);
-          cost->SetNumResiduals(nres);
-          torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, blocks));
-        }
-      }
-      // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
-      if (s_.depth_prior > 0 && (root || !s_.depth_prior_root_only)) {
-        const double w = std::sqrt(s_.depth_prior);
-        const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
-        const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
-        for (int f = begin_; f <= end_; ++f) {
-          if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
-          const int fb = f - begin_;
-          const int k = spline_.segment(f);
-          const auto b = blocks_of(k);
-          const Kinematics& kin0 = initial_kin_[fb];
-          const double tip_z = (Rc * kin0.tip[l] + tc).z();
-          if (root) {
-            const double joint_z = (Rc * kin0.joint[l] + tc).z();
-            depth_ids.push_back(problem.AddResidualBlock(
-                new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                    new RootDepthPriorCost{Eigen::Vector3d::Zero(), base_at(fb), seg_at(k, f), w,
-                                           joint_z}),
-                nullptr, b));
-            depth_ids.push_back(problem.AddResidualBlock(
-                new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                    new RootDepthPriorCost{link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
-                nullptr, b));
-          } else if (link.tip.norm() > 1e-6) {
-            depth_ids.push_back(problem.AddResidualBlock(
-                new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
-                    new LinkDepthPriorCost{&link, link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
-                nullptr, b));
-          }
-        }
-      }
-      // Free quaternion knots stay near unit length.
-      for (int k = 0; k < spline_.knot_count(); ++k) {
-        if (spline_.is_key[k] || !problem.HasParameterBlock(rot.value[k].data())) continue;
-        norm_ids.push_back(
-            problem.AddResidualBlock(new ceres::AutoDiffCostFunction<QuaternionNormCost, 1, 4>(
-                                         new QuaternionNormCost{std::sqrt(s_.quaternion_norm)}),
-                                     nullptr, rot.value[k].data()));
-      }
-      // The artist's keyframe values never move; only handles and free knots do.
-      for (int k = 0; k < spline_.knot_count(); ++k) {
-        if (!spline_.is_key[k]) continue;
-        if (problem.HasParameterBlock(rot.value[k].data()))
-          problem.SetParameterBlockConstant(rot.value[k].data());
-        if (root && problem.HasParameterBlock(pos.value[k].data()))
-          problem.SetParameterBlockConstant(pos.value[k].data());
-      }
+      add_torque(problem, l, torque_ids);
+      add_depth_prior(problem, l, depth_ids);
+      add_pose_prior(problem, l, pose_ids);
+      add_norms_and_keys(problem, l, norm_ids);
     }
 
     json rep = {{"pyramid", pyramid}, {"sweep", sweep}, {"level", r}};
@@ -1115,7 +1386,8 @@ class MotionSolver {
     rep["residuals"] = {{"photometric", photo_ids.size()},    {"foreground", foreground_ids.size()},
                         {"anchor", anchor_ids.size()},        {"torque", torque_ids.size()},
                         {"tracks", track_ids.size()},         {"flow", flow_ids.size()},
-                        {"silhouette", silhouette_ids.size()}};
+                        {"silhouette", silhouette_ids.size()},
+                        {"pose", pose_ids.size()}};
     auto term_costs = [&]() {
       auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
         if (ids.empty()) return 0.0;
@@ -1128,12 +1400,14 @@ class MotionSolver {
       };
       const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
                    n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
-                   tr = cost_of(track_ids), fl = cost_of(flow_ids), si = cost_of(silhouette_ids);
+                   tr = cost_of(track_ids), fl = cost_of(flow_ids), si = cost_of(silhouette_ids),
+                   po = cost_of(pose_ids);
       return json{{"photometric", p}, {"anchor", a},
                   {"torque", t},      {"norm", n},
                   {"depth", d},       {"foreground", g},
                   {"tracks", tr},     {"flow", fl},
-                  {"silhouette", si}, {"total", p + a + t + n + d + g + tr + fl + si}};
+                  {"silhouette", si}, {"pose", po},
+                  {"total", p + a + t + n + d + g + tr + fl + si + po}};
     };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;

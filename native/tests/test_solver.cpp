@@ -52,7 +52,7 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("tiny: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm, s.solved_mm,
               s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.68 when last measured (keys every 8)
+  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.70 when last measured (keys every 8)
 
   // Every frame is there; keyframes are exactly the artist's.
   ASSERT_EQ(s.solved.frames.size(), 24u);
@@ -83,9 +83,13 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const auto& report = s.solved.report;
   EXPECT_GT(report["iterations"].get<int>(), 0);
   ASSERT_FALSE(report["levels"].empty());
+  // The level-by-level pass, then the joint refinement of every link.
+  EXPECT_TRUE(report["levels"].back().value("joint", false));
+  EXPECT_GT(report["levels"].back()["residuals"]["tracks"].get<int>(), 0);
   for (const auto& level : report["levels"]) {
-    EXPECT_TRUE(level["initial"].contains("photometric"));
+    EXPECT_TRUE(level["initial"].contains(level.value("joint", false) ? "tracks" : "photometric"));
     EXPECT_TRUE(level["final"].contains("torque"));
+    EXPECT_TRUE(level["final"].contains("pose"));
     EXPECT_LE(level["final"]["total"].get<double>(),
               level["initial"]["total"].get<double>() + 1e-12);
   }
@@ -113,7 +117,7 @@ TEST(Solver, SilhouetteTermFindsUncoveredForegroundOnTheTinyClip) {
   const kagami::Motion solved = kagami::solve_motion(shot, settings, kagami::SolveOptions());
   size_t pixels = 0;
   for (const auto& level : solved.report["levels"])
-    pixels += level["residuals"]["silhouette"].get<size_t>();
+    pixels += level["residuals"].value("silhouette", size_t{0});  // none in the joint refinement
   // The keyframe spline leaves some of the person uncovered between keys.
   EXPECT_GT(pixels, 100u);
   kagami::SolveOptions interpolate;

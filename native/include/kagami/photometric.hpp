@@ -454,4 +454,26 @@ struct QuaternionNormCost {
   }
 };
 
+// A joint's rotation kept near the directions its keyframes use (solver setting pose_prior): with
+// v the vector part of the unit quaternion, residual[i] = weight_i * (v . axis_i - mean_i) for the
+// two axes the keys use least (from their second-moment matrix, their spread giving weight_i).
+// The keys' main direction is free: a knee may bend further than any key, not twist.
+struct PosePriorCost {
+  SegmentAt seg;
+  Eigen::Vector3d axis[2];
+  double mean[2], weight[2];
+
+  template <class T>
+  bool operator()(const T* p0, const T* m0, const T* p1, const T* m1, T* residual) const {
+    T q[4];
+    hermite_segment(seg.t0, seg.t1, p0, m0, p1, m1, 4, seg.frame, q);
+    const T inv = T(1) / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int i = 0; i < 2; ++i) {
+      const T c = (q[1] * axis[i](0) + q[2] * axis[i](1) + q[3] * axis[i](2)) * inv;
+      residual[i] = T(weight[i]) * (c - T(mean[i]));
+    }
+    return true;
+  }
+};
+
 }  // namespace kagami

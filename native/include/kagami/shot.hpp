@@ -48,6 +48,10 @@ struct SolverSettings {
   double silhouette_sigma = 2.0;   // Cauchy scale of the uncovered distance (pixels of the level)
   double silhouette_reach = 10.0;  // pixels farther than this beyond every capsule are ignored
   int silhouette_stride = 2;       // every this many pixels of the level, both ways
+  double pose_prior = 1e-4;         // weight keeping each ball joint near the directions its
+                                    // keyframes use: the two its keys use least (e.g. a knee's
+                                    // twist) are held at the keys' mean; 0 = off
+  double pose_prior_spread = 0.05;  // added to the keys' spread there (quaternion vector part)
   double depth_prior = 100.0;      // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
@@ -57,6 +61,9 @@ struct SolverSettings {
   int carried_points = 96;     // at most this many descendants' points per link and level
   int knot_spacing = 5;        // extra free knots every this many frames between keys; 0 = none
   int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
+  int joint_iterations = 5;    // iterations of the joint refinement of all links after the
+                               // level-by-level passes (0 = none)
+  bool joint_anchor = false;   // the joint refinement also fits the keyframe-appearance anchor
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
   int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
   int points_per_link = 32;        // surface sample points per link cylinder
