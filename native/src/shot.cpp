@@ -158,6 +158,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.subtree_points = false;
     s.sweeps = 1;
     s.joint_iterations = 0;
+    s.still = 0;
     s.pyramid = {1};
     return s;
   }
@@ -263,6 +264,12 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.sweeps = integer(key, v, 1, 20);
     } else if (key == "joint_iterations") {
       s.joint_iterations = integer(key, v, 0, 1000);
+    } else if (key == "still") {
+      s.still = positive(key, v, true);
+    } else if (key == "still_speed") {
+      s.still_speed = positive(key, v, false);
+    } else if (key == "still_reach") {
+      s.still_reach = positive(key, v, false);
     } else if (key == "joint_anchor") {
       if (!v.is_boolean()) throw ShotError(where + ".joint_anchor: must be true or false");
       s.joint_anchor = v.get<bool>();
@@ -337,6 +344,9 @@ json settings_to_json(const SolverSettings& s) {
           {"sweeps", s.sweeps},
           {"joint_iterations", s.joint_iterations},
           {"joint_anchor", s.joint_anchor},
+          {"still", s.still},
+          {"still_speed", s.still_speed},
+          {"still_reach", s.still_reach},
           {"pyramid", s.pyramid},
           {"min_pyramid_width", s.min_pyramid_width},
           {"points_per_link", s.points_per_link},

@@ -1002,7 +1002,7 @@ class MotionSolver {
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> track_ids, flow_ids, anchor_ids, torque_ids, depth_ids,
-        norm_ids, pose_ids;
+        norm_ids, pose_ids, still_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double to_full = shot_.camera.fx / camera_.fx;
     const int frames = end_ - begin_ + 1;
@@ -1037,12 +1037,48 @@ class MotionSolver {
               const Eigen::Vector2d target = pixel_in(track_camera_, camera_, t.u, t.v);
               const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
               ChainBlocks cb;
-              auto* fn = new ChainTrackCost{&model_, &camera_, chain_frame(d, f, cb), point,
-                                            target.x(), target.y(), to_full};
-              track_ids.push_back(add_chain_cost(
-                  problem, fn, cb, 2,
+              ChainFrame cf = chain_frame(d, f, cb);
+              track_ids.push_back(problem.AddResidualBlock(
+                  new ChainPixelCost(&model_, &camera_, std::move(cf), nullptr, point, target.x(),
+                                     target.y(), to_full, cb.sizes),
                   new ceres::ScaledLoss(new ceres::CauchyLoss(s_.track_sigma), weight,
-                                        ceres::TAKE_OWNERSHIP)));
+                                        ceres::TAKE_OWNERSHIP),
+                  cb.blocks));
+            }
+          }
+          // Still points: where a track stands still in the image between f and f + 1.
+          if (s_.still > 0 && f < end_ && !tracks_.empty()) {
+            for (int slot = 0; slot < 2; ++slot) {
+              const TrackTarget& t0 = tracks_[fb][pi][slot];
+              const TrackTarget& t1 = tracks_[fb + 1][pi][slot];
+              if (t0.steps < 0 || t1.steps < 0) continue;
+              // The track's image motion as a speed at the point's depth (m/frame).
+              const Kinematics& k0 = views_[fb].kin;
+              const double depth =
+                  camera_.to_camera(Eigen::Vector3d(k0.joint[d] + k0.rotation[d] * point)).z();
+              const double moved =
+                  std::hypot(t1.u - t0.u, t1.v - t0.v) * std::max(depth, 0.1) / track_camera_.fx;
+              const double w = std::exp(-moved * moved / (s_.still_speed * s_.still_speed));
+              if (w < 0.05) continue;
+              // Only where the model agrees with the track at both frames: a track that slid
+              // onto the background stands still while the person moves on.
+              auto near = [&](int fi, const TrackTarget& t) {
+                const Kinematics& kin = views_[fi].kin;
+                const Eigen::Vector3d x = kin.joint[d] + kin.rotation[d] * point;
+                double u, v, z;
+                if (!track_camera_.project(x, &u, &v, &z)) return false;
+                return std::hypot(u - t.u, v - t.v) * shot_.camera.fx / track_camera_.fx <
+                       s_.still_reach;
+              };
+              if (!near(fb, t0) || !near(fb + 1, t1)) continue;
+              ChainBlocks cb;
+              ChainFrame fa = chain_frame(d, f, cb);
+              ChainFrame fbn = chain_frame(d, f + 1, cb);
+              still_ids.push_back(problem.AddResidualBlock(
+                  new ChainStillCost(&model_, &camera_, std::move(fa), std::move(fbn), point,
+                                     std::sqrt(s_.still * w * point_weight), cb.sizes),
+                  nullptr, cb.blocks));
+              break;  // one slot is enough
             }
           }
           if (s_.flow > 0 && f < end_ && !pair_flows_.empty() && visible[fb][pi]) {
@@ -1054,12 +1090,12 @@ class MotionSolver {
               ChainBlocks cb;
               ChainFrame fa = chain_frame(d, f, cb);
               ChainFrame fbn = chain_frame(d, f + 1, cb);
-              auto* fn = new ChainFlowCost{&model_, &camera_, fa, fbn, point, dd.x(), dd.y(),
-                                           to_full};
-              flow_ids.push_back(add_chain_cost(
-                  problem, fn, cb, 2,
+              flow_ids.push_back(problem.AddResidualBlock(
+                  new ChainPixelCost(&model_, &camera_, std::move(fa), &fbn, point, dd.x(), dd.y(),
+                                     to_full, cb.sizes),
                   new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
-                                        ceres::TAKE_OWNERSHIP)));
+                                        ceres::TAKE_OWNERSHIP),
+                  cb.blocks));
             }
           }
           if (s_.joint_anchor && s_.anchor > 0 && visible[fb][pi]) {
@@ -1090,6 +1126,7 @@ class MotionSolver {
     rep["residuals"] = {{"tracks", track_ids.size()},
                         {"flow", flow_ids.size()},
                         {"anchor", anchor_ids.size()},
+                        {"still", still_ids.size()},
                         {"torque", torque_ids.size()}};
     auto term_costs = [&]() {
       auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
@@ -1103,9 +1140,10 @@ class MotionSolver {
       };
       const double tr = cost_of(track_ids), fl = cost_of(flow_ids), a = cost_of(anchor_ids),
                    t = cost_of(torque_ids), d = cost_of(depth_ids), n = cost_of(norm_ids),
-                   po = cost_of(pose_ids);
-      return json{{"tracks", tr}, {"flow", fl}, {"anchor", a}, {"torque", t},
-                  {"depth", d},   {"norm", n},  {"pose", po},  {"total", tr + fl + a + t + d + n + po}};
+                   po = cost_of(pose_ids), st = cost_of(still_ids);
+      return json{{"tracks", tr}, {"flow", fl},  {"anchor", a},
+                  {"torque", t},  {"depth", d},  {"norm", n},
+                  {"pose", po},   {"still", st}, {"total", tr + fl + a + t + d + n + po + st}};
     };
     rep["initial"] = term_costs();
     ceres::Solver::Options options;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <memory>
 #include <random>
 
 #include "kagami/body.hpp"
@@ -89,4 +90,85 @@ TEST(Chain, PosePriorLeavesTheKeysMainDirectionFree) {
   Eigen::Quaterniond scaled = twist;
   scaled.coeffs() *= 3.0;
   EXPECT_NEAR(residual(scaled)(1), 2.0 * std::sin(0.2), 1e-12);
+}
+
+TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiation) {
+  // A hinge knee, a moving segment (tangents non-zero) and a point on the foot: the analytic
+  // track and flow costs against the autodiff functors on the same parameters.
+  Model m = default_body(1.75, 70);
+  m.links[m.find("shin_l")].joint = JointType::Hinge;
+  m.links[m.find("shin_l")].axis = Eigen::Vector3d::UnitX();
+  finalize_model(m);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  Camera cam;
+  cam.width = 640, cam.height = 480, cam.fx = cam.fy = 700, cam.cx = 320, cam.cy = 240;
+  cam.world_to_camera.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  cam.world_to_camera.topRightCorner<3, 1>() = Eigen::Vector3d(0, 1.0, 3.0);
+  const int d = m.find("foot_l");
+  std::vector<int> chain;
+  for (int a = d; a >= 0; a = m.links[a].parent) chain.insert(chain.begin(), a);
+  // Blocks: root position x0, dx0, x1, dx1, then per link p0, m0, p1, m1.
+  std::vector<std::vector<double>> blocks = {
+      {0.1, 0.0, 0.95}, {u(rng), u(rng), u(rng)}, {0.2, 0.1, 0.9}, {u(rng), u(rng), u(rng)}};
+  std::vector<int> sizes = {3, 3, 3, 3};
+  ChainFrame a, b;
+  a.chain = b.chain = chain;
+  a.seg = SegmentAt{0, 10, 3};
+  b.seg = SegmentAt{0, 10, 4};
+  a.pos = b.pos = {0, 1, 2, 3};
+  for (size_t j = 0; j < chain.size(); ++j) {
+    const int i = static_cast<int>(blocks.size());
+    for (int k = 0; k < 4; ++k) {
+      const Eigen::Quaterniond q = random_rotation(rng, 0.7);
+      blocks.push_back(k % 2 ? std::vector<double>{u(rng), u(rng), u(rng), u(rng)}
+                             : std::vector<double>{q.w(), q.x(), q.y(), q.z()});
+      sizes.push_back(4);
+    }
+    a.rot.push_back({i, i + 1, i + 2, i + 3});
+    a.fixed_q.emplace_back(Eigen::Vector4d::Zero());
+  }
+  b.rot = a.rot;
+  b.fixed_q = a.fixed_q;
+  std::vector<const double*> params;
+  for (const auto& blk : blocks) params.push_back(blk.data());
+  const Eigen::Vector3d point(0.02, 0.03, -0.05);
+
+  auto compare = [&](ceres::CostFunction& analytic, ceres::CostFunction& reference) {
+    std::vector<std::vector<double>> ja(blocks.size()), jr(blocks.size());
+    std::vector<double*> pa, pr;
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      ja[i].assign(2 * sizes[i], 0), jr[i].assign(2 * sizes[i], 0);
+      pa.push_back(ja[i].data()), pr.push_back(jr[i].data());
+    }
+    double ra[2], rr[2];
+    ASSERT_TRUE(analytic.Evaluate(params.data(), ra, pa.data()));
+    ASSERT_TRUE(reference.Evaluate(params.data(), rr, pr.data()));
+    EXPECT_NEAR(ra[0], rr[0], 1e-9);
+    EXPECT_NEAR(ra[1], rr[1], 1e-9);
+    double worst = 0, largest = 0;
+    for (size_t i = 0; i < blocks.size(); ++i)
+      for (size_t k = 0; k < ja[i].size(); ++k) {
+        worst = std::max(worst, std::abs(ja[i][k] - jr[i][k]));
+        largest = std::max(largest, std::abs(jr[i][k]));
+      }
+    EXPECT_GT(largest, 1.0);
+    EXPECT_LT(worst, 1e-9 * largest);
+  };
+  auto with_blocks = [&](auto* cost) {
+    for (int size : sizes) cost->AddParameterBlock(size);
+    cost->SetNumResiduals(2);
+    return cost;
+  };
+  ChainPixelCost track(&m, &cam, a, nullptr, point, 300, 200, 2.0, sizes);
+  std::unique_ptr<ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>> track_ref(
+      with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>(
+          new ChainTrackCost{&m, &cam, a, point, 300, 200, 2.0})));
+  compare(track, *track_ref);
+  ChainPixelCost flow(&m, &cam, a, &b, point, 1.5, -0.5, 2.0, sizes);
+  std::unique_ptr<ceres::DynamicAutoDiffCostFunction<ChainFlowCost, 8>> flow_ref(
+      with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainFlowCost, 8>(
+          new ChainFlowCost{&m, &cam, a, b, point, 1.5, -0.5, 2.0})));
+  compare(flow, *flow_ref);
 }

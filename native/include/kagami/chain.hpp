@@ -144,4 +144,207 @@ struct ChainAnchorCost {
   }
 };
 
+// The same point with its derivatives, analytically down the chain (the autodiff functors above
+// re-evaluate the whole chain once per 8 of its up to ~80 parameters; this evaluates it once):
+// the camera-space point, and d(point)/d(block) accumulated into jac[b] (3 x size of block b,
+// row-major) for every block b the frame uses, when jac is not null.
+inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
+                                                const ChainFrame& cf,
+                                                const Eigen::Vector3d& point,
+                                                double const* const* params,
+                                                const std::vector<int>& sizes,
+                                                std::vector<std::vector<double>>* jac) {
+  using J4 = ceres::Jet<double, 4>;
+  const double h = cf.seg.t1 - cf.seg.t0, s = (cf.seg.frame - cf.seg.t0) / h;
+  const double s2 = s * s, s3 = s2 * s;
+  const double w[4] = {2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2,
+                       (s3 - s2) * h};
+  const int n = static_cast<int>(cf.chain.size());
+  std::vector<Eigen::Matrix3d> local(n), world(n);
+  std::vector<Eigen::Matrix<J4, 3, 3>> local_jet(n);
+  std::vector<Eigen::Vector3d> joint(n);
+  for (int j = 0; j < n; ++j) {
+    const Link& link = model.links[cf.chain[j]];
+    if (cf.rot[j][0] < 0) {
+      const Eigen::Vector4d& q = cf.fixed_q[j];
+      local[j] = rotation_of(Eigen::Quaterniond(q(0), q(1), q(2), q(3)));
+    } else {
+      J4 q[4];
+      for (int d = 0; d < 4; ++d) {
+        double v = 0;
+        for (int b = 0; b < 4; ++b) v += w[b] * params[cf.rot[j][b]][d];
+        q[d] = J4(v, d);
+      }
+      local_jet[j] = track_rotation(link, q);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) local[j](r, c) = local_jet[j](r, c).a;
+    }
+    if (j == 0) {
+      for (int d = 0; d < 3; ++d) {
+        double v = 0;
+        for (int b = 0; b < 4; ++b) v += w[b] * params[cf.pos[b]][d];
+        joint[0](d) = v;
+      }
+      world[0] = local[0];
+    } else {
+      joint[j] = joint[j - 1] + world[j - 1] * link.offset;
+      world[j] = world[j - 1] * local[j];
+    }
+  }
+  const Eigen::Matrix3d Rc = camera.world_to_camera.topLeftCorner<3, 3>();
+  const Eigen::Vector3d tc = camera.world_to_camera.topRightCorner<3, 1>();
+  const Eigen::Vector3d x = joint[n - 1] + world[n - 1] * point;
+  if (jac) {
+    // u_j: the point in link j's parent-side frame relative to its joint, before R_j:
+    // x = joint_j + world_{j-1} R_j u_j.
+    Eigen::Vector3d u = point;
+    for (int j = n - 1; j >= 0; --j) {
+      if (cf.rot[j][0] >= 0) {
+        const Eigen::Matrix3d parent = j > 0 ? Eigen::Matrix3d(Rc * world[j - 1]) : Rc;
+        Eigen::Matrix<double, 3, 4> dq;  // d(R_j u) / dq
+        for (int r = 0; r < 3; ++r) {
+          J4 e = local_jet[j](r, 0) * u(0) + local_jet[j](r, 1) * u(1) + local_jet[j](r, 2) * u(2);
+          for (int d = 0; d < 4; ++d) dq(r, d) = e.v[d];
+        }
+        const Eigen::Matrix<double, 3, 4> dc = parent * dq;
+        for (int b = 0; b < 4; ++b) {
+          std::vector<double>& out = (*jac)[cf.rot[j][b]];
+          for (int r = 0; r < 3; ++r)
+            for (int d = 0; d < 4; ++d) out[r * 4 + d] += w[b] * dc(r, d);
+        }
+      }
+      if (j > 0) u = model.links[cf.chain[j]].offset + local[j] * u;
+    }
+    for (int b = 0; b < 4; ++b) {
+      std::vector<double>& out = (*jac)[cf.pos[b]];
+      for (int r = 0; r < 3; ++r)
+        for (int d = 0; d < 3; ++d) out[r * 3 + d] += w[b] * Rc(r, d);
+    }
+  }
+  (void)sizes;
+  return Rc * x + tc;
+}
+
+// Pixel of camera point c and d(pixel)/dc; false when c is not in front of the camera.
+inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::Vector2d* px,
+                        Eigen::Matrix<double, 2, 3>* d) {
+  if (!(c(2) > 1e-6)) return false;
+  const double iz = 1.0 / c(2);
+  (*px) << camera.fx * c(0) * iz + camera.cx, camera.fy * c(1) * iz + camera.cy;
+  *d << camera.fx * iz, 0, -camera.fx * c(0) * iz * iz, 0, camera.fy * iz,
+      -camera.fy * c(1) * iz * iz;
+  return true;
+}
+
+// Point tracks and frame-to-frame flow through the chain, with analytic Jacobians: residual
+// scale * (pixel - target), or scale * (pixel_b - pixel_a - flow) when `frame_b` is set.
+class ChainPixelCost : public ceres::CostFunction {
+ public:
+  ChainPixelCost(const Model* model, const Camera* camera, ChainFrame a,
+                 const ChainFrame* b, const Eigen::Vector3d& point, double target_u,
+                 double target_v, double scale, const std::vector<int>& sizes)
+      : model_(model), camera_(camera), a_(std::move(a)), two_(b != nullptr), point_(point),
+        target_(target_u, target_v), scale_(scale) {
+    if (b) b_ = *b;
+    set_num_residuals(2);
+    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
+  }
+  bool Evaluate(double const* const* params, double* residuals,
+                double** jacobians) const override {
+    const std::vector<int32_t>& sizes = parameter_block_sizes();
+    std::vector<std::vector<double>> ja, jb;
+    if (jacobians) {
+      ja.resize(sizes.size());
+      for (size_t i = 0; i < sizes.size(); ++i) ja[i].assign(3 * sizes[i], 0.0);
+      if (two_) jb = ja;
+    }
+    const std::vector<int> isizes(sizes.begin(), sizes.end());
+    Eigen::Vector2d pa, pb;
+    Eigen::Matrix<double, 2, 3> da, db;
+    if (!chain_pixel(*camera_,
+                     chain_point_and_jacobian(*model_, *camera_, a_, point_, params, isizes,
+                                              jacobians ? &ja : nullptr),
+                     &pa, &da))
+      return false;
+    Eigen::Vector2d r = pa - target_;
+    if (two_) {
+      if (!chain_pixel(*camera_,
+                       chain_point_and_jacobian(*model_, *camera_, b_, point_, params, isizes,
+                                                jacobians ? &jb : nullptr),
+                       &pb, &db))
+        return false;
+      r = pb - pa - target_;
+    }
+    residuals[0] = scale_ * r(0);
+    residuals[1] = scale_ * r(1);
+    if (!jacobians) return true;
+    for (size_t i = 0; i < sizes.size(); ++i) {
+      if (!jacobians[i]) continue;
+      const int m = sizes[i];
+      for (int row = 0; row < 2; ++row) {
+        for (int k = 0; k < m; ++k) {
+          double v = 0;
+          for (int c = 0; c < 3; ++c) {
+            v += (two_ ? -da(row, c) : da(row, c)) * ja[i][c * m + k];
+            if (two_) v += db(row, c) * jb[i][c * m + k];
+          }
+          jacobians[i][row * m + k] = scale_ * v;
+        }
+      }
+    }
+    return true;
+  }
+
+ private:
+  const Model* model_;
+  const Camera* camera_;
+  ChainFrame a_, b_;
+  bool two_;
+  Eigen::Vector3d point_;
+  Eigen::Vector2d target_;
+  double scale_;
+};
+
+// A point the footage shows standing still (its track does not move between two frames) does not
+// move in space either: residual scale * (c_b - c_a), camera-space metres, frames a and b.
+class ChainStillCost : public ceres::CostFunction {
+ public:
+  ChainStillCost(const Model* model, const Camera* camera, ChainFrame a, ChainFrame b,
+                 const Eigen::Vector3d& point, double scale, const std::vector<int>& sizes)
+      : model_(model), camera_(camera), a_(std::move(a)), b_(std::move(b)), point_(point),
+        scale_(scale) {
+    set_num_residuals(3);
+    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
+  }
+  bool Evaluate(double const* const* params, double* residuals,
+                double** jacobians) const override {
+    const std::vector<int32_t>& sizes = parameter_block_sizes();
+    const std::vector<int> isizes(sizes.begin(), sizes.end());
+    std::vector<std::vector<double>> ja, jb;
+    if (jacobians) {
+      ja.resize(sizes.size());
+      for (size_t i = 0; i < sizes.size(); ++i) ja[i].assign(3 * sizes[i], 0.0);
+      jb = ja;
+    }
+    const Eigen::Vector3d ca = chain_point_and_jacobian(*model_, *camera_, a_, point_, params,
+                                                        isizes, jacobians ? &ja : nullptr);
+    const Eigen::Vector3d cb = chain_point_and_jacobian(*model_, *camera_, b_, point_, params,
+                                                        isizes, jacobians ? &jb : nullptr);
+    for (int r = 0; r < 3; ++r) residuals[r] = scale_ * (cb(r) - ca(r));
+    if (!jacobians) return true;
+    for (size_t i = 0; i < sizes.size(); ++i) {
+      if (!jacobians[i]) continue;
+      for (size_t k = 0; k < ja[i].size(); ++k) jacobians[i][k] = scale_ * (jb[i][k] - ja[i][k]);
+    }
+    return true;
+  }
+
+ private:
+  const Model* model_;
+  const Camera* camera_;
+  ChainFrame a_, b_;
+  Eigen::Vector3d point_;
+  double scale_;
+};
+
 }  // namespace kagami

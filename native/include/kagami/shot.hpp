@@ -61,8 +61,14 @@ struct SolverSettings {
   int carried_points = 96;     // at most this many descendants' points per link and level
   int knot_spacing = 5;        // extra free knots every this many frames between keys; 0 = none
   int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
-  int joint_iterations = 5;    // iterations of the joint refinement of all links after the
+  int joint_iterations = 10;   // iterations of the joint refinement of all links after the
                                // level-by-level passes (0 = none)
+  double still = 30.0;         // weight per m^2 keeping a point still in space where its track
+                               // stands still in the image (joint refinement); 0 = off
+  double still_speed = 0.002;  // track motion scale (m/frame at the point's depth): weight
+                               // exp(-(motion / still_speed)^2)
+  double still_reach = 6.0;    // ... and only where the model's pixel is this close to the track
+                               // (full-resolution px) at both frames
   bool joint_anchor = false;   // the joint refinement also fits the keyframe-appearance anchor
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
   int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
