@@ -6,7 +6,6 @@
 #include <ceres/ceres.h>
 
 #include <Eigen/Eigenvalues>
-
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -958,6 +957,57 @@ class MotionSolver {
     }
   }
 
+  // The cost of some residual blocks of `problem` (0 for none).
+  double cost_of(ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& ids) const {
+    if (ids.empty()) return 0.0;
+    ceres::Problem::EvaluateOptions eo;
+    eo.residual_blocks = ids;
+    eo.num_threads = s_.threads;
+    double c = 0;
+    problem.Evaluate(eo, &c, nullptr, nullptr, nullptr);
+    return c;
+  }
+  // Levenberg-Marquardt on `problem` for at most `iterations`, with progress as (pyramid, sweep,
+  // level; -1 for the joint refinement) and cancellation after every iteration; fills rep's
+  // final term costs, iterations, termination and seconds.
+  void run_problem(ceres::Problem& problem, int iterations, int pyramid, int sweep, int level,
+                   const std::function<json()>& term_costs, Clock::time_point t0, json& rep) {
+    ceres::Solver::Options options;
+    options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+    options.max_num_iterations = iterations;
+    options.num_threads = s_.threads;
+    options.logging_type = ceres::SILENT;
+    options.minimizer_progress_to_stdout = false;
+    options.function_tolerance = 1e-5;
+    const int units_before = done_units_;
+    LevelCallback callback([&](const ceres::IterationSummary& it) {
+      if (opt_.cancel && opt_.cancel->load()) return false;
+      done_units_ = units_before + std::min(it.iteration + 1, iterations + 1);
+      if (opt_.progress) {
+        SolveProgress p;
+        p.stage = "solve";
+        p.pyramid = pyramid;
+        p.sweep = sweep;
+        p.level = level;
+        p.iteration = it.iteration;
+        p.cost = it.cost;
+        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
+                                                  double(done_units_) / std::max(1, total_units_);
+        opt_.progress(p);
+      }
+      return true;
+    });
+    options.callbacks.push_back(&callback);
+    ceres::Solver::Summary summary;
+    ceres::Solve(options, &problem, &summary);
+    check_cancel();
+    done_units_ = units_before + iterations + 1;
+    rep["final"] = term_costs();
+    rep["iterations"] = static_cast<int>(summary.iterations.size()) - 1;
+    rep["termination"] = ceres::TerminationTypeToString(summary.termination_type);
+    rep["seconds"] = seconds_since(t0);
+  }
+
   // The chain root ... d at frame f, its segments' blocks added to `cb`.
   ChainFrame chain_frame(int d, int f, ChainBlocks& cb) {
     ChainFrame cf;
@@ -984,9 +1034,8 @@ class MotionSolver {
     return cf;
   }
   template <class Functor>
-  ceres::ResidualBlockId add_chain_cost(ceres::Problem& problem, Functor* fn,
-                                        const ChainBlocks& cb, int residuals,
-                                        ceres::LossFunction* loss) {
+  ceres::ResidualBlockId add_chain_cost(ceres::Problem& problem, Functor* fn, const ChainBlocks& cb,
+                                        int residuals, ceres::LossFunction* loss) {
     auto* cost = new ceres::DynamicAutoDiffCostFunction<Functor, 8>(fn);
     for (int size : cb.sizes) cost->AddParameterBlock(size);
     cost->SetNumResiduals(residuals);
@@ -1093,8 +1142,8 @@ class MotionSolver {
               flow_ids.push_back(problem.AddResidualBlock(
                   new ChainPixelCost(&model_, &camera_, std::move(fa), &fbn, point, dd.x(), dd.y(),
                                      to_full, cb.sizes),
-                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
-                                        ceres::TAKE_OWNERSHIP),
+                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma),
+                                        s_.flow * point_weight, ceres::TAKE_OWNERSHIP),
                   cb.blocks));
             }
           }
@@ -1104,8 +1153,8 @@ class MotionSolver {
               if (w <= 0 || !visible[fk][pi]) continue;
               const double target = image(kf).sample(pixel[fk][pi].x(), pixel[fk][pi].y());
               ChainBlocks cb;
-              auto* fn = new ChainAnchorCost{&model_, &camera_, chain_frame(d, f, cb), point,
-                                             &image(f), target};
+              auto* fn = new ChainAnchorCost{&model_, &camera_,  chain_frame(d, f, cb),
+                                             point,   &image(f), target};
               anchor_ids.push_back(add_chain_cost(
                   problem, fn, cb, 1,
                   new ceres::ScaledLoss(new ceres::TukeyLoss(s_.tukey_sigma),
@@ -1129,54 +1178,26 @@ class MotionSolver {
                         {"still", still_ids.size()},
                         {"torque", torque_ids.size()}};
     auto term_costs = [&]() {
-      auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
-        if (ids.empty()) return 0.0;
-        ceres::Problem::EvaluateOptions eo;
-        eo.residual_blocks = ids;
-        eo.num_threads = s_.threads;
-        double c = 0;
-        problem.Evaluate(eo, &c, nullptr, nullptr, nullptr);
-        return c;
-      };
-      const double tr = cost_of(track_ids), fl = cost_of(flow_ids), a = cost_of(anchor_ids),
-                   t = cost_of(torque_ids), d = cost_of(depth_ids), n = cost_of(norm_ids),
-                   po = cost_of(pose_ids), st = cost_of(still_ids);
+      const double tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
+                   a = cost_of(problem, anchor_ids), t = cost_of(problem, torque_ids),
+                   d = cost_of(problem, depth_ids), n = cost_of(problem, norm_ids),
+                   po = cost_of(problem, pose_ids), st = cost_of(problem, still_ids);
       return json{{"tracks", tr}, {"flow", fl},  {"anchor", a},
                   {"torque", t},  {"depth", d},  {"norm", n},
                   {"pose", po},   {"still", st}, {"total", tr + fl + a + t + d + n + po + st}};
     };
     rep["initial"] = term_costs();
-    ceres::Solver::Options options;
-    options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    options.max_num_iterations = s_.joint_iterations;
-    options.num_threads = s_.threads;
-    options.logging_type = ceres::SILENT;
-    options.function_tolerance = 1e-5;
-    const int units_before = done_units_;
-    LevelCallback callback([&](const ceres::IterationSummary& it) {
-      if (opt_.cancel && opt_.cancel->load()) return false;
-      done_units_ = units_before + std::min(it.iteration + 1, s_.joint_iterations + 1);
-      if (opt_.progress) {
-        SolveProgress p;
-        p.stage = "solve";
-        p.level = -1;
-        p.iteration = it.iteration;
-        p.cost = it.cost;
-        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
-                                                  double(done_units_) / std::max(1, total_units_);
-        opt_.progress(p);
-      }
-      return true;
-    });
-    options.callbacks.push_back(&callback);
-    ceres::Solver::Summary summary;
-    ceres::Solve(options, &problem, &summary);
-    check_cancel();
-    done_units_ = units_before + s_.joint_iterations + 1;
-    rep["final"] = term_costs();
-    rep["iterations"] = static_cast<int>(summary.iterations.size()) - 1;
-    rep["termination"] = ceres::TerminationTypeToString(summary.termination_type);
-    rep["seconds"] = seconds_since(t0);
+    if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty()) {
+      // Nothing from the footage to refine against (image terms off): the priors alone would
+      // only pull the motion away from what the level pass fitted.
+      rep["final"] = rep["initial"];
+      rep["iterations"] = 0;
+      rep["termination"] = "skipped: no image terms";
+      rep["seconds"] = seconds_since(t0);
+      done_units_ += s_.joint_iterations + 1;
+      return rep;
+    }
+    run_problem(problem, s_.joint_iterations, -1, -1, -1, term_costs, t0, rep);
     return rep;
   }
 
@@ -1421,30 +1442,27 @@ class MotionSolver {
     json names = json::array();
     for (int l : levels_[r]) names.push_back(model_.links[l].name);
     rep["links"] = names;
-    rep["residuals"] = {{"photometric", photo_ids.size()},    {"foreground", foreground_ids.size()},
-                        {"anchor", anchor_ids.size()},        {"torque", torque_ids.size()},
-                        {"tracks", track_ids.size()},         {"flow", flow_ids.size()},
-                        {"silhouette", silhouette_ids.size()},
-                        {"pose", pose_ids.size()}};
+    rep["residuals"] = {
+        {"photometric", photo_ids.size()},     {"foreground", foreground_ids.size()},
+        {"anchor", anchor_ids.size()},         {"torque", torque_ids.size()},
+        {"tracks", track_ids.size()},          {"flow", flow_ids.size()},
+        {"silhouette", silhouette_ids.size()}, {"pose", pose_ids.size()}};
     auto term_costs = [&]() {
-      auto cost_of = [&](const std::vector<ceres::ResidualBlockId>& ids) {
-        if (ids.empty()) return 0.0;
-        ceres::Problem::EvaluateOptions eo;
-        eo.residual_blocks = ids;
-        eo.num_threads = s_.threads;
-        double c = 0;
-        problem.Evaluate(eo, &c, nullptr, nullptr, nullptr);
-        return c;
-      };
-      const double p = cost_of(photo_ids), a = cost_of(anchor_ids), t = cost_of(torque_ids),
-                   n = cost_of(norm_ids), d = cost_of(depth_ids), g = cost_of(foreground_ids),
-                   tr = cost_of(track_ids), fl = cost_of(flow_ids), si = cost_of(silhouette_ids),
-                   po = cost_of(pose_ids);
-      return json{{"photometric", p}, {"anchor", a},
-                  {"torque", t},      {"norm", n},
-                  {"depth", d},       {"foreground", g},
-                  {"tracks", tr},     {"flow", fl},
-                  {"silhouette", si}, {"pose", po},
+      const double p = cost_of(problem, photo_ids), a = cost_of(problem, anchor_ids),
+                   t = cost_of(problem, torque_ids), n = cost_of(problem, norm_ids),
+                   d = cost_of(problem, depth_ids), g = cost_of(problem, foreground_ids),
+                   tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
+                   si = cost_of(problem, silhouette_ids), po = cost_of(problem, pose_ids);
+      return json{{"photometric", p},
+                  {"anchor", a},
+                  {"torque", t},
+                  {"norm", n},
+                  {"depth", d},
+                  {"foreground", g},
+                  {"tracks", tr},
+                  {"flow", fl},
+                  {"silhouette", si},
+                  {"pose", po},
                   {"total", p + a + t + n + d + g + tr + fl + si + po}};
     };
     if (problem.NumResidualBlocks() == 0) {
@@ -1456,40 +1474,7 @@ class MotionSolver {
     }
     rep["initial"] = term_costs();
 
-    ceres::Solver::Options options;
-    options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
-    options.max_num_iterations = s_.max_iterations;
-    options.num_threads = s_.threads;
-    options.logging_type = ceres::SILENT;
-    options.minimizer_progress_to_stdout = false;
-    options.function_tolerance = 1e-5;
-    const int units_before = done_units_;
-    LevelCallback callback([&](const ceres::IterationSummary& it) {
-      if (opt_.cancel && opt_.cancel->load()) return false;
-      done_units_ = units_before + std::min(it.iteration + 1, s_.max_iterations + 1);
-      if (opt_.progress) {
-        SolveProgress p;
-        p.stage = "solve";
-        p.pyramid = pyramid;
-        p.sweep = sweep;
-        p.level = r;
-        p.iteration = it.iteration;
-        p.cost = it.cost;
-        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
-                                                  double(done_units_) / std::max(1, total_units_);
-        opt_.progress(p);
-      }
-      return true;
-    });
-    options.callbacks.push_back(&callback);
-    ceres::Solver::Summary summary;
-    ceres::Solve(options, &problem, &summary);
-    check_cancel();
-    done_units_ = units_before + s_.max_iterations + 1;
-    rep["final"] = term_costs();
-    rep["iterations"] = static_cast<int>(summary.iterations.size()) - 1;
-    rep["termination"] = ceres::TerminationTypeToString(summary.termination_type);
-    rep["seconds"] = seconds_since(t0);
+    run_problem(problem, s_.max_iterations, pyramid, sweep, r, term_costs, t0, rep);
     return rep;
   }
 

@@ -52,8 +52,7 @@ TEST(Chain, CameraPointMatchesForwardKinematicsThroughTheChain) {
       const Eigen::Quaterniond& q = pose.rotations[a];
       const std::vector<double> qv = {q.w(), q.x(), q.y(), q.z()};
       const int b = static_cast<int>(blocks.size());
-      blocks.push_back(qv), blocks.push_back(zero4), blocks.push_back(qv),
-          blocks.push_back(zero4);
+      blocks.push_back(qv), blocks.push_back(zero4), blocks.push_back(qv), blocks.push_back(zero4);
       cf.rot.push_back({b, b + 1, b + 2, b + 3});
       cf.fixed_q.emplace_back(Eigen::Vector4d::Zero());
     }
@@ -61,7 +60,8 @@ TEST(Chain, CameraPointMatchesForwardKinematicsThroughTheChain) {
     for (const auto& b : blocks) params.push_back(b.data());
     const Eigen::Vector3d point(0.01, -0.02, 0.05);
     const Eigen::Vector3d got = chain_camera_point(m, cam, cf, point, params.data());
-    const Eigen::Vector3d want = cam.to_camera(Eigen::Vector3d(kin.joint[d] + kin.rotation[d] * point));
+    const Eigen::Vector3d want =
+        cam.to_camera(Eigen::Vector3d(kin.joint[d] + kin.rotation[d] * point));
     EXPECT_LT((got - want).norm(), 1e-12) << name;
   }
 }

@@ -66,8 +66,8 @@ Eigen::Matrix<T, 3, 1> chain_camera_point(const Model& model, const Camera& came
     }
     if (j == 0) {
       T r[3];
-      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.pos[0]], params[cf.pos[1]],
-                      params[cf.pos[2]], params[cf.pos[3]], 3, cf.seg.frame, r);
+      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.pos[0]], params[cf.pos[1]], params[cf.pos[2]],
+                      params[cf.pos[3]], 3, cf.seg.frame, r);
       p = Eigen::Matrix<T, 3, 1>(r[0], r[1], r[2]);
       R = local;
     } else {
@@ -112,10 +112,10 @@ struct ChainFlowCost {
   template <class T>
   bool operator()(T const* const* params, T* residual) const {
     T ua, va, ub, vb;
-    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_a, point, params),
-                          &ua, &va) ||
-        !detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_b, point, params),
-                          &ub, &vb))
+    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_a, point, params), &ua,
+                          &va) ||
+        !detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_b, point, params), &ub,
+                          &vb))
       return false;
     residual[0] = T(scale) * (ub - ua - T(flow_u));
     residual[1] = T(scale) * (vb - va - T(flow_v));
@@ -149,16 +149,14 @@ struct ChainAnchorCost {
 // the camera-space point, and d(point)/d(block) accumulated into jac[b] (3 x size of block b,
 // row-major) for every block b the frame uses, when jac is not null.
 inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
-                                                const ChainFrame& cf,
-                                                const Eigen::Vector3d& point,
+                                                const ChainFrame& cf, const Eigen::Vector3d& point,
                                                 double const* const* params,
                                                 const std::vector<int>& sizes,
                                                 std::vector<std::vector<double>>* jac) {
   using J4 = ceres::Jet<double, 4>;
   const double h = cf.seg.t1 - cf.seg.t0, s = (cf.seg.frame - cf.seg.t0) / h;
   const double s2 = s * s, s3 = s2 * s;
-  const double w[4] = {2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2,
-                       (s3 - s2) * h};
+  const double w[4] = {2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h};
   const int n = static_cast<int>(cf.chain.size());
   std::vector<Eigen::Matrix3d> local(n), world(n);
   std::vector<Eigen::Matrix<J4, 3, 3>> local_jet(n);
@@ -240,17 +238,21 @@ inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::V
 // scale * (pixel - target), or scale * (pixel_b - pixel_a - flow) when `frame_b` is set.
 class ChainPixelCost : public ceres::CostFunction {
  public:
-  ChainPixelCost(const Model* model, const Camera* camera, ChainFrame a,
-                 const ChainFrame* b, const Eigen::Vector3d& point, double target_u,
-                 double target_v, double scale, const std::vector<int>& sizes)
-      : model_(model), camera_(camera), a_(std::move(a)), two_(b != nullptr), point_(point),
-        target_(target_u, target_v), scale_(scale) {
+  ChainPixelCost(const Model* model, const Camera* camera, ChainFrame a, const ChainFrame* b,
+                 const Eigen::Vector3d& point, double target_u, double target_v, double scale,
+                 const std::vector<int>& sizes)
+      : model_(model),
+        camera_(camera),
+        a_(std::move(a)),
+        two_(b != nullptr),
+        point_(point),
+        target_(target_u, target_v),
+        scale_(scale) {
     if (b) b_ = *b;
     set_num_residuals(2);
     for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
   }
-  bool Evaluate(double const* const* params, double* residuals,
-                double** jacobians) const override {
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> ja, jb;
     if (jacobians) {
@@ -311,13 +313,16 @@ class ChainStillCost : public ceres::CostFunction {
  public:
   ChainStillCost(const Model* model, const Camera* camera, ChainFrame a, ChainFrame b,
                  const Eigen::Vector3d& point, double scale, const std::vector<int>& sizes)
-      : model_(model), camera_(camera), a_(std::move(a)), b_(std::move(b)), point_(point),
+      : model_(model),
+        camera_(camera),
+        a_(std::move(a)),
+        b_(std::move(b)),
+        point_(point),
         scale_(scale) {
     set_num_residuals(3);
     for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
   }
-  bool Evaluate(double const* const* params, double* residuals,
-                double** jacobians) const override {
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     const std::vector<int> isizes(sizes.begin(), sizes.end());
     std::vector<std::vector<double>> ja, jb;

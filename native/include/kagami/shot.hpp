@@ -48,11 +48,11 @@ struct SolverSettings {
   double silhouette_sigma = 2.0;   // Cauchy scale of the uncovered distance (pixels of the level)
   double silhouette_reach = 10.0;  // pixels farther than this beyond every capsule are ignored
   int silhouette_stride = 2;       // every this many pixels of the level, both ways
-  double pose_prior = 1e-4;         // weight keeping each ball joint near the directions its
-                                    // keyframes use: the two its keys use least (e.g. a knee's
-                                    // twist) are held at the keys' mean; 0 = off
+  double pose_prior = 1e-4;        // weight keeping each ball joint near the directions its
+                                   // keyframes use: the two its keys use least (e.g. a knee's
+                                   // twist) are held at the keys' mean; 0 = off
   double pose_prior_spread = 0.05;  // added to the keys' spread there (quaternion vector part)
-  double depth_prior = 100.0;      // weight per m^2 keeping camera depths at the keyframe spline's
+  double depth_prior = 100.0;       // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
