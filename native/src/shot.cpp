@@ -159,6 +159,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.sweeps = 1;
     s.joint_iterations = 0;
     s.still = 0;
+    s.floor = 0;
     s.pyramid = {1};
     return s;
   }
@@ -270,6 +271,10 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.still_speed = positive(key, v, false);
     } else if (key == "still_reach") {
       s.still_reach = positive(key, v, false);
+    } else if (key == "floor") {
+      s.floor = positive(key, v, true);
+    } else if (key == "floor_reach") {
+      s.floor_reach = positive(key, v, false);
     } else if (key == "joint_anchor") {
       if (!v.is_boolean()) throw ShotError(where + ".joint_anchor: must be true or false");
       s.joint_anchor = v.get<bool>();
@@ -344,6 +349,8 @@ json settings_to_json(const SolverSettings& s) {
           {"sweeps", s.sweeps},
           {"joint_iterations", s.joint_iterations},
           {"joint_anchor", s.joint_anchor},
+          {"floor", s.floor},
+          {"floor_reach", s.floor_reach},
           {"still", s.still},
           {"still_speed", s.still_speed},
           {"still_reach", s.still_reach},

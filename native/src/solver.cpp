@@ -1008,6 +1008,34 @@ class MotionSolver {
     rep["seconds"] = seconds_since(t0);
   }
 
+  // The leaf links that touch the floor at some keyframe (their joint or tip within 5 cm of the
+  // lowest joint or tip of all keyframe poses), each with the lowest height its joint and its tip
+  // reach at the keys.
+  std::vector<std::pair<int, std::array<double, 2>>> floor_ends() const {
+    double floor = std::numeric_limits<double>::infinity();
+    for (int key : key_frames_) {
+      const Kinematics& kin = initial_kin_[key - begin_];
+      for (int l = 0; l < model_.size(); ++l)
+        floor = std::min({floor, kin.joint[l].z(), kin.tip[l].z()});
+    }
+    std::vector<char> has_child(model_.size(), 0);
+    for (const Link& link : model_.links)
+      if (link.parent >= 0) has_child[link.parent] = 1;
+    std::vector<std::pair<int, std::array<double, 2>>> out;
+    for (int l = 0; l < model_.size(); ++l) {
+      if (has_child[l]) continue;
+      std::array<double, 2> low = {std::numeric_limits<double>::infinity(),
+                                   std::numeric_limits<double>::infinity()};
+      for (int key : key_frames_) {
+        const Kinematics& kin = initial_kin_[key - begin_];
+        low[0] = std::min(low[0], kin.joint[l].z());
+        low[1] = std::min(low[1], kin.tip[l].z());
+      }
+      if (std::min(low[0], low[1]) < floor + 0.05) out.push_back({l, low});
+    }
+    return out;
+  }
+
   // The chain root ... d at frame f, its segments' blocks added to `cb`.
   ChainFrame chain_frame(int d, int f, ChainBlocks& cb) {
     ChainFrame cf;
@@ -1051,7 +1079,7 @@ class MotionSolver {
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> track_ids, flow_ids, anchor_ids, torque_ids, depth_ids,
-        norm_ids, pose_ids, still_ids;
+        norm_ids, pose_ids, still_ids, floor_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double to_full = shot_.camera.fx / camera_.fx;
     const int frames = end_ - begin_ + 1;
@@ -1164,6 +1192,32 @@ class MotionSolver {
         }
       }
     }
+    // Floor: a leaf link that reaches the floor at some keyframe (a foot, a hand on the ground)
+    // has the lower of its ends pulled to the lowest height that end reaches at the keys, when
+    // within floor_reach of it (Tukey: a raised foot is left alone); that moves it along its ray,
+    // the direction the footage does not see.
+    if (s_.floor > 0) {
+      const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
+      for (const auto& [c, low] : ends) {
+        for (int f = begin_; f <= end_; ++f) {
+          if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+          // The end nearer its lowest keyframe height at the current pose (a heel that lifts
+          // leaves the toes down).
+          const Kinematics& kin = views_[f - begin_].kin;
+          const int lower = kin.tip[c].z() - low[1] < kin.joint[c].z() - low[0] ? 1 : 0;
+          for (int e = lower; e == lower; ++e) {
+            const Eigen::Vector3d point = e ? model_.links[c].tip : Eigen::Vector3d::Zero();
+            ChainBlocks cb;
+            ChainFrame cf = chain_frame(c, f, cb);
+            floor_ids.push_back(problem.AddResidualBlock(
+                new ChainHeightCost(&model_, &camera_, std::move(cf), point, low[e], 1.0, cb.sizes),
+                new ceres::ScaledLoss(new ceres::TukeyLoss(s_.floor_reach), s_.floor,
+                                      ceres::TAKE_OWNERSHIP),
+                cb.blocks));
+          }
+        }
+      }
+    }
     for (int l = 0; l < model_.size(); ++l) {
       if (model_.links[l].joint == JointType::Fixed) continue;
       add_torque(problem, l, torque_ids);
@@ -1176,15 +1230,17 @@ class MotionSolver {
                         {"flow", flow_ids.size()},
                         {"anchor", anchor_ids.size()},
                         {"still", still_ids.size()},
+                        {"floor", floor_ids.size()},
                         {"torque", torque_ids.size()}};
     auto term_costs = [&]() {
       const double tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
                    a = cost_of(problem, anchor_ids), t = cost_of(problem, torque_ids),
                    d = cost_of(problem, depth_ids), n = cost_of(problem, norm_ids),
-                   po = cost_of(problem, pose_ids), st = cost_of(problem, still_ids);
-      return json{{"tracks", tr}, {"flow", fl},  {"anchor", a},
-                  {"torque", t},  {"depth", d},  {"norm", n},
-                  {"pose", po},   {"still", st}, {"total", tr + fl + a + t + d + n + po + st}};
+                   po = cost_of(problem, pose_ids), st = cost_of(problem, still_ids),
+                   fo = cost_of(problem, floor_ids);
+      return json{{"tracks", tr}, {"flow", fl},  {"anchor", a}, {"torque", t},
+                  {"depth", d},   {"norm", n},   {"pose", po},  {"still", st},
+                  {"floor", fo},  {"total", tr + fl + a + t + d + n + po + st + fo}};
     };
     rep["initial"] = term_costs();
     if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty()) {

@@ -92,7 +92,7 @@ TEST(Chain, PosePriorLeavesTheKeysMainDirectionFree) {
   EXPECT_NEAR(residual(scaled)(1), 2.0 * std::sin(0.2), 1e-12);
 }
 
-TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiation) {
+TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiationAndDifferences) {
   // A hinge knee, a moving segment (tangents non-zero) and a point on the foot: the analytic
   // track and flow costs against the autodiff functors on the same parameters.
   Model m = default_body(1.75, 70);
@@ -171,4 +171,46 @@ TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiation) {
       with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainFlowCost, 8>(
           new ChainFlowCost{&m, &cam, a, b, point, 1.5, -0.5, 2.0})));
   compare(flow, *flow_ref);
+
+  // The still and height costs against central differences.
+  auto numeric = [&](ceres::CostFunction& cost, int residuals) {
+    std::vector<std::vector<double>> jac(blocks.size());
+    std::vector<double*> pj;
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      jac[i].assign(residuals * sizes[i], 0);
+      pj.push_back(jac[i].data());
+    }
+    std::vector<double> r0(residuals), rp(residuals), rm(residuals);
+    ASSERT_TRUE(cost.Evaluate(params.data(), r0.data(), pj.data()));
+    double worst = 0, largest = 0;
+    for (size_t i = 0; i < blocks.size(); ++i) {
+      for (int k = 0; k < sizes[i]; ++k) {
+        const double keep = blocks[i][k], h = 1e-6;
+        blocks[i][k] = keep + h;
+        cost.Evaluate(params.data(), rp.data(), nullptr);
+        blocks[i][k] = keep - h;
+        cost.Evaluate(params.data(), rm.data(), nullptr);
+        blocks[i][k] = keep;
+        for (int r = 0; r < residuals; ++r) {
+          const double fd = (rp[r] - rm[r]) / (2 * h);
+          worst = std::max(worst, std::abs(fd - jac[i][r * sizes[i] + k]));
+          largest = std::max(largest, std::abs(fd));
+        }
+      }
+    }
+    EXPECT_GT(largest, 0.1);
+    EXPECT_LT(worst, 1e-6 * largest);
+  };
+  ChainStillCost still(&m, &cam, a, b, point, 3.0, sizes);
+  numeric(still, 3);
+  ChainHeightCost height(&m, &cam, a, point, 0.05, 2.0, sizes);
+  numeric(height, 1);
+  // The height is the world z of the point.
+  double z;
+  ASSERT_TRUE(height.Evaluate(params.data(), &z, nullptr));
+  const Eigen::Vector3d c = chain_camera_point(m, cam, a, point, params.data());
+  const Eigen::Matrix3d Rc = cam.world_to_camera.topLeftCorner<3, 3>();
+  const Eigen::Vector3d world =
+      Rc.transpose() * (c - Eigen::Vector3d(cam.world_to_camera.topRightCorner<3, 1>()));
+  EXPECT_NEAR(z, 2.0 * (world.z() - 0.05), 1e-12);
 }

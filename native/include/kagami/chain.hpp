@@ -352,4 +352,49 @@ class ChainStillCost : public ceres::CostFunction {
   double scale_;
 };
 
+// The world height of a chain point against a target height: residual scale * (z - target), for
+// the floor term (robust loss outside).
+class ChainHeightCost : public ceres::CostFunction {
+ public:
+  ChainHeightCost(const Model* model, const Camera* camera, ChainFrame frame,
+                  const Eigen::Vector3d& point, double target, double scale,
+                  const std::vector<int>& sizes)
+      : model_(model), camera_(camera), frame_(std::move(frame)), point_(point), target_(target),
+        scale_(scale) {
+    set_num_residuals(1);
+    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
+  }
+  bool Evaluate(double const* const* params, double* residuals,
+                double** jacobians) const override {
+    const std::vector<int32_t>& sizes = parameter_block_sizes();
+    const std::vector<int> isizes(sizes.begin(), sizes.end());
+    std::vector<std::vector<double>> j;
+    if (jacobians) {
+      j.resize(sizes.size());
+      for (size_t i = 0; i < sizes.size(); ++i) j[i].assign(3 * sizes[i], 0.0);
+    }
+    const Eigen::Vector3d c = chain_point_and_jacobian(*model_, *camera_, frame_, point_, params,
+                                                       isizes, jacobians ? &j : nullptr);
+    // world = Rc^T (c - tc): its height is the third column of Rc dotted with (c - tc).
+    const Eigen::Vector3d up = camera_->world_to_camera.topLeftCorner<3, 3>().col(2);
+    const Eigen::Vector3d tc = camera_->world_to_camera.topRightCorner<3, 1>();
+    residuals[0] = scale_ * (up.dot(c - tc) - target_);
+    if (!jacobians) return true;
+    for (size_t i = 0; i < sizes.size(); ++i) {
+      if (!jacobians[i]) continue;
+      for (int k = 0; k < sizes[i]; ++k)
+        jacobians[i][k] =
+            scale_ * (up(0) * j[i][k] + up(1) * j[i][sizes[i] + k] + up(2) * j[i][2 * sizes[i] + k]);
+    }
+    return true;
+  }
+
+ private:
+  const Model* model_;
+  const Camera* camera_;
+  ChainFrame frame_;
+  Eigen::Vector3d point_;
+  double target_, scale_;
+};
+
 }  // namespace kagami

@@ -69,6 +69,10 @@ struct SolverSettings {
                                // exp(-(motion / still_speed)^2)
   double still_reach = 6.0;    // ... and only where the model's pixel is this close to the track
                                // (full-resolution px) at both frames
+  double floor = 0.3;          // weight per m^2 pulling the leaf links that reach the floor at
+                               // the keys (feet) to their lowest keyframe height (joint
+                               // refinement); 0 = off
+  double floor_reach = 0.05;   // Tukey scale (m): ends farther above (a raised foot) are left be
   bool joint_anchor = false;   // the joint refinement also fits the keyframe-appearance anchor
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
   int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
