@@ -251,6 +251,9 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.pose_prior = positive(key, v, true);
     } else if (key == "pose_prior_spread") {
       s.pose_prior_spread = positive(key, v, false);
+    } else if (key == "depth_prior_trunk") {
+      if (!v.is_boolean()) throw ShotError(where + ".depth_prior_trunk: must be true or false");
+      s.depth_prior_trunk = v.get<bool>();
     } else if (key == "depth_prior_root_only") {
       if (!v.is_boolean()) throw ShotError(where + ".depth_prior_root_only: must be true or false");
       s.depth_prior_root_only = v.get<bool>();
@@ -269,6 +272,9 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.still = positive(key, v, true);
     } else if (key == "still_speed") {
       s.still_speed = positive(key, v, false);
+    } else if (key == "still_floor_only") {
+      if (!v.is_boolean()) throw ShotError(where + ".still_floor_only: must be true or false");
+      s.still_floor_only = v.get<bool>();
     } else if (key == "still_reach") {
       s.still_reach = positive(key, v, false);
     } else if (key == "floor") {
@@ -343,6 +349,7 @@ json settings_to_json(const SolverSettings& s) {
           {"pose_prior_spread", s.pose_prior_spread},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
+          {"depth_prior_trunk", s.depth_prior_trunk},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
           {"knot_spacing", s.knot_spacing},
@@ -354,6 +361,7 @@ json settings_to_json(const SolverSettings& s) {
           {"still", s.still},
           {"still_speed", s.still_speed},
           {"still_reach", s.still_reach},
+          {"still_floor_only", s.still_floor_only},
           {"pyramid", s.pyramid},
           {"min_pyramid_width", s.min_pyramid_width},
           {"points_per_link", s.points_per_link},

@@ -852,6 +852,18 @@ class MotionSolver {
       }
     }
   }
+  // A trunk link: its subtree holds two or more leaves (the default body's pelvis, spine and
+  // chest), i.e. not a limb, the neck or the head.
+  bool is_trunk(int l) const {
+    int leaves = 0;
+    for (int d = 0; d < model_.size(); ++d) {
+      bool leaf = true, below = false;
+      for (int c = 0; c < model_.size() && leaf; ++c) leaf = model_.links[c].parent != d;
+      for (int a = d; a >= 0 && !below; a = model_.links[a].parent) below = a == l;
+      leaves += leaf && below;
+    }
+    return leaves >= 2;
+  }
   void add_depth_prior(ceres::Problem& problem, int l,
                        std::vector<ceres::ResidualBlockId>& depth_ids) {
     const Link& link = model_.links[l];
@@ -860,7 +872,8 @@ class MotionSolver {
     auto seg_at = [&](int k, int f) { return segment_at(k, f); };
     auto blocks_of = [&](int k) { return link_blocks(l, k); };
     // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
-    if (s_.depth_prior > 0 && (root || !s_.depth_prior_root_only)) {
+    if (s_.depth_prior > 0 &&
+        (root || !s_.depth_prior_root_only || (s_.depth_prior_trunk && is_trunk(l)))) {
       const double w = std::sqrt(s_.depth_prior);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
       const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
@@ -1100,6 +1113,8 @@ class MotionSolver {
         }
       }
     }
+    std::vector<char> on_floor(model_.size(), 0);
+    for (const auto& end : floor_ends()) on_floor[end.first] = 1;
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
       const int fb = f - begin_;
@@ -1124,7 +1139,8 @@ class MotionSolver {
             }
           }
           // Still points: where a track stands still in the image between f and f + 1.
-          if (s_.still > 0 && f < end_ && !tracks_.empty()) {
+          if (s_.still > 0 && f < end_ && !tracks_.empty() &&
+              (!s_.still_floor_only || on_floor[d])) {
             for (int slot = 0; slot < 2; ++slot) {
               const TrackTarget& t0 = tracks_[fb][pi][slot];
               const TrackTarget& t1 = tracks_[fb + 1][pi][slot];
@@ -1226,20 +1242,19 @@ class MotionSolver {
       add_norms_and_keys(problem, l, norm_ids);
     }
     json rep = {{"joint", true}};
-    rep["residuals"] = {{"tracks", track_ids.size()},
-                        {"flow", flow_ids.size()},
-                        {"anchor", anchor_ids.size()},
-                        {"still", still_ids.size()},
-                        {"floor", floor_ids.size()},
-                        {"torque", torque_ids.size()}};
+    rep["residuals"] = {{"tracks", track_ids.size()},  {"flow", flow_ids.size()},
+                        {"anchor", anchor_ids.size()}, {"still", still_ids.size()},
+                        {"floor", floor_ids.size()},   {"torque", torque_ids.size()}};
     auto term_costs = [&]() {
       const double tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
                    a = cost_of(problem, anchor_ids), t = cost_of(problem, torque_ids),
                    d = cost_of(problem, depth_ids), n = cost_of(problem, norm_ids),
                    po = cost_of(problem, pose_ids), st = cost_of(problem, still_ids),
                    fo = cost_of(problem, floor_ids);
-      return json{{"tracks", tr}, {"flow", fl},  {"anchor", a}, {"torque", t},
-                  {"depth", d},   {"norm", n},   {"pose", po},  {"still", st},
+      return json{{"tracks", tr}, {"flow", fl},
+                  {"anchor", a},  {"torque", t},
+                  {"depth", d},   {"norm", n},
+                  {"pose", po},   {"still", st},
                   {"floor", fo},  {"total", tr + fl + a + t + d + n + po + st + fo}};
     };
     rep["initial"] = term_costs();

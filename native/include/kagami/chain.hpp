@@ -359,13 +359,16 @@ class ChainHeightCost : public ceres::CostFunction {
   ChainHeightCost(const Model* model, const Camera* camera, ChainFrame frame,
                   const Eigen::Vector3d& point, double target, double scale,
                   const std::vector<int>& sizes)
-      : model_(model), camera_(camera), frame_(std::move(frame)), point_(point), target_(target),
+      : model_(model),
+        camera_(camera),
+        frame_(std::move(frame)),
+        point_(point),
+        target_(target),
         scale_(scale) {
     set_num_residuals(1);
     for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
   }
-  bool Evaluate(double const* const* params, double* residuals,
-                double** jacobians) const override {
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     const std::vector<int> isizes(sizes.begin(), sizes.end());
     std::vector<std::vector<double>> j;
@@ -383,8 +386,8 @@ class ChainHeightCost : public ceres::CostFunction {
     for (size_t i = 0; i < sizes.size(); ++i) {
       if (!jacobians[i]) continue;
       for (int k = 0; k < sizes[i]; ++k)
-        jacobians[i][k] =
-            scale_ * (up(0) * j[i][k] + up(1) * j[i][sizes[i] + k] + up(2) * j[i][2 * sizes[i] + k]);
+        jacobians[i][k] = scale_ * (up(0) * j[i][k] + up(1) * j[i][sizes[i] + k] +
+                                    up(2) * j[i][2 * sizes[i] + k]);
     }
     return true;
   }

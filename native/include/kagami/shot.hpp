@@ -53,6 +53,7 @@ struct SolverSettings {
                                    // twist) are held at the keys' mean; 0 = off
   double pose_prior_spread = 0.05;  // added to the keys' spread there (quaternion vector part)
   double depth_prior = 100.0;       // weight per m^2 keeping camera depths at the keyframe spline's
+  bool depth_prior_trunk = true;    // ... and the trunk links' (subtrees of 2+ leaves) far ends
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
@@ -67,13 +68,14 @@ struct SolverSettings {
                                // stands still in the image (joint refinement); 0 = off
   double still_speed = 0.002;  // track motion scale (m/frame at the point's depth): weight
                                // exp(-(motion / still_speed)^2)
-  double still_reach = 6.0;    // ... and only where the model's pixel is this close to the track
-                               // (full-resolution px) at both frames
-  double floor = 0.3;          // weight per m^2 pulling the leaf links that reach the floor at
-                               // the keys (feet) to their lowest keyframe height (joint
-                               // refinement); 0 = off
-  double floor_reach = 0.05;   // Tukey scale (m): ends farther above (a raised foot) are left be
-  bool joint_anchor = false;   // the joint refinement also fits the keyframe-appearance anchor
+  bool still_floor_only = true;  // only the links that reach the floor at the keys (feet)
+  double still_reach = 6.0;      // ... and only where the model's pixel is this close to the track
+                                 // (full-resolution px) at both frames
+  double floor = 0.3;            // weight per m^2 pulling the leaf links that reach the floor at
+                                 // the keys (feet) to their lowest keyframe height (joint
+                                 // refinement); 0 = off
+  double floor_reach = 0.05;     // Tukey scale (m): ends farther above (a raised foot) are left be
+  bool joint_anchor = false;     // the joint refinement also fits the keyframe-appearance anchor
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
   int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
   int points_per_link = 32;        // surface sample points per link cylinder
