@@ -151,7 +151,6 @@ struct ChainAnchorCost {
 inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
                                                 const ChainFrame& cf, const Eigen::Vector3d& point,
                                                 double const* const* params,
-                                                const std::vector<int>& sizes,
                                                 std::vector<std::vector<double>>* jac) {
   using J4 = ceres::Jet<double, 4>;
   const double h = cf.seg.t1 - cf.seg.t0, s = (cf.seg.frame - cf.seg.t0) / h;
@@ -219,11 +218,17 @@ inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera
         for (int d = 0; d < 3; ++d) out[r * 3 + d] += w[b] * Rc(r, d);
     }
   }
-  (void)sizes;
   return Rc * x + tc;
 }
 
 // Pixel of camera point c and d(pixel)/dc; false when c is not in front of the camera.
+// Zeroed 3 x size buffers, one per parameter block, for chain_point_and_jacobian.
+inline std::vector<std::vector<double>> chain_jacobian_buffers(const std::vector<int32_t>& sizes) {
+  std::vector<std::vector<double>> out(sizes.size());
+  for (size_t i = 0; i < sizes.size(); ++i) out[i].assign(3 * sizes[i], 0.0);
+  return out;
+}
+
 inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::Vector2d* px,
                         Eigen::Matrix<double, 2, 3>* d) {
   if (!(c(2) > 1e-6)) return false;
@@ -256,22 +261,20 @@ class ChainPixelCost : public ceres::CostFunction {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> ja, jb;
     if (jacobians) {
-      ja.resize(sizes.size());
-      for (size_t i = 0; i < sizes.size(); ++i) ja[i].assign(3 * sizes[i], 0.0);
+      ja = chain_jacobian_buffers(sizes);
       if (two_) jb = ja;
     }
-    const std::vector<int> isizes(sizes.begin(), sizes.end());
     Eigen::Vector2d pa, pb;
     Eigen::Matrix<double, 2, 3> da, db;
     if (!chain_pixel(*camera_,
-                     chain_point_and_jacobian(*model_, *camera_, a_, point_, params, isizes,
+                     chain_point_and_jacobian(*model_, *camera_, a_, point_, params,
                                               jacobians ? &ja : nullptr),
                      &pa, &da))
       return false;
     Eigen::Vector2d r = pa - target_;
     if (two_) {
       if (!chain_pixel(*camera_,
-                       chain_point_and_jacobian(*model_, *camera_, b_, point_, params, isizes,
+                       chain_point_and_jacobian(*model_, *camera_, b_, point_, params,
                                                 jacobians ? &jb : nullptr),
                        &pb, &db))
         return false;
@@ -324,17 +327,12 @@ class ChainStillCost : public ceres::CostFunction {
   }
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
-    const std::vector<int> isizes(sizes.begin(), sizes.end());
     std::vector<std::vector<double>> ja, jb;
-    if (jacobians) {
-      ja.resize(sizes.size());
-      for (size_t i = 0; i < sizes.size(); ++i) ja[i].assign(3 * sizes[i], 0.0);
-      jb = ja;
-    }
-    const Eigen::Vector3d ca = chain_point_and_jacobian(*model_, *camera_, a_, point_, params,
-                                                        isizes, jacobians ? &ja : nullptr);
-    const Eigen::Vector3d cb = chain_point_and_jacobian(*model_, *camera_, b_, point_, params,
-                                                        isizes, jacobians ? &jb : nullptr);
+    if (jacobians) ja = jb = chain_jacobian_buffers(sizes);
+    const Eigen::Vector3d ca =
+        chain_point_and_jacobian(*model_, *camera_, a_, point_, params, jacobians ? &ja : nullptr);
+    const Eigen::Vector3d cb =
+        chain_point_and_jacobian(*model_, *camera_, b_, point_, params, jacobians ? &jb : nullptr);
     for (int r = 0; r < 3; ++r) residuals[r] = scale_ * (cb(r) - ca(r));
     if (!jacobians) return true;
     for (size_t i = 0; i < sizes.size(); ++i) {
@@ -370,14 +368,10 @@ class ChainHeightCost : public ceres::CostFunction {
   }
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
-    const std::vector<int> isizes(sizes.begin(), sizes.end());
     std::vector<std::vector<double>> j;
-    if (jacobians) {
-      j.resize(sizes.size());
-      for (size_t i = 0; i < sizes.size(); ++i) j[i].assign(3 * sizes[i], 0.0);
-    }
+    if (jacobians) j = chain_jacobian_buffers(sizes);
     const Eigen::Vector3d c = chain_point_and_jacobian(*model_, *camera_, frame_, point_, params,
-                                                       isizes, jacobians ? &j : nullptr);
+                                                       jacobians ? &j : nullptr);
     // world = Rc^T (c - tc): its height is the third column of Rc dotted with (c - tc).
     const Eigen::Vector3d up = camera_->world_to_camera.topLeftCorner<3, 3>().col(2);
     const Eigen::Vector3d tc = camera_->world_to_camera.topRightCorner<3, 1>();
