@@ -239,23 +239,32 @@ inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::V
   return true;
 }
 
+// The chain costs' common part: the body, the camera, and one parameter block per size given.
+class ChainCost : public ceres::CostFunction {
+ protected:
+  ChainCost(const Model* model, const Camera* camera, int residuals, const std::vector<int>& sizes)
+      : model_(model), camera_(camera) {
+    set_num_residuals(residuals);
+    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
+  }
+  const Model* model_;
+  const Camera* camera_;
+};
+
 // Point tracks and frame-to-frame flow through the chain, with analytic Jacobians: residual
 // scale * (pixel - target), or scale * (pixel_b - pixel_a - flow) when `frame_b` is set.
-class ChainPixelCost : public ceres::CostFunction {
+class ChainPixelCost : public ChainCost {
  public:
   ChainPixelCost(const Model* model, const Camera* camera, ChainFrame a, const ChainFrame* b,
                  const Eigen::Vector3d& point, double target_u, double target_v, double scale,
                  const std::vector<int>& sizes)
-      : model_(model),
-        camera_(camera),
+      : ChainCost(model, camera, 2, sizes),
         a_(std::move(a)),
         two_(b != nullptr),
         point_(point),
         target_(target_u, target_v),
         scale_(scale) {
     if (b) b_ = *b;
-    set_num_residuals(2);
-    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
   }
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
@@ -301,8 +310,6 @@ class ChainPixelCost : public ceres::CostFunction {
   }
 
  private:
-  const Model* model_;
-  const Camera* camera_;
   ChainFrame a_, b_;
   bool two_;
   Eigen::Vector3d point_;
@@ -312,19 +319,15 @@ class ChainPixelCost : public ceres::CostFunction {
 
 // A point the footage shows standing still (its track does not move between two frames) does not
 // move in space either: residual scale * (c_b - c_a), camera-space metres, frames a and b.
-class ChainStillCost : public ceres::CostFunction {
+class ChainStillCost : public ChainCost {
  public:
   ChainStillCost(const Model* model, const Camera* camera, ChainFrame a, ChainFrame b,
                  const Eigen::Vector3d& point, double scale, const std::vector<int>& sizes)
-      : model_(model),
-        camera_(camera),
+      : ChainCost(model, camera, 3, sizes),
         a_(std::move(a)),
         b_(std::move(b)),
         point_(point),
-        scale_(scale) {
-    set_num_residuals(3);
-    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
-  }
+        scale_(scale) {}
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> ja, jb;
@@ -343,8 +346,6 @@ class ChainStillCost : public ceres::CostFunction {
   }
 
  private:
-  const Model* model_;
-  const Camera* camera_;
   ChainFrame a_, b_;
   Eigen::Vector3d point_;
   double scale_;
@@ -352,20 +353,16 @@ class ChainStillCost : public ceres::CostFunction {
 
 // The world height of a chain point against a target height: residual scale * (z - target), for
 // the floor term (robust loss outside).
-class ChainHeightCost : public ceres::CostFunction {
+class ChainHeightCost : public ChainCost {
  public:
   ChainHeightCost(const Model* model, const Camera* camera, ChainFrame frame,
                   const Eigen::Vector3d& point, double target, double scale,
                   const std::vector<int>& sizes)
-      : model_(model),
-        camera_(camera),
+      : ChainCost(model, camera, 1, sizes),
         frame_(std::move(frame)),
         point_(point),
         target_(target),
-        scale_(scale) {
-    set_num_residuals(1);
-    for (int size : sizes) mutable_parameter_block_sizes()->push_back(size);
-  }
+        scale_(scale) {}
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> j;
@@ -387,8 +384,6 @@ class ChainHeightCost : public ceres::CostFunction {
   }
 
  private:
-  const Model* model_;
-  const Camera* camera_;
   ChainFrame frame_;
   Eigen::Vector3d point_;
   double target_, scale_;
