@@ -970,6 +970,25 @@ class MotionSolver {
     }
   }
 
+  // A problem's terms by name, for the report.
+  using Terms = std::vector<std::pair<const char*, const std::vector<ceres::ResidualBlockId>*>>;
+  static json residual_counts(const Terms& terms) {
+    json out = json::object();
+    for (const auto& [name, ids] : terms) out[name] = ids->size();
+    return out;
+  }
+  // Each term's cost and their total.
+  json costs_of(ceres::Problem& problem, const Terms& terms) const {
+    json out = json::object();
+    double total = 0;
+    for (const auto& [name, ids] : terms) {
+      const double c = cost_of(problem, *ids);
+      out[name] = c;
+      total += c;
+    }
+    out["total"] = total;
+    return out;
+  }
   // The cost of some residual blocks of `problem` (0 for none).
   double cost_of(ceres::Problem& problem, const std::vector<ceres::ResidualBlockId>& ids) const {
     if (ids.empty()) return 0.0;
@@ -1242,21 +1261,11 @@ class MotionSolver {
       add_norms_and_keys(problem, l, norm_ids);
     }
     json rep = {{"joint", true}};
-    rep["residuals"] = {{"tracks", track_ids.size()},  {"flow", flow_ids.size()},
-                        {"anchor", anchor_ids.size()}, {"still", still_ids.size()},
-                        {"floor", floor_ids.size()},   {"torque", torque_ids.size()}};
-    auto term_costs = [&]() {
-      const double tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
-                   a = cost_of(problem, anchor_ids), t = cost_of(problem, torque_ids),
-                   d = cost_of(problem, depth_ids), n = cost_of(problem, norm_ids),
-                   po = cost_of(problem, pose_ids), st = cost_of(problem, still_ids),
-                   fo = cost_of(problem, floor_ids);
-      return json{{"tracks", tr}, {"flow", fl},
-                  {"anchor", a},  {"torque", t},
-                  {"depth", d},   {"norm", n},
-                  {"pose", po},   {"still", st},
-                  {"floor", fo},  {"total", tr + fl + a + t + d + n + po + st + fo}};
-    };
+    const Terms terms = {{"tracks", &track_ids}, {"flow", &flow_ids},   {"anchor", &anchor_ids},
+                         {"still", &still_ids},  {"floor", &floor_ids}, {"torque", &torque_ids},
+                         {"depth", &depth_ids},  {"pose", &pose_ids},   {"norm", &norm_ids}};
+    rep["residuals"] = residual_counts(terms);
+    auto term_costs = [&]() { return costs_of(problem, terms); };
     rep["initial"] = term_costs();
     if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty()) {
       // Nothing from the footage to refine against (image terms off): the priors alone would
@@ -1513,29 +1522,13 @@ class MotionSolver {
     json names = json::array();
     for (int l : levels_[r]) names.push_back(model_.links[l].name);
     rep["links"] = names;
-    rep["residuals"] = {
-        {"photometric", photo_ids.size()},     {"foreground", foreground_ids.size()},
-        {"anchor", anchor_ids.size()},         {"torque", torque_ids.size()},
-        {"tracks", track_ids.size()},          {"flow", flow_ids.size()},
-        {"silhouette", silhouette_ids.size()}, {"pose", pose_ids.size()}};
-    auto term_costs = [&]() {
-      const double p = cost_of(problem, photo_ids), a = cost_of(problem, anchor_ids),
-                   t = cost_of(problem, torque_ids), n = cost_of(problem, norm_ids),
-                   d = cost_of(problem, depth_ids), g = cost_of(problem, foreground_ids),
-                   tr = cost_of(problem, track_ids), fl = cost_of(problem, flow_ids),
-                   si = cost_of(problem, silhouette_ids), po = cost_of(problem, pose_ids);
-      return json{{"photometric", p},
-                  {"anchor", a},
-                  {"torque", t},
-                  {"norm", n},
-                  {"depth", d},
-                  {"foreground", g},
-                  {"tracks", tr},
-                  {"flow", fl},
-                  {"silhouette", si},
-                  {"pose", po},
-                  {"total", p + a + t + n + d + g + tr + fl + si + po}};
-    };
+    const Terms terms = {{"photometric", &photo_ids},     {"foreground", &foreground_ids},
+                         {"anchor", &anchor_ids},         {"torque", &torque_ids},
+                         {"tracks", &track_ids},          {"flow", &flow_ids},
+                         {"silhouette", &silhouette_ids}, {"pose", &pose_ids},
+                         {"depth", &depth_ids},           {"norm", &norm_ids}};
+    rep["residuals"] = residual_counts(terms);
+    auto term_costs = [&]() { return costs_of(problem, terms); };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
       rep["initial"] = rep["final"] = json{{"total", 0.0}};
