@@ -1239,17 +1239,15 @@ class MotionSolver {
           // The end nearer its lowest keyframe height at the current pose (a heel that lifts
           // leaves the toes down).
           const Kinematics& kin = views_[f - begin_].kin;
-          const int lower = kin.tip[c].z() - low[1] < kin.joint[c].z() - low[0] ? 1 : 0;
-          for (int e = lower; e == lower; ++e) {
-            const Eigen::Vector3d point = e ? model_.links[c].tip : Eigen::Vector3d::Zero();
-            ChainBlocks cb;
-            ChainFrame cf = chain_frame(c, f, cb);
-            floor_ids.push_back(problem.AddResidualBlock(
-                new ChainHeightCost(&model_, &camera_, std::move(cf), point, low[e], 1.0, cb.sizes),
-                new ceres::ScaledLoss(new ceres::TukeyLoss(s_.floor_reach), s_.floor,
-                                      ceres::TAKE_OWNERSHIP),
-                cb.blocks));
-          }
+          const int e = kin.tip[c].z() - low[1] < kin.joint[c].z() - low[0] ? 1 : 0;
+          const Eigen::Vector3d point = e ? model_.links[c].tip : Eigen::Vector3d::Zero();
+          ChainBlocks cb;
+          ChainFrame cf = chain_frame(c, f, cb);
+          floor_ids.push_back(problem.AddResidualBlock(
+              new ChainHeightCost(&model_, &camera_, std::move(cf), point, low[e], 1.0, cb.sizes),
+              new ceres::ScaledLoss(new ceres::TukeyLoss(s_.floor_reach), s_.floor,
+                                    ceres::TAKE_OWNERSHIP),
+              cb.blocks));
         }
       }
     }
