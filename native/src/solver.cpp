@@ -1093,15 +1093,6 @@ class MotionSolver {
     }
     return cf;
   }
-  template <class Functor>
-  ceres::ResidualBlockId add_chain_cost(ceres::Problem& problem, Functor* fn, const ChainBlocks& cb,
-                                        int residuals, ceres::LossFunction* loss) {
-    auto* cost = new ceres::DynamicAutoDiffCostFunction<Functor, 8>(fn);
-    for (int size : cb.sizes) cost->AddParameterBlock(size);
-    cost->SetNumResiduals(residuals);
-    return problem.AddResidualBlock(cost, loss, cb.blocks);
-  }
-
   // Joint refinement (joint_iterations > 0): every link's spline at once, each point's pixel a
   // function of its whole chain from the root, on the point tracks, the frame-to-frame flow and
   // the keyframes' appearance, with the torque, depth and norm terms of the level pass.
@@ -1132,8 +1123,9 @@ class MotionSolver {
         }
       }
     }
+    const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
     std::vector<char> on_floor(model_.size(), 0);
-    for (const auto& end : floor_ends()) on_floor[end.first] = 1;
+    for (const auto& end : ends) on_floor[end.first] = 1;
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
       const int fb = f - begin_;
@@ -1216,12 +1208,13 @@ class MotionSolver {
               if (w <= 0 || !visible[fk][pi]) continue;
               const double target = image(kf).sample(pixel[fk][pi].x(), pixel[fk][pi].y());
               ChainBlocks cb;
-              auto* fn = new ChainAnchorCost{&model_, &camera_,  chain_frame(d, f, cb),
-                                             point,   &image(f), target};
-              anchor_ids.push_back(add_chain_cost(
-                  problem, fn, cb, 1,
+              ChainFrame cf = chain_frame(d, f, cb);
+              anchor_ids.push_back(problem.AddResidualBlock(
+                  new ChainAnchorCost(&model_, &camera_, std::move(cf), point, &image(f), target,
+                                      cb.sizes),
                   new ceres::ScaledLoss(new ceres::TukeyLoss(s_.tukey_sigma),
-                                        s_.anchor * w * point_weight, ceres::TAKE_OWNERSHIP)));
+                                        s_.anchor * w * point_weight, ceres::TAKE_OWNERSHIP),
+                  cb.blocks));
             }
           }
         }
@@ -1232,7 +1225,6 @@ class MotionSolver {
     // within floor_reach of it (Tukey: a raised foot is left alone); that moves it along its ray,
     // the direction the footage does not see.
     if (s_.floor > 0) {
-      const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
       for (const auto& [c, low] : ends) {
         for (int f = begin_; f <= end_; ++f) {
           if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;

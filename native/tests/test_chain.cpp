@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <random>
 
 #include "kagami/body.hpp"
@@ -15,6 +16,85 @@
 using namespace kagami;
 
 namespace {
+// The reference: a chain point's camera-space position on any scalar, for automatic
+// differentiation (the solver's chain costs differentiate analytically).
+template <class T>
+Eigen::Matrix<T, 3, 1> chain_camera_point(const Model& model, const Camera& camera,
+                                          const ChainFrame& cf, const Eigen::Vector3d& point,
+                                          T const* const* params) {
+  Eigen::Matrix<T, 3, 3> R = Eigen::Matrix<T, 3, 3>::Identity();
+  Eigen::Matrix<T, 3, 1> p = Eigen::Matrix<T, 3, 1>::Zero();
+  T x[4];
+  for (size_t j = 0; j < cf.chain.size(); ++j) {
+    const Link& link = model.links[cf.chain[j]];
+    Eigen::Matrix<T, 3, 3> local;
+    if (cf.rot[j][0] < 0) {
+      const Eigen::Vector4d& q = cf.fixed_q[j];
+      local = rotation_of(Eigen::Quaternion<T>(T(q(0)), T(q(1)), T(q(2)), T(q(3))));
+    } else {
+      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.rot[j][0]], params[cf.rot[j][1]],
+                      params[cf.rot[j][2]], params[cf.rot[j][3]], 4, cf.seg.frame, x);
+      local = track_rotation(link, x);
+    }
+    if (j == 0) {
+      T r[3];
+      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.pos[0]], params[cf.pos[1]], params[cf.pos[2]],
+                      params[cf.pos[3]], 3, cf.seg.frame, r);
+      p = Eigen::Matrix<T, 3, 1>(r[0], r[1], r[2]);
+      R = local;
+    } else {
+      p = p + R * link.offset.cast<T>();
+      R = R * local;
+    }
+  }
+  const Eigen::Matrix<T, 3, 1> world = p + R * point.cast<T>();
+  const Eigen::Matrix3d Rc = camera.world_to_camera.topLeftCorner<3, 3>();
+  const Eigen::Vector3d tc = camera.world_to_camera.topRightCorner<3, 1>();
+  return detail::times(Rc, world) + tc.cast<T>();
+}
+
+// A point track: the point's pixel against the flow's target (full-resolution pixels via scale).
+struct ChainTrackCost {
+  const Model* model;
+  const Camera* camera;
+  ChainFrame frame;
+  Eigen::Vector3d point;
+  double target_u, target_v, scale;
+
+  template <class T>
+  bool operator()(T const* const* params, T* residual) const {
+    T u, v;
+    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame, point, params), &u,
+                          &v))
+      return false;
+    residual[0] = T(scale) * (u - T(target_u));
+    residual[1] = T(scale) * (v - T(target_v));
+    return true;
+  }
+};
+
+// Frame-to-frame optical flow: the point's pixel motion from frame a to b against the flow's.
+struct ChainFlowCost {
+  const Model* model;
+  const Camera* camera;
+  ChainFrame frame_a, frame_b;
+  Eigen::Vector3d point;
+  double flow_u, flow_v, scale;
+
+  template <class T>
+  bool operator()(T const* const* params, T* residual) const {
+    T ua, va, ub, vb;
+    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_a, point, params), &ua,
+                          &va) ||
+        !detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_b, point, params), &ub,
+                          &vb))
+      return false;
+    residual[0] = T(scale) * (ub - ua - T(flow_u));
+    residual[1] = T(scale) * (vb - va - T(flow_v));
+    return true;
+  }
+};
+
 Eigen::Quaterniond random_rotation(std::mt19937& rng, double max_angle) {
   std::uniform_real_distribution<double> u(-1, 1);
   const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
@@ -205,6 +285,20 @@ TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiationAndDifferences) {
   numeric(still, 3);
   ChainHeightCost height(&m, &cam, a, point, 0.05, 2.0, sizes);
   numeric(height, 1);
+  // The anchor cost samples a smooth image at the point's pixel.
+  cv::Mat picture(480, 640, CV_32F);
+  for (int y = 0; y < picture.rows; ++y)
+    for (int x = 0; x < picture.cols; ++x)
+      picture.at<float>(y, x) = 0.5f + 0.4f * std::sin(0.05f * x) * std::cos(0.04f * y);
+  const ImageSampler sampler(picture);
+  ChainAnchorCost anchor(&m, &cam, a, point, &sampler, 0.3, sizes);
+  numeric(anchor, 1);
+  double intensity;
+  ASSERT_TRUE(anchor.Evaluate(params.data(), &intensity, nullptr));
+  double pu, pv;
+  ASSERT_TRUE(detail::pixel_of(cam, chain_camera_point(m, cam, a, point, params.data()), &pu, &pv));
+  ASSERT_TRUE(pu > 2 && pv > 2 && pu < 637 && pv < 477) << pu << " " << pv;
+  EXPECT_NEAR(intensity, sampler.sample(pu, pv) - 0.3, 1e-12);
   // The height is the world z of the point.
   double z;
   ASSERT_TRUE(height.Evaluate(params.data(), &z, nullptr));

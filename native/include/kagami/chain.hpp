@@ -45,109 +45,11 @@ struct ChainBlocks {
   }
 };
 
-// Camera-space position of `point` (in the frame of the chain's last link) at one frame.
-template <class T>
-Eigen::Matrix<T, 3, 1> chain_camera_point(const Model& model, const Camera& camera,
-                                          const ChainFrame& cf, const Eigen::Vector3d& point,
-                                          T const* const* params) {
-  Eigen::Matrix<T, 3, 3> R = Eigen::Matrix<T, 3, 3>::Identity();
-  Eigen::Matrix<T, 3, 1> p = Eigen::Matrix<T, 3, 1>::Zero();
-  T x[4];
-  for (size_t j = 0; j < cf.chain.size(); ++j) {
-    const Link& link = model.links[cf.chain[j]];
-    Eigen::Matrix<T, 3, 3> local;
-    if (cf.rot[j][0] < 0) {
-      const Eigen::Vector4d& q = cf.fixed_q[j];
-      local = rotation_of(Eigen::Quaternion<T>(T(q(0)), T(q(1)), T(q(2)), T(q(3))));
-    } else {
-      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.rot[j][0]], params[cf.rot[j][1]],
-                      params[cf.rot[j][2]], params[cf.rot[j][3]], 4, cf.seg.frame, x);
-      local = track_rotation(link, x);
-    }
-    if (j == 0) {
-      T r[3];
-      hermite_segment(cf.seg.t0, cf.seg.t1, params[cf.pos[0]], params[cf.pos[1]], params[cf.pos[2]],
-                      params[cf.pos[3]], 3, cf.seg.frame, r);
-      p = Eigen::Matrix<T, 3, 1>(r[0], r[1], r[2]);
-      R = local;
-    } else {
-      p = p + R * link.offset.cast<T>();
-      R = R * local;
-    }
-  }
-  const Eigen::Matrix<T, 3, 1> world = p + R * point.cast<T>();
-  const Eigen::Matrix3d Rc = camera.world_to_camera.topLeftCorner<3, 3>();
-  const Eigen::Vector3d tc = camera.world_to_camera.topRightCorner<3, 1>();
-  return detail::times(Rc, world) + tc.cast<T>();
-}
-
-// A point track: the point's pixel against the flow's target (full-resolution pixels via scale).
-struct ChainTrackCost {
-  const Model* model;
-  const Camera* camera;
-  ChainFrame frame;
-  Eigen::Vector3d point;
-  double target_u, target_v, scale;
-
-  template <class T>
-  bool operator()(T const* const* params, T* residual) const {
-    T u, v;
-    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame, point, params), &u,
-                          &v))
-      return false;
-    residual[0] = T(scale) * (u - T(target_u));
-    residual[1] = T(scale) * (v - T(target_v));
-    return true;
-  }
-};
-
-// Frame-to-frame optical flow: the point's pixel motion from frame a to b against the flow's.
-struct ChainFlowCost {
-  const Model* model;
-  const Camera* camera;
-  ChainFrame frame_a, frame_b;
-  Eigen::Vector3d point;
-  double flow_u, flow_v, scale;
-
-  template <class T>
-  bool operator()(T const* const* params, T* residual) const {
-    T ua, va, ub, vb;
-    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_a, point, params), &ua,
-                          &va) ||
-        !detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame_b, point, params), &ub,
-                          &vb))
-      return false;
-    residual[0] = T(scale) * (ub - ua - T(flow_u));
-    residual[1] = T(scale) * (vb - va - T(flow_v));
-    return true;
-  }
-};
-
-// Brightness of the point at a frame against a target intensity (a keyframe's appearance; used
-// when joint_anchor is set).
-struct ChainAnchorCost {
-  const Model* model;
-  const Camera* camera;
-  ChainFrame frame;
-  Eigen::Vector3d point;
-  const ImageSampler* image;
-  double target;
-
-  template <class T>
-  bool operator()(T const* const* params, T* residual) const {
-    T u, v;
-    if (!detail::pixel_of(*camera, chain_camera_point(*model, *camera, frame, point, params), &u,
-                          &v))
-      return false;
-    residual[0] = image->sample(u, v) - T(target);
-    return true;
-  }
-};
-
-// The same point with its derivatives, analytically down the chain (the autodiff functors above
-// re-evaluate the whole chain once per 8 of its up to ~80 parameters; this evaluates it once):
-// the camera-space point, and d(point)/d(block) accumulated into jac[b] (3 x size of block b,
-// row-major) for every block b the frame uses, when jac is not null.
+// Camera-space position of `point` (in the frame of the chain's last link) at one frame, with its
+// derivatives analytically down the chain (automatic differentiation would re-evaluate the whole
+// chain once per 8 of its up to ~80 parameters; this evaluates it once): d(point)/d(block) is
+// accumulated into jac[b] (3 x size of block b, row-major) for every block b the frame uses, when
+// jac is not null.
 inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
                                                 const ChainFrame& cf, const Eigen::Vector3d& point,
                                                 double const* const* params,
@@ -387,6 +289,51 @@ class ChainHeightCost : public ChainCost {
   ChainFrame frame_;
   Eigen::Vector3d point_;
   double target_, scale_;
+};
+
+// Brightness of the point at a frame against a target intensity (a keyframe's appearance; used
+// when joint_anchor is set): residual i(pixel) - target, the image's gradient from its bicubic
+// interpolation.
+class ChainAnchorCost : public ChainCost {
+ public:
+  ChainAnchorCost(const Model* model, const Camera* camera, ChainFrame frame,
+                  const Eigen::Vector3d& point, const ImageSampler* image, double target,
+                  const std::vector<int>& sizes)
+      : ChainCost(model, camera, 1, sizes),
+        frame_(std::move(frame)),
+        point_(point),
+        image_(image),
+        target_(target) {}
+  bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
+    const std::vector<int32_t>& sizes = parameter_block_sizes();
+    std::vector<std::vector<double>> j;
+    if (jacobians) j = chain_jacobian_buffers(sizes);
+    Eigen::Vector2d px;
+    Eigen::Matrix<double, 2, 3> dpx;
+    if (!chain_pixel(*camera_,
+                     chain_point_and_jacobian(*model_, *camera_, frame_, point_, params,
+                                              jacobians ? &j : nullptr),
+                     &px, &dpx))
+      return false;
+    using J2 = ceres::Jet<double, 2>;
+    const J2 i = image_->sample(J2(px(0), 0), J2(px(1), 1));
+    residuals[0] = i.a - target_;
+    if (!jacobians) return true;
+    const Eigen::RowVector3d di = i.v.transpose() * dpx;  // d(intensity) / d(camera point)
+    for (size_t b = 0; b < sizes.size(); ++b) {
+      if (!jacobians[b]) continue;
+      for (int k = 0; k < sizes[b]; ++k)
+        jacobians[b][k] =
+            di(0) * j[b][k] + di(1) * j[b][sizes[b] + k] + di(2) * j[b][2 * sizes[b] + k];
+    }
+    return true;
+  }
+
+ private:
+  ChainFrame frame_;
+  Eigen::Vector3d point_;
+  const ImageSampler* image_;
+  double target_;
 };
 
 }  // namespace kagami
