@@ -469,7 +469,12 @@ class MotionSolver {
     const int n = end_ - begin_ + 1;
     std::vector<cv::Mat> grey(n), forward(n),
         backward(n);  // forward[i]: i -> i+1, backward[i]: i -> i-1
-    for (int i = 0; i < n; ++i) footage_.image(level, begin_ + i).convertTo(grey[i], CV_8U, 255.0);
+    // Blurred first (track_blur): rendered and real footage is grainy, and on low-contrast parts
+    // (a bare foot on tiles) the noise alone breaks the forward-backward check within a frame.
+    for (int i = 0; i < n; ++i) {
+      footage_.image(level, begin_ + i).convertTo(grey[i], CV_8U, 255.0);
+      if (s_.track_blur > 0) cv::GaussianBlur(grey[i], grey[i], cv::Size(0, 0), s_.track_blur);
+    }
     // The flow is needed only around the person: for frame pair (i, i + 1), rect[i] is the box
     // of the keyframe spline's joints and tips at both frames, widened by a third of its size
     // + 16 px (the spline can be that far off between keys).
