@@ -231,6 +231,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_consistency = positive(key, v, false);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
+    } else if (key == "track_smoothness") {
+      s.track_smoothness = positive(key, v, true);
     } else if (key == "track_blur") {
       s.track_blur = positive(key, v, true);
     } else if (key == "flow") {
@@ -341,6 +343,7 @@ json settings_to_json(const SolverSettings& s) {
           {"track_consistency", s.track_consistency},
           {"track_pyramid", s.track_pyramid},
           {"track_blur", s.track_blur},
+          {"track_smoothness", s.track_smoothness},
           {"flow", s.flow},
           {"flow_sigma", s.flow_sigma},
           {"silhouette", s.silhouette},

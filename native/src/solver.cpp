@@ -524,6 +524,8 @@ class MotionSolver {
         // tracks, a third faster.
         dis->setPatchStride(4);
         dis->setGradientDescentIterations(12);
+        // Less smoothing than OpenCV's 20 keeps a thin limb's flow apart from what is behind it.
+        dis->setVariationalRefinementAlpha(static_cast<float>(s_.track_smoothness));
         for (int i = a; i < b && !stopped.load(); ++i) {
           if (opt_.cancel && opt_.cancel->load()) stopped = true;
           // Progress from the calling thread only, and without check_cancel's throw (the other

@@ -40,6 +40,8 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
+  double track_smoothness = 10.0;  // smoothness weight of the flow's variational refinement
+                                   // (OpenCV DIS; its own default is 20)
   double track_blur = 2.0;         // Gaussian blur (pixels of the flow level) of the images the
                                    // flow is computed on; 0 = none
   double flow = 3e-4;       // weight of the frame-to-frame optical-flow term (the tracks' flows)
