@@ -24,6 +24,7 @@ clip_specs=(
   "hop|cmu_131_03.bvh|--frames 420 656 --step 4 --camera-azimuth -40 --camera-height 1.2 --seed 12"
   "walk2_pole|cmu_131_02.bvh|--frames 400 636 --step 4 --camera-azimuth 65 --occluder pole --seed 13"
   "walk_passerby|cmu_131_01.bvh|--frames 100 336 --step 4 --camera-azimuth 120 --camera-height 1.8 --occluder person --clothes suit --seed 21"
+  "hop_clutter|cmu_131_03.bvh|--frames 100 336 --step 4 --camera-azimuth 160 --camera-height 1.0 --background clutter --light-change --seed 31"
 )
 clip_dirs=()
 for spec in "${clip_specs[@]}"; do
@@ -46,7 +47,7 @@ work="$build/bench_work"
   tee "$build/bench_solver.md"
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
-for clip in walk2 hop walk2_pole walk_passerby; do
+for clip in walk2 hop walk2_pole walk_passerby hop_clutter; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
   python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
