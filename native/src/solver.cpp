@@ -1138,6 +1138,8 @@ class MotionSolver {
       const int fb = f - begin_;
       const bool key = std::binary_search(key_frames_.begin(), key_frames_.end(), f);
       for (int d = 0; d < model_.size(); ++d) {
+        // The link's track and flow residuals at this frame, one residual block each.
+        std::vector<ChainPixelItem> track_items, flow_items;
         for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
           const int pi = point_offset_[d] + i;
           const Eigen::Vector3d& point = points_[d][i].rest;
@@ -1146,14 +1148,7 @@ class MotionSolver {
               if (t.steps < 0) continue;
               const Eigen::Vector2d target = pixel_in(track_camera_, camera_, t.u, t.v);
               const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
-              ChainBlocks cb;
-              ChainFrame cf = chain_frame(d, f, cb);
-              track_ids.push_back(problem.AddResidualBlock(
-                  new ChainPixelCost(&model_, &camera_, std::move(cf), nullptr, point, target.x(),
-                                     target.y(), to_full, cb.sizes),
-                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.track_sigma), weight,
-                                        ceres::TAKE_OWNERSHIP),
-                  cb.blocks));
+              track_items.push_back({point, target, weight});
             }
           }
           // Still points: where a track stands still in the image between f and f + 1.
@@ -1198,15 +1193,7 @@ class MotionSolver {
             Eigen::Vector2d dd;
             if (pair_flows_[fb].at(pt, 4 * s_.track_consistency, &dd)) {
               dd /= track_camera_.fx / camera_.fx;
-              ChainBlocks cb;
-              ChainFrame fa = chain_frame(d, f, cb);
-              ChainFrame fbn = chain_frame(d, f + 1, cb);
-              flow_ids.push_back(problem.AddResidualBlock(
-                  new ChainPixelCost(&model_, &camera_, std::move(fa), &fbn, point, dd.x(), dd.y(),
-                                     to_full, cb.sizes),
-                  new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma),
-                                        s_.flow * point_weight, ceres::TAKE_OWNERSHIP),
-                  cb.blocks));
+              flow_items.push_back({point, dd, s_.flow * point_weight});
             }
           }
           if (s_.joint_anchor && s_.anchor > 0 && visible[fb][pi]) {
@@ -1224,6 +1211,23 @@ class MotionSolver {
                   cb.blocks));
             }
           }
+        }
+        if (!track_items.empty()) {
+          ChainBlocks cb;
+          ChainFrame cf = chain_frame(d, f, cb);
+          track_ids.push_back(problem.AddResidualBlock(
+              new ChainPixelGroupCost(&model_, &camera_, std::move(cf), nullptr,
+                                      std::move(track_items), to_full, s_.track_sigma, cb.sizes),
+              nullptr, cb.blocks));
+        }
+        if (!flow_items.empty()) {
+          ChainBlocks cb;
+          ChainFrame fa = chain_frame(d, f, cb);
+          ChainFrame fbn = chain_frame(d, f + 1, cb);
+          flow_ids.push_back(problem.AddResidualBlock(
+              new ChainPixelGroupCost(&model_, &camera_, std::move(fa), &fbn, std::move(flow_items),
+                                      to_full, s_.flow_sigma, cb.sizes),
+              nullptr, cb.blocks));
         }
       }
     }

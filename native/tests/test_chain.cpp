@@ -241,12 +241,16 @@ TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiationAndDifferences) {
     cost->SetNumResiduals(2);
     return cost;
   };
-  ChainPixelCost track(&m, &cam, a, nullptr, point, 300, 200, 2.0, sizes);
+  // With a huge Cauchy scale and weight 1 the robust loss is the identity (to 1e-13): the
+  // grouped pixel cost's one point is then the plain residual, checked against autodiff.
+  const std::vector<ChainPixelItem> one = {{point, Eigen::Vector2d(300, 200), 1.0}};
+  ChainPixelGroupCost track(&m, &cam, a, nullptr, one, 2.0, 1e9, sizes);
   std::unique_ptr<ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>> track_ref(
       with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>(
           new ChainTrackCost{&m, &cam, a, point, 300, 200, 2.0})));
   compare(track, *track_ref);
-  ChainPixelCost flow(&m, &cam, a, &b, point, 1.5, -0.5, 2.0, sizes);
+  const std::vector<ChainPixelItem> one_flow = {{point, Eigen::Vector2d(1.5, -0.5), 1.0}};
+  ChainPixelGroupCost flow(&m, &cam, a, &b, one_flow, 2.0, 1e9, sizes);
   std::unique_ptr<ceres::DynamicAutoDiffCostFunction<ChainFlowCost, 8>> flow_ref(
       with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainFlowCost, 8>(
           new ChainFlowCost{&m, &cam, a, b, point, 1.5, -0.5, 2.0})));
@@ -283,6 +287,33 @@ TEST(Chain, AnalyticJacobiansMatchAutomaticDifferentiationAndDifferences) {
   };
   ChainStillCost still(&m, &cam, a, b, point, 3.0, sizes);
   numeric(still, 3);
+  // Several points under a Cauchy loss that bites (residuals of tens of pixels against a scale of
+  // 3): the robustified residuals' Jacobian against central differences, and their cost against
+  // Ceres' own ScaledLoss(CauchyLoss) on the plain residuals, point by point.
+  const std::vector<ChainPixelItem> group = {
+      {point, Eigen::Vector2d(300, 200), 0.7},
+      {Eigen::Vector3d(-0.03, 0.01, -0.02), Eigen::Vector2d(330, 180), 0.2},
+      {Eigen::Vector3d(0.0, -0.04, -0.06), Eigen::Vector2d(310, 260), 1.3}};
+  ChainPixelGroupCost tracks(&m, &cam, a, nullptr, group, 2.0, 3.0, sizes);
+  numeric(tracks, 6);
+  ChainPixelGroupCost flows(&m, &cam, a, &b, group, 2.0, 3.0, sizes);
+  numeric(flows, 6);
+  std::vector<double> robust(6);
+  ASSERT_TRUE(tracks.Evaluate(params.data(), robust.data(), nullptr));
+  for (size_t n = 0; n < group.size(); ++n) {
+    std::unique_ptr<ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>> plain(
+        with_blocks(new ceres::DynamicAutoDiffCostFunction<ChainTrackCost, 8>(new ChainTrackCost{
+            &m, &cam, a, group[n].point, group[n].target.x(), group[n].target.y(), 2.0})));
+    double r[2];
+    ASSERT_TRUE(plain->Evaluate(params.data(), r, nullptr));
+    const ceres::ScaledLoss loss(new ceres::CauchyLoss(3.0), group[n].weight,
+                                 ceres::TAKE_OWNERSHIP);
+    double rho[3];
+    loss.Evaluate(r[0] * r[0] + r[1] * r[1], rho);
+    EXPECT_GT(r[0] * r[0] + r[1] * r[1], 9.0);  // past the Cauchy scale
+    EXPECT_NEAR(robust[2 * n] * robust[2 * n] + robust[2 * n + 1] * robust[2 * n + 1], rho[0],
+                1e-9 * rho[0]);
+  }
   ChainHeightCost height(&m, &cam, a, point, 0.05, 2.0, sizes);
   numeric(height, 1);
   // The anchor cost samples a smooth image at the point's pixel.

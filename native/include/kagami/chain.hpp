@@ -153,58 +153,93 @@ class ChainCost : public ceres::CostFunction {
   const Camera* camera_;
 };
 
-// Point tracks and frame-to-frame flow through the chain, with analytic Jacobians: residual
-// scale * (pixel - target), or scale * (pixel_b - pixel_a - flow) when `frame_b` is set.
-class ChainPixelCost : public ChainCost {
+// One point of a ChainPixelGroupCost: the point (in its link's frame), its target (a track's
+// pixel, or a flow's displacement) and its weight.
+struct ChainPixelItem {
+  Eigen::Vector3d point;
+  Eigen::Vector2d target;
+  double weight = 1;
+};
+
+// Point tracks and frame-to-frame flow through the chain, with analytic Jacobians.
+// Many points of one link at one frame (tracks) or frame pair (flow) in one residual block, each
+// under its own weighted Cauchy loss applied inside: residual r' = sqrt(w rho(|r|^2)) r / |r| for
+// r = scale * (pixel - target) (or scale * (pixel_b - pixel_a - target)), rho(s) = sigma^2
+// log(1 + s / sigma^2), so that 0.5 |r'|^2 is exactly the cost a ScaledLoss(CauchyLoss) gives
+// one ChainPixelCost, with the exact Jacobian of r'. The points share their parameter blocks, so
+// Ceres forms the normal equations from one block per link and frame instead of one per point:
+// far fewer, larger block products (the joint refinement's linear solves were mostly that).
+class ChainPixelGroupCost : public ChainCost {
  public:
-  ChainPixelCost(const Model* model, const Camera* camera, ChainFrame a, const ChainFrame* b,
-                 const Eigen::Vector3d& point, double target_u, double target_v, double scale,
-                 const std::vector<int>& sizes)
-      : ChainCost(model, camera, 2, sizes),
+  ChainPixelGroupCost(const Model* model, const Camera* camera, ChainFrame a, const ChainFrame* b,
+                      std::vector<ChainPixelItem> items, double scale, double sigma,
+                      const std::vector<int>& sizes)
+      : ChainCost(model, camera, 2 * static_cast<int>(items.size()), sizes),
         a_(std::move(a)),
         two_(b != nullptr),
-        point_(point),
-        target_(target_u, target_v),
-        scale_(scale) {
+        items_(std::move(items)),
+        scale_(scale),
+        sigma2_(sigma * sigma) {
     if (b) b_ = *b;
   }
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> ja, jb;
-    if (jacobians) {
-      ja = chain_jacobian_buffers(sizes);
-      if (two_) jb = ja;
-    }
-    Eigen::Vector2d pa, pb;
-    Eigen::Matrix<double, 2, 3> da, db;
-    if (!chain_pixel(*camera_,
-                     chain_point_and_jacobian(*model_, *camera_, a_, point_, params,
-                                              jacobians ? &ja : nullptr),
-                     &pa, &da))
-      return false;
-    Eigen::Vector2d r = pa - target_;
-    if (two_) {
+    for (size_t n = 0; n < items_.size(); ++n) {
+      const ChainPixelItem& item = items_[n];
+      if (jacobians) {
+        ja = chain_jacobian_buffers(sizes);
+        if (two_) jb = ja;
+      }
+      Eigen::Vector2d pa, pb;
+      Eigen::Matrix<double, 2, 3> da, db;
       if (!chain_pixel(*camera_,
-                       chain_point_and_jacobian(*model_, *camera_, b_, point_, params,
-                                                jacobians ? &jb : nullptr),
-                       &pb, &db))
+                       chain_point_and_jacobian(*model_, *camera_, a_, item.point, params,
+                                                jacobians ? &ja : nullptr),
+                       &pa, &da))
         return false;
-      r = pb - pa - target_;
-    }
-    residuals[0] = scale_ * r(0);
-    residuals[1] = scale_ * r(1);
-    if (!jacobians) return true;
-    for (size_t i = 0; i < sizes.size(); ++i) {
-      if (!jacobians[i]) continue;
-      const int m = sizes[i];
-      for (int row = 0; row < 2; ++row) {
+      Eigen::Vector2d r = pa - item.target;
+      if (two_) {
+        if (!chain_pixel(*camera_,
+                         chain_point_and_jacobian(*model_, *camera_, b_, item.point, params,
+                                                  jacobians ? &jb : nullptr),
+                         &pb, &db))
+          return false;
+        r = pb - pa - item.target;
+      }
+      r *= scale_;
+      // g(s) = sqrt(w rho(s) / s) and dg/ds, by their series near s = 0.
+      const double sq = r.squaredNorm(), x = sq / sigma2_;
+      double h, dh;  // h = rho(s) / s, dh = dh/ds
+      if (x < 1e-4) {
+        h = 1 - x / 2 + x * x / 3;
+        dh = (-0.5 + 2 * x / 3) / sigma2_;
+      } else {
+        const double l = std::log1p(x);
+        h = l / x;
+        dh = (1 / (1 + x) - l / x) / sq;
+      }
+      const double g = std::sqrt(item.weight * h);
+      const double dg = item.weight * dh / (2 * g);
+      residuals[2 * n] = g * r(0);
+      residuals[2 * n + 1] = g * r(1);
+      if (!jacobians) continue;
+      for (size_t i = 0; i < sizes.size(); ++i) {
+        if (!jacobians[i]) continue;
+        const int m = sizes[i];
         for (int k = 0; k < m; ++k) {
-          double v = 0;
-          for (int c = 0; c < 3; ++c) {
-            v += (two_ ? -da(row, c) : da(row, c)) * ja[i][c * m + k];
-            if (two_) v += db(row, c) * jb[i][c * m + k];
+          double j[2];  // d r / d param k
+          for (int row = 0; row < 2; ++row) {
+            double v = 0;
+            for (int c = 0; c < 3; ++c) {
+              v += (two_ ? -da(row, c) : da(row, c)) * ja[i][c * m + k];
+              if (two_) v += db(row, c) * jb[i][c * m + k];
+            }
+            j[row] = scale_ * v;
           }
-          jacobians[i][row * m + k] = scale_ * v;
+          const double ds = 2 * (r(0) * j[0] + r(1) * j[1]);  // d |r|^2 / d param k
+          for (int row = 0; row < 2; ++row)
+            jacobians[i][(2 * n + row) * m + k] = g * j[row] + dg * ds * r(row);
         }
       }
     }
@@ -214,9 +249,8 @@ class ChainPixelCost : public ChainCost {
  private:
   ChainFrame a_, b_;
   bool two_;
-  Eigen::Vector3d point_;
-  Eigen::Vector2d target_;
-  double scale_;
+  std::vector<ChainPixelItem> items_;
+  double scale_, sigma2_;
 };
 
 // A point the footage shows standing still (its track does not move between two frames) does not
