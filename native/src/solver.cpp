@@ -979,9 +979,16 @@ class MotionSolver {
 
   // A problem's terms by name, for the report.
   using Terms = std::vector<std::pair<const char*, const std::vector<ceres::ResidualBlockId>*>>;
-  static json residual_counts(const Terms& terms) {
+  // Each term's number of scalar residuals (a block may hold many: the joint refinement groups a
+  // link's points at a frame).
+  static json residual_counts(const ceres::Problem& problem, const Terms& terms) {
     json out = json::object();
-    for (const auto& [name, ids] : terms) out[name] = ids->size();
+    for (const auto& [name, ids] : terms) {
+      size_t n = 0;
+      for (const ceres::ResidualBlockId id : *ids)
+        n += problem.GetCostFunctionForResidualBlock(id)->num_residuals();
+      out[name] = n;
+    }
     return out;
   }
   // Each term's cost and their total.
@@ -1265,7 +1272,7 @@ class MotionSolver {
     const Terms terms = {{"tracks", &track_ids}, {"flow", &flow_ids},   {"anchor", &anchor_ids},
                          {"still", &still_ids},  {"floor", &floor_ids}, {"torque", &torque_ids},
                          {"depth", &depth_ids},  {"pose", &pose_ids},   {"norm", &norm_ids}};
-    rep["residuals"] = residual_counts(terms);
+    rep["residuals"] = residual_counts(problem, terms);
     auto term_costs = [&]() { return costs_of(problem, terms); };
     rep["initial"] = term_costs();
     if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty()) {
@@ -1528,7 +1535,7 @@ class MotionSolver {
                          {"tracks", &track_ids},          {"flow", &flow_ids},
                          {"silhouette", &silhouette_ids}, {"pose", &pose_ids},
                          {"depth", &depth_ids},           {"norm", &norm_ids}};
-    rep["residuals"] = residual_counts(terms);
+    rep["residuals"] = residual_counts(problem, terms);
     auto term_costs = [&]() { return costs_of(problem, terms); };
     if (problem.NumResidualBlocks() == 0) {
       rep["iterations"] = 0;
