@@ -191,7 +191,7 @@ def test_2_keys_solve_beats_keys_alone():
           f"2-D {keys_score['error_2d_px']:.2f} px; solver's keyframe spline {interp_score['mpjpe_mm']:.1f} mm, "
           f"{interp_score['error_2d_px']:.2f} px; solved {solved_score['mpjpe_mm']:.1f} mm, {solved_score['error_2d_px']:.2f} px",
           flush=True)
-    # clearly better: at least 30% lower 3-D error (21.1 against 41.8 mm when last measured) and
+    # clearly better: at least 30% lower 3-D error (21.0 against 41.8 mm when last measured) and
     # 10% lower 2-D error than the keys alone
     assert solved_score["mpjpe_mm"] < 0.7 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
     assert solved_score["error_2d_px"] < 0.9 * keys_score["error_2d_px"], (keys_score["error_2d_px"], solved_score["error_2d_px"])
