@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <array>
 #include <vector>
 
@@ -161,12 +162,12 @@ struct ChainPixelItem {
   double weight = 1;
 };
 
-// Point tracks and frame-to-frame flow through the chain, with analytic Jacobians.
-// Many points of one link at one frame (tracks) or frame pair (flow) in one residual block, each
-// under its own weighted Cauchy loss applied inside: residual r' = sqrt(w rho(|r|^2)) r / |r| for
-// r = scale * (pixel - target) (or scale * (pixel_b - pixel_a - target)), rho(s) = sigma^2
-// log(1 + s / sigma^2), so that 0.5 |r'|^2 is exactly the cost a ScaledLoss(CauchyLoss) gives
-// one ChainPixelCost, with the exact Jacobian of r'. The points share their parameter blocks, so
+// Point tracks and frame-to-frame flow through the chain, with analytic Jacobians: many points of
+// one link at one frame (tracks) or frame pair (flow) in one residual block, each under its own
+// weighted Cauchy loss applied inside. Residual r' = sqrt(w rho(|r|^2)) r / |r| for r = scale *
+// (pixel - target) (or scale * (pixel_b - pixel_a - target)), rho(s) = sigma^2 log(1 + s /
+// sigma^2), so that 0.5 |r'|^2 is exactly the cost a ScaledLoss(CauchyLoss(sigma), w) gives the
+// plain residual r, with the exact Jacobian of r'. The points share their parameter blocks, so
 // Ceres forms the normal equations from one block per link and frame instead of one per point:
 // far fewer, larger block products (the joint refinement's linear solves were mostly that).
 class ChainPixelGroupCost : public ChainCost {
@@ -185,11 +186,15 @@ class ChainPixelGroupCost : public ChainCost {
   bool Evaluate(double const* const* params, double* residuals, double** jacobians) const override {
     const std::vector<int32_t>& sizes = parameter_block_sizes();
     std::vector<std::vector<double>> ja, jb;
+    if (jacobians) {
+      ja = chain_jacobian_buffers(sizes);
+      if (two_) jb = ja;
+    }
     for (size_t n = 0; n < items_.size(); ++n) {
       const ChainPixelItem& item = items_[n];
-      if (jacobians) {
-        ja = chain_jacobian_buffers(sizes);
-        if (two_) jb = ja;
+      if (jacobians && n > 0) {  // chain_point_and_jacobian accumulates: zero them again
+        for (std::vector<double>& buffer : ja) std::fill(buffer.begin(), buffer.end(), 0.0);
+        for (std::vector<double>& buffer : jb) std::fill(buffer.begin(), buffer.end(), 0.0);
       }
       Eigen::Vector2d pa, pb;
       Eigen::Matrix<double, 2, 3> da, db;
