@@ -189,6 +189,10 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     }
     return x;
   };
+  auto boolean = [&](const std::string& key, const json& v) {
+    if (!v.is_boolean()) throw ShotError(where + "." + key + ": must be true or false");
+    return v.get<bool>();
+  };
   for (const auto& item : block.items()) {
     const std::string& key = item.key();
     const json& v = item.value();
@@ -256,18 +260,15 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "pose_prior_spread") {
       s.pose_prior_spread = positive(key, v, false);
     } else if (key == "depth_prior_trunk") {
-      if (!v.is_boolean()) throw ShotError(where + ".depth_prior_trunk: must be true or false");
-      s.depth_prior_trunk = v.get<bool>();
+      s.depth_prior_trunk = boolean(key, v);
     } else if (key == "depth_prior_root_only") {
-      if (!v.is_boolean()) throw ShotError(where + ".depth_prior_root_only: must be true or false");
-      s.depth_prior_root_only = v.get<bool>();
+      s.depth_prior_root_only = boolean(key, v);
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
       s.carried_points = integer(key, v, 0, 100000);
     } else if (key == "subtree_points") {
-      if (!v.is_boolean()) throw ShotError(where + ".subtree_points: must be true or false");
-      s.subtree_points = v.get<bool>();
+      s.subtree_points = boolean(key, v);
     } else if (key == "sweeps") {
       s.sweeps = integer(key, v, 1, 20);
     } else if (key == "joint_iterations") {
@@ -277,8 +278,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "still_speed") {
       s.still_speed = positive(key, v, false);
     } else if (key == "still_floor_only") {
-      if (!v.is_boolean()) throw ShotError(where + ".still_floor_only: must be true or false");
-      s.still_floor_only = v.get<bool>();
+      s.still_floor_only = boolean(key, v);
     } else if (key == "still_reach") {
       s.still_reach = positive(key, v, false);
     } else if (key == "floor") {
@@ -286,8 +286,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "floor_reach") {
       s.floor_reach = positive(key, v, false);
     } else if (key == "joint_anchor") {
-      if (!v.is_boolean()) throw ShotError(where + ".joint_anchor: must be true or false");
-      s.joint_anchor = v.get<bool>();
+      s.joint_anchor = boolean(key, v);
     } else if (key == "pyramid") {
       if (!v.is_array() || v.empty()) {
         throw ShotError(where + ".pyramid: must be a non-empty array of levels, coarse to fine");
