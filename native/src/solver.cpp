@@ -798,13 +798,12 @@ class MotionSolver {
     return b;
   }
 
-  // Joint torques, the root's depth prior, and the knots' norms and fixed keys of link l.
+  // Link l's joint torques by inverse dynamics over frame triples (alpha > 0).
   void add_torque(ceres::Problem& problem, int l, std::vector<ceres::ResidualBlockId>& torque_ids) {
     const Link& link = model_.links[l];
     const bool root = link.parent < 0;
     Track& rot = spline_.rotation[l];
     Track& pos = spline_.position;
-    // Joint torques by inverse dynamics over frame triples.
     if (s_.alpha > 0) {
       for (int f = begin_ + 1; f < end_; ++f) {
         auto* fn = new LinkTorqueCost;
@@ -817,15 +816,7 @@ class MotionSolver {
           fn->weight[k] =
               std::sqrt(s_.alpha) / (force ? torque_scales_[l].force : torque_scales_[l].torque);
         }
-        std::vector<double*> blocks;
-        std::vector<int> sizes;
-        auto index_of = [&](double* p, int size) {
-          const auto it = std::find(blocks.begin(), blocks.end(), p);
-          if (it != blocks.end()) return static_cast<int>(it - blocks.begin());
-          blocks.push_back(p);
-          sizes.push_back(size);
-          return static_cast<int>(blocks.size()) - 1;
-        };
+        ChainBlocks cb;  // the three frames' segments, each block once
         for (int i = 0; i < 3; ++i) {
           const int fi = f - 1 + i;
           fn->poses[i] = reduced_pose(tm, views_[fi - begin_].pose);
@@ -834,17 +825,17 @@ class MotionSolver {
           ra.t0 = spline_.knots[k];
           ra.t1 = spline_.knots[k + 1];
           ra.frame = fi;
-          ra.p0 = index_of(rot.value[k].data(), 4);
-          ra.m0 = index_of(rot.out(k), 4);
-          ra.p1 = index_of(rot.value[k + 1].data(), 4);
-          ra.m1 = index_of(rot.in(k + 1), 4);
+          ra.p0 = cb.index_of(rot.value[k].data(), 4);
+          ra.m0 = cb.index_of(rot.out(k), 4);
+          ra.p1 = cb.index_of(rot.value[k + 1].data(), 4);
+          ra.m1 = cb.index_of(rot.in(k + 1), 4);
           if (root) {
             TrackAt& pa = fn->position[i];
             pa = ra;
-            pa.p0 = index_of(pos.value[k].data(), 3);
-            pa.m0 = index_of(pos.out(k), 3);
-            pa.p1 = index_of(pos.value[k + 1].data(), 3);
-            pa.m1 = index_of(pos.in(k + 1), 3);
+            pa.p0 = cb.index_of(pos.value[k].data(), 3);
+            pa.m0 = cb.index_of(pos.out(k), 3);
+            pa.p1 = cb.index_of(pos.value[k + 1].data(), 3);
+            pa.m1 = cb.index_of(pos.in(k + 1), 3);
           }
         }
         const int nres = fn->residual_count();
@@ -853,9 +844,9 @@ class MotionSolver {
           continue;
         }
         auto* cost = new ceres::DynamicAutoDiffCostFunction<LinkTorqueCost, 8>(fn);
-        for (int size : sizes) cost->AddParameterBlock(size);
+        for (int size : cb.sizes) cost->AddParameterBlock(size);
         cost->SetNumResiduals(nres);
-        torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, blocks));
+        torque_ids.push_back(problem.AddResidualBlock(cost, nullptr, cb.blocks));
       }
     }
   }
@@ -875,9 +866,6 @@ class MotionSolver {
                        std::vector<ceres::ResidualBlockId>& depth_ids) {
     const Link& link = model_.links[l];
     const bool root = link.parent < 0;
-    auto base_at = [&](int fi) { return link_base_at(l, fi); };
-    auto seg_at = [&](int k, int f) { return segment_at(k, f); };
-    auto blocks_of = [&](int k) { return link_blocks(l, k); };
     // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
     if (s_.depth_prior > 0 &&
         (root || !s_.depth_prior_root_only || (s_.depth_prior_trunk && is_trunk(l)))) {
@@ -888,24 +876,26 @@ class MotionSolver {
         if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
         const int fb = f - begin_;
         const int k = spline_.segment(f);
-        const auto b = blocks_of(k);
+        const auto b = link_blocks(l, k);
         const Kinematics& kin0 = initial_kin_[fb];
         const double tip_z = (Rc * kin0.tip[l] + tc).z();
         if (root) {
           const double joint_z = (Rc * kin0.joint[l] + tc).z();
           depth_ids.push_back(problem.AddResidualBlock(
               new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootDepthPriorCost{Eigen::Vector3d::Zero(), base_at(fb), seg_at(k, f), w,
-                                         joint_z}),
+                  new RootDepthPriorCost{Eigen::Vector3d::Zero(), link_base_at(l, fb),
+                                         segment_at(k, f), w, joint_z}),
               nullptr, b));
           depth_ids.push_back(problem.AddResidualBlock(
               new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootDepthPriorCost{link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+                  new RootDepthPriorCost{link.tip, link_base_at(l, fb), segment_at(k, f), w,
+                                         tip_z}),
               nullptr, b));
         } else if (link.tip.norm() > 1e-6) {
           depth_ids.push_back(problem.AddResidualBlock(
               new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
-                  new LinkDepthPriorCost{&link, link.tip, base_at(fb), seg_at(k, f), w, tip_z}),
+                  new LinkDepthPriorCost{&link, link.tip, link_base_at(l, fb), segment_at(k, f), w,
+                                         tip_z}),
               nullptr, b));
         }
       }
