@@ -46,28 +46,31 @@ struct ChainBlocks {
   }
 };
 
-// Camera-space position of `point` (in the frame of the chain's last link) at one frame, with its
-// derivatives analytically down the chain (automatic differentiation would re-evaluate the whole
-// chain once per 8 of its up to ~80 parameters; this evaluates it once): d(point)/d(block) is
-// accumulated into jac[b] (3 x size of block b, row-major) for every block b the frame uses, when
-// jac is not null.
-inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
-                                                const ChainFrame& cf, const Eigen::Vector3d& point,
-                                                double const* const* params,
-                                                std::vector<std::vector<double>>* jac) {
+// The pose of a chain at one frame, what every point on its last link shares: the Hermite
+// weights of the frame in its segment, each link's local rotation (with its derivatives in the
+// quaternion track value), world rotation and joint.
+struct ChainPose {
   using J4 = ceres::Jet<double, 4>;
+  double w[4] = {0, 0, 0, 0};
+  std::vector<Eigen::Matrix3d> local, world;
+  std::vector<Eigen::Matrix<J4, 3, 3>> local_jet;
+  std::vector<Eigen::Vector3d> joint;
+};
+
+inline ChainPose chain_pose(const Model& model, const ChainFrame& cf, double const* const* params) {
+  using J4 = ChainPose::J4;
+  ChainPose p;
   const double h = cf.seg.t1 - cf.seg.t0, s = (cf.seg.frame - cf.seg.t0) / h;
   const double s2 = s * s, s3 = s2 * s;
   const double w[4] = {2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h};
+  std::copy(w, w + 4, p.w);
   const int n = static_cast<int>(cf.chain.size());
-  std::vector<Eigen::Matrix3d> local(n), world(n);
-  std::vector<Eigen::Matrix<J4, 3, 3>> local_jet(n);
-  std::vector<Eigen::Vector3d> joint(n);
+  p.local.resize(n), p.world.resize(n), p.local_jet.resize(n), p.joint.resize(n);
   for (int j = 0; j < n; ++j) {
     const Link& link = model.links[cf.chain[j]];
     if (cf.rot[j][0] < 0) {
       const Eigen::Vector4d& q = cf.fixed_q[j];
-      local[j] = rotation_of(Eigen::Quaterniond(q(0), q(1), q(2), q(3)));
+      p.local[j] = rotation_of(Eigen::Quaterniond(q(0), q(1), q(2), q(3)));
     } else {
       J4 q[4];
       for (int d = 0; d < 4; ++d) {
@@ -75,56 +78,77 @@ inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera
         for (int b = 0; b < 4; ++b) v += w[b] * params[cf.rot[j][b]][d];
         q[d] = J4(v, d);
       }
-      local_jet[j] = track_rotation(link, q);
+      p.local_jet[j] = track_rotation(link, q);
       for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) local[j](r, c) = local_jet[j](r, c).a;
+        for (int c = 0; c < 3; ++c) p.local[j](r, c) = p.local_jet[j](r, c).a;
     }
     if (j == 0) {
       for (int d = 0; d < 3; ++d) {
         double v = 0;
         for (int b = 0; b < 4; ++b) v += w[b] * params[cf.pos[b]][d];
-        joint[0](d) = v;
+        p.joint[0](d) = v;
       }
-      world[0] = local[0];
+      p.world[0] = p.local[0];
     } else {
-      joint[j] = joint[j - 1] + world[j - 1] * link.offset;
-      world[j] = world[j - 1] * local[j];
+      p.joint[j] = p.joint[j - 1] + p.world[j - 1] * link.offset;
+      p.world[j] = p.world[j - 1] * p.local[j];
     }
   }
+  return p;
+}
+
+// Camera-space position of `point` (in the frame of the chain's last link) on a posed chain, with
+// its derivatives analytically down the chain (automatic differentiation would re-evaluate the
+// whole chain once per 8 of its up to ~80 parameters; this evaluates it once): d(point)/d(block)
+// is accumulated into jac[b] (3 x size of block b, row-major) for every block b the frame uses,
+// when jac is not null.
+inline Eigen::Vector3d chain_point_on(const Model& model, const Camera& camera,
+                                      const ChainFrame& cf, const ChainPose& p,
+                                      const Eigen::Vector3d& point,
+                                      std::vector<std::vector<double>>* jac) {
+  const int n = static_cast<int>(cf.chain.size());
   const Eigen::Matrix3d Rc = camera.world_to_camera.topLeftCorner<3, 3>();
   const Eigen::Vector3d tc = camera.world_to_camera.topRightCorner<3, 1>();
-  const Eigen::Vector3d x = joint[n - 1] + world[n - 1] * point;
+  const Eigen::Vector3d x = p.joint[n - 1] + p.world[n - 1] * point;
   if (jac) {
     // u_j: the point in link j's parent-side frame relative to its joint, before R_j:
     // x = joint_j + world_{j-1} R_j u_j.
     Eigen::Vector3d u = point;
     for (int j = n - 1; j >= 0; --j) {
       if (cf.rot[j][0] >= 0) {
-        const Eigen::Matrix3d parent = j > 0 ? Eigen::Matrix3d(Rc * world[j - 1]) : Rc;
+        const Eigen::Matrix3d parent = j > 0 ? Eigen::Matrix3d(Rc * p.world[j - 1]) : Rc;
         Eigen::Matrix<double, 3, 4> dq;  // d(R_j u) / dq
         for (int r = 0; r < 3; ++r) {
-          J4 e = local_jet[j](r, 0) * u(0) + local_jet[j](r, 1) * u(1) + local_jet[j](r, 2) * u(2);
+          ChainPose::J4 e = p.local_jet[j](r, 0) * u(0) + p.local_jet[j](r, 1) * u(1) +
+                            p.local_jet[j](r, 2) * u(2);
           for (int d = 0; d < 4; ++d) dq(r, d) = e.v[d];
         }
         const Eigen::Matrix<double, 3, 4> dc = parent * dq;
         for (int b = 0; b < 4; ++b) {
           std::vector<double>& out = (*jac)[cf.rot[j][b]];
           for (int r = 0; r < 3; ++r)
-            for (int d = 0; d < 4; ++d) out[r * 4 + d] += w[b] * dc(r, d);
+            for (int d = 0; d < 4; ++d) out[r * 4 + d] += p.w[b] * dc(r, d);
         }
       }
-      if (j > 0) u = model.links[cf.chain[j]].offset + local[j] * u;
+      if (j > 0) u = model.links[cf.chain[j]].offset + p.local[j] * u;
     }
     for (int b = 0; b < 4; ++b) {
       std::vector<double>& out = (*jac)[cf.pos[b]];
       for (int r = 0; r < 3; ++r)
-        for (int d = 0; d < 3; ++d) out[r * 3 + d] += w[b] * Rc(r, d);
+        for (int d = 0; d < 3; ++d) out[r * 3 + d] += p.w[b] * Rc(r, d);
     }
   }
   return Rc * x + tc;
 }
 
-// Pixel of camera point c and d(pixel)/dc; false when c is not in front of the camera.
+// The same for one point: the chain posed and the point placed on it.
+inline Eigen::Vector3d chain_point_and_jacobian(const Model& model, const Camera& camera,
+                                                const ChainFrame& cf, const Eigen::Vector3d& point,
+                                                double const* const* params,
+                                                std::vector<std::vector<double>>* jac) {
+  return chain_point_on(model, camera, cf, chain_pose(model, cf, params), point, jac);
+}
+
 // Zeroed 3 x size buffers, one per parameter block, for chain_point_and_jacobian.
 inline std::vector<std::vector<double>> chain_jacobian_buffers(const std::vector<int32_t>& sizes) {
   std::vector<std::vector<double>> out(sizes.size());
@@ -132,6 +156,7 @@ inline std::vector<std::vector<double>> chain_jacobian_buffers(const std::vector
   return out;
 }
 
+// Pixel of camera point c and d(pixel)/dc; false when c is not in front of the camera.
 inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::Vector2d* px,
                         Eigen::Matrix<double, 2, 3>* d) {
   if (!(c(2) > 1e-6)) return false;
@@ -140,6 +165,19 @@ inline bool chain_pixel(const Camera& camera, const Eigen::Vector3d& c, Eigen::V
   *d << camera.fx * iz, 0, -camera.fx * c(0) * iz * iz, 0, camera.fy * iz,
       -camera.fy * c(1) * iz * iz;
   return true;
+}
+
+// The Jacobians of a scalar residual whose derivative with respect to the chain point (camera
+// space) is `row`: row times each block's 3 x size point Jacobian from chain_point_and_jacobian.
+inline void scalar_chain_jacobians(const Eigen::RowVector3d& row,
+                                   const std::vector<std::vector<double>>& j,
+                                   const std::vector<int32_t>& sizes, double** jacobians) {
+  for (size_t b = 0; b < sizes.size(); ++b) {
+    if (!jacobians[b]) continue;
+    for (int k = 0; k < sizes[b]; ++k)
+      jacobians[b][k] =
+          row(0) * j[b][k] + row(1) * j[b][sizes[b] + k] + row(2) * j[b][2 * sizes[b] + k];
+  }
 }
 
 // The chain costs' common part: the body, the camera, and one parameter block per size given.
@@ -190,24 +228,27 @@ class ChainPixelGroupCost : public ChainCost {
       ja = chain_jacobian_buffers(sizes);
       if (two_) jb = ja;
     }
+    // Every point shares the chain's pose at each frame: computed once per evaluation.
+    const ChainPose pose_a = chain_pose(*model_, a_, params);
+    const ChainPose pose_b = two_ ? chain_pose(*model_, b_, params) : ChainPose();
     for (size_t n = 0; n < items_.size(); ++n) {
       const ChainPixelItem& item = items_[n];
-      if (jacobians && n > 0) {  // chain_point_and_jacobian accumulates: zero them again
+      if (jacobians && n > 0) {  // chain_point_on accumulates: zero them again
         for (std::vector<double>& buffer : ja) std::fill(buffer.begin(), buffer.end(), 0.0);
         for (std::vector<double>& buffer : jb) std::fill(buffer.begin(), buffer.end(), 0.0);
       }
       Eigen::Vector2d pa, pb;
-      Eigen::Matrix<double, 2, 3> da, db;
-      if (!chain_pixel(*camera_,
-                       chain_point_and_jacobian(*model_, *camera_, a_, item.point, params,
-                                                jacobians ? &ja : nullptr),
-                       &pa, &da))
+      Eigen::Matrix<double, 2, 3> da, db = Eigen::Matrix<double, 2, 3>::Zero();
+      if (!chain_pixel(
+              *camera_,
+              chain_point_on(*model_, *camera_, a_, pose_a, item.point, jacobians ? &ja : nullptr),
+              &pa, &da))
         return false;
       Eigen::Vector2d r = pa - item.target;
       if (two_) {
         if (!chain_pixel(*camera_,
-                         chain_point_and_jacobian(*model_, *camera_, b_, item.point, params,
-                                                  jacobians ? &jb : nullptr),
+                         chain_point_on(*model_, *camera_, b_, pose_b, item.point,
+                                        jacobians ? &jb : nullptr),
                          &pb, &db))
           return false;
         r = pb - pa - item.target;
@@ -314,13 +355,7 @@ class ChainHeightCost : public ChainCost {
     const Eigen::Vector3d up = camera_->world_to_camera.topLeftCorner<3, 3>().col(2);
     const Eigen::Vector3d tc = camera_->world_to_camera.topRightCorner<3, 1>();
     residuals[0] = scale_ * (up.dot(c - tc) - target_);
-    if (!jacobians) return true;
-    for (size_t i = 0; i < sizes.size(); ++i) {
-      if (!jacobians[i]) continue;
-      for (int k = 0; k < sizes[i]; ++k)
-        jacobians[i][k] = scale_ * (up(0) * j[i][k] + up(1) * j[i][sizes[i] + k] +
-                                    up(2) * j[i][2 * sizes[i] + k]);
-    }
+    if (jacobians) scalar_chain_jacobians(scale_ * up.transpose(), j, sizes, jacobians);
     return true;
   }
 
@@ -358,13 +393,8 @@ class ChainAnchorCost : public ChainCost {
     const J2 i = image_->sample(J2(px(0), 0), J2(px(1), 1));
     residuals[0] = i.a - target_;
     if (!jacobians) return true;
-    const Eigen::RowVector3d di = i.v.transpose() * dpx;  // d(intensity) / d(camera point)
-    for (size_t b = 0; b < sizes.size(); ++b) {
-      if (!jacobians[b]) continue;
-      for (int k = 0; k < sizes[b]; ++k)
-        jacobians[b][k] =
-            di(0) * j[b][k] + di(1) * j[b][sizes[b] + k] + di(2) * j[b][2 * sizes[b] + k];
-    }
+    // d(intensity) / d(camera point)
+    scalar_chain_jacobians(i.v.transpose() * dpx, j, sizes, jacobians);
     return true;
   }
 
