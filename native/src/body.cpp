@@ -243,10 +243,12 @@ Model body_from_json(const json& body) {
       if (!d->is_string())
         fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
       dof = d->get<std::string>();
-      if (link.parent < 0 && dof != "free")
+      // "ball" is the contract's default, so a file that spells it out on the root means what
+      // one that leaves it out means: the root's rotation and position are both free.
+      if (link.parent < 0 && dof != "free" && dof != "ball")
         fail(where, "dof", "\"" + dof + "\": the root is always a free joint (floating base)");
     }
-    if (dof == "free" && link.parent < 0) {
+    if (link.parent < 0) {
       link.joint = JointType::Free;
     } else if (dof == "ball") {
       link.joint = JointType::Ball;

@@ -3,8 +3,10 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <array>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
@@ -145,21 +147,95 @@ inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const 
   return image;
 }
 
+// A body shaped like a motion-capture skeleton rather than the default rig: 22 links with
+// other names, a five-link spine and neck, clavicles, hinge knees and elbows (about the rest
+// X axis), fixed toes and hands, eight levels deep, masses from volume x density.
+inline Model mocap_style_body() {
+  using nlohmann::json;
+  json links = json::array();
+  auto add = [&](const char* name, const char* parent, std::array<double, 3> offset,
+                 std::array<double, 3> tip, double r0, double r1, const char* dof = "ball") {
+    json l = {{"name", name}, {"offset", offset}, {"tip", tip}, {"radii", {r0, r1}}, {"dof", dof}};
+    l["parent"] = parent ? json(parent) : json(nullptr);
+    if (std::string(dof) == "hinge") l["axis"] = {1, 0, 0};
+    links.push_back(l);
+  };
+  add("hips", nullptr, {0, 0, 0}, {0, 0, 0.1}, 0.15, 0.14);
+  add("lowerback", "hips", {0, 0, 0.1}, {0, 0, 0.12}, 0.14, 0.13);
+  add("upperback", "lowerback", {0, 0, 0.12}, {0, 0, 0.12}, 0.14, 0.15);
+  add("thorax", "upperback", {0, 0, 0.12}, {0, 0, 0.1}, 0.15, 0.13);
+  add("neck", "thorax", {0, 0, 0.1}, {0, 0, 0.08}, 0.05, 0.05);
+  add("head", "neck", {0, 0, 0.08}, {0, 0, 0.21}, 0.09, 0.08);
+  for (int side = 0; side < 2; ++side) {
+    const double s = side == 0 ? 1 : -1;
+    auto n = [&](const char* base) { return (side == 0 ? std::string("l") : "r") + base; };
+    const std::string clav = n("clavicle"), hum = n("humerus"), rad = n("radius"),
+                      hand = n("hand"), fem = n("femur"), tib = n("tibia"), foot = n("foot"),
+                      toes = n("toes");
+    add(clav.c_str(), "thorax", {s * 0.02, 0, 0.07}, {s * 0.16, 0, 0.01}, 0.05, 0.045);
+    add(hum.c_str(), clav.c_str(), {s * 0.16, 0, 0.01}, {0, 0, -0.28}, 0.05, 0.04);
+    add(rad.c_str(), hum.c_str(), {0, 0, -0.28}, {0, 0, -0.25}, 0.04, 0.032, "hinge");
+    add(hand.c_str(), rad.c_str(), {0, 0, -0.25}, {0, 0, -0.09}, 0.035, 0.03, "fixed");
+    add(fem.c_str(), "hips", {s * 0.09, 0, 0}, {0, 0, -0.43}, 0.075, 0.055);
+    add(tib.c_str(), fem.c_str(), {0, 0, -0.43}, {0, 0, -0.42}, 0.05, 0.04, "hinge");
+    add(foot.c_str(), tib.c_str(), {0, 0, -0.42}, {0, -0.13, -0.05}, 0.04, 0.035);
+    add(toes.c_str(), foot.c_str(), {0, -0.13, -0.05}, {0, -0.05, 0}, 0.03, 0.025, "fixed");
+  }
+  return body_from_json(json{{"links", links}});
+}
+
+// synthetic_pose's swing on mocap_style_body's links.
+inline Pose mocap_style_pose(const Model& model, int frame, double period = 40.0) {
+  const double w = 2 * M_PI * frame / period;
+  Pose pose = identity_pose(model);
+  pose.root_position = Eigen::Vector3d(0.25 * std::sin(w * 0.25), 0.1 * std::sin(w * 0.15),
+                                       model.rest_root_position.z() + 0.02 * std::cos(2 * w));
+  pose.rotations[0] = axis_rotation(Eigen::Vector3d::UnitZ(), -0.3 * std::sin(w * 0.2));
+  auto set = [&](const char* name, const Eigen::Quaterniond& q) {
+    const int l = model.find(name);
+    if (l >= 0) pose.rotations[l] = q;
+  };
+  const Eigen::Vector3d X = Eigen::Vector3d::UnitX(), Y = Eigen::Vector3d::UnitY(),
+                        Z = Eigen::Vector3d::UnitZ();
+  set("lfemur", axis_rotation(X, 0.45 * std::sin(w)) * axis_rotation(Y, -0.05));
+  set("rfemur", axis_rotation(X, -0.45 * std::sin(w)) * axis_rotation(Y, 0.05));
+  set("ltibia", axis_rotation(X, -0.35 * (1 - std::cos(w + 0.8))));
+  set("rtibia", axis_rotation(X, -0.35 * (1 + std::cos(w + 0.8))));
+  set("lfoot", axis_rotation(X, 0.2 * std::sin(w + 1.2)));
+  set("rfoot", axis_rotation(X, -0.2 * std::sin(w + 1.2)));
+  set("lclavicle", axis_rotation(Y, 0.08 * std::sin(w)));
+  set("rclavicle", axis_rotation(Y, -0.08 * std::sin(w)));
+  set("lhumerus", axis_rotation(X, -0.4 * std::sin(w)) * axis_rotation(Y, 0.2));
+  set("rhumerus", axis_rotation(X, 0.4 * std::sin(w)) * axis_rotation(Y, -0.2));
+  set("lradius", axis_rotation(X, 0.35 + 0.25 * std::sin(w + 0.5)));
+  set("rradius", axis_rotation(X, 0.35 - 0.25 * std::sin(w + 0.5)));
+  set("lowerback", axis_rotation(Z, 0.1 * std::sin(w)) * axis_rotation(X, 0.04 * std::sin(2 * w)));
+  set("upperback", axis_rotation(Z, 0.08 * std::sin(w + 0.3)));
+  set("thorax", axis_rotation(X, 0.05 * std::sin(w + 0.6)));
+  set("neck", axis_rotation(X, 0.1 * std::sin(w * 0.5)));
+  set("head", axis_rotation(Z, 0.25 * std::sin(w * 0.5)));
+  return pose;
+}
+
 // Writes DIR/frames/%04d.png (frames 1..frames), DIR/truth.json and DIR/shot.json with
 // keyframes every key_every frames (and the last frame). Returns the shot path.
-inline std::string write_synthetic_clip(const std::string& dir, int frames, int width, int height,
-                                        int key_every, const nlohmann::json& solver = {}) {
+// The body and its motion default to the 17-link body's walk-like swing.
+inline std::string write_synthetic_clip(
+    const std::string& dir, int frames, int width, int height, int key_every,
+    const nlohmann::json& solver = {}, const Model& model = default_body(),
+    const std::function<Pose(const Model&, int)>& motion =
+        [](const Model& m, int f) { return synthetic_pose(m, f); },
+    double azimuth_deg = 50) {
   namespace fs = std::filesystem;
   fs::create_directories(dir + "/frames");
-  const Model model = default_body();
-  const Camera camera = synthetic_camera(width, height);
+  const Camera camera = synthetic_camera(width, height, azimuth_deg);
   Motion truth;
   truth.fps = 30;
   nlohmann::json keys = nlohmann::json::array();
   for (int f = 1; f <= frames; ++f) {
     MotionFrame mf;
     mf.frame = f;
-    mf.pose = synthetic_pose(model, f);
+    mf.pose = motion(model, f);
     truth.frames.push_back(mf);
     char name[64];
     std::snprintf(name, sizeof name, "/frames/%04d.png", f);

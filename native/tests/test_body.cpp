@@ -156,8 +156,13 @@ TEST(Body, UnknownDof) {
   b["links"][2]["dof"] = "slider";
   EXPECT_BODY_ERROR(b, "'shin_l'", "dof", "unknown \"slider\"");
   json c = small_body();
-  c["links"][0]["dof"] = "ball";
+  c["links"][0]["dof"] = "hinge";
   EXPECT_BODY_ERROR(c, "'pelvis'", "dof", "root is always a free joint");
+  // "ball" is the default dof, so spelling it out on the root changes nothing.
+  json r = small_body();
+  r["links"][0]["dof"] = "ball";
+  EXPECT_EQ(body_from_json(r).links[0].joint, JointType::Free);
+  EXPECT_EQ(body_from_json(r).nv, 6 + 3 + 3);
   json d = small_body();
   d["links"][2]["dof"] = "fixed";
   EXPECT_EQ(body_from_json(d).nv, 6 + 3);

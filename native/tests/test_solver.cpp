@@ -109,6 +109,39 @@ TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
   fs::remove_all(dir);
 }
 
+TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
+  // Nothing in the solver knows the default rig: 22 links with other names, eight levels,
+  // hinge knees and elbows, fixed hands and toes, keys every 20 frames.
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-mocap-body-" + std::to_string(::getpid()));
+  const kagami::Model body = kagami::testing::mocap_style_body();
+  ASSERT_EQ(body.size(), 22);
+  ASSERT_EQ(body.max_level(), 7);
+  const std::string path = kagami::testing::write_synthetic_clip(
+      dir.string(), 41, 240, 180, 20, {}, body,
+      [](const kagami::Model& m, int f) { return kagami::testing::mocap_style_pose(m, f); });
+  const kagami::Shot shot = kagami::load_shot(path);
+  const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
+  const Solved s = solve_both(shot, truth, "default");
+  std::printf("mocap-style body: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm,
+              s.solved_mm, s.solved.report["seconds"].get<double>());
+  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.61 when last measured (default body: 0.63)
+  // Hinges stay hinges and fixed links stay fixed in every solved frame.
+  for (const auto& f : s.solved.frames) {
+    for (int l = 0; l < shot.body.size(); ++l) {
+      const kagami::Link& link = shot.body.links[l];
+      const Eigen::Quaterniond& q = f.pose.rotations[l];
+      if (link.joint == kagami::JointType::Fixed) {
+        EXPECT_GT(std::abs(q.w()), 1 - 1e-9) << link.name << " " << f.frame;
+      } else if (link.joint == kagami::JointType::Hinge) {
+        EXPECT_LT((q.vec() - q.vec().dot(link.axis) * link.axis).norm(), 1e-9)
+            << link.name << " " << f.frame;
+      }
+    }
+  }
+  fs::remove_all(dir);
+}
+
 TEST(Solver, SilhouetteTermFindsUncoveredForegroundOnTheTinyClip) {
   const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
   const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
