@@ -866,13 +866,16 @@ class MotionSolver {
                        std::vector<ceres::ResidualBlockId>& depth_ids) {
     const Link& link = model_.links[l];
     const bool root = link.parent < 0;
-    // Camera depths stay at the keyframe spline's (what monocular footage cannot see).
+    // Camera depths stay at the keyframe spline's (what monocular footage cannot see) between
+    // the first and last keys. Before the first key and after the last the spline stands still
+    // while the person may not, so there the depth is left to the footage and the torque term.
     if (s_.depth_prior > 0 &&
         (root || !s_.depth_prior_root_only || (s_.depth_prior_trunk && is_trunk(l)))) {
       const double w = std::sqrt(s_.depth_prior);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
       const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
-      for (int f = begin_; f <= end_; ++f) {
+      for (int f = std::max(begin_, key_frames_.front());
+           f <= std::min(end_, key_frames_.back()); ++f) {
         if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
         const int fb = f - begin_;
         const int k = spline_.segment(f);

@@ -95,6 +95,33 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   }
 }
 
+TEST(Solver, FramesPastTheLastKeyAreSolvedToo) {
+  // The artist keyed the start but not the end: after the last key the keyframe spline stands
+  // still while the person walks on. The solve follows the footage there (no prior holds the
+  // depth to the standing spline's).
+  kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  const int last = shot.keyframes.back().frame;
+  shot.keyframes.pop_back();
+  const int held = shot.keyframes.back().frame;
+  ASSERT_EQ(last, shot.frame_end);
+  const Solved s = solve_both(shot, truth, "default");
+  auto error_after = [&](const kagami::Motion& m) {
+    double sum = 0;
+    int n = 0;
+    for (int f = held + 1; f <= last; ++f) {
+      const kagami::MotionFrame* a = m.find(f);
+      const kagami::MotionFrame* t = truth.find(f);
+      for (size_t l = 0; l < a->joints.size(); ++l, ++n) sum += (a->joints[l] - t->joints[l]).norm();
+    }
+    return 1000 * sum / n;
+  };
+  const double baseline = error_after(s.baseline), solved = error_after(s.solved);
+  std::printf("tiny without its last key: frames %d-%d baseline %.1f mm, solved %.1f mm\n",
+              held + 1, last, baseline, solved);
+  EXPECT_LT(solved, 0.6 * baseline);
+}
+
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
   // Cylinders with texture rendered from a known walk-like motion, keys every 10 frames.
   const fs::path dir =
