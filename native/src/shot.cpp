@@ -235,6 +235,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_consistency = positive(key, v, false);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
+    } else if (key == "track_max_width") {
+      s.track_max_width = integer(key, v, 0, 100000);
     } else if (key == "track_smoothness") {
       s.track_smoothness = positive(key, v, true);
     } else if (key == "track_blur") {
@@ -341,6 +343,7 @@ json settings_to_json(const SolverSettings& s) {
           {"track_halflife", s.track_halflife},
           {"track_consistency", s.track_consistency},
           {"track_pyramid", s.track_pyramid},
+          {"track_max_width", s.track_max_width},
           {"track_blur", s.track_blur},
           {"track_smoothness", s.track_smoothness},
           {"flow", s.flow},

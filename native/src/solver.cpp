@@ -222,7 +222,7 @@ class MotionSolver {
       if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
     }
     // Footage.
-    const int max_pyramid = std::max(pyramid_.front(), uses_flow() ? s_.track_pyramid : 0);
+    const int max_pyramid = std::max(pyramid_.front(), uses_flow() ? track_level() : 0);
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ = read_footage(
@@ -463,8 +463,16 @@ class MotionSolver {
     }
     return out;
   }
+  // The pyramid level of the flow: track_pyramid, or coarser until the image is at most
+  // track_max_width wide (with the default 1000: 640 stays, 1280 -> 640, 1920 -> 960).
+  int track_level() const {
+    int level = s_.track_pyramid;
+    while (s_.track_max_width > 0 && level < 5 && (shot_.camera.width >> level) > s_.track_max_width)
+      ++level;
+    return level;
+  }
   void compute_tracks() {
-    const int level = std::min<int>(s_.track_pyramid, static_cast<int>(footage_.levels.size()) - 1);
+    const int level = std::min<int>(track_level(), static_cast<int>(footage_.levels.size()) - 1);
     track_camera_ = pyramid_camera(shot_.camera, level);
     const int n = end_ - begin_ + 1;
     std::vector<cv::Mat> grey(n), forward(n),

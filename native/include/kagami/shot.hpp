@@ -40,6 +40,8 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
+  int track_max_width = 1000;      // ... or the first coarser level at most this many pixels
+                                   // wide (HD footage: flow at half size); 0 = no limit
   double track_smoothness = 10.0;  // smoothness weight of the flow's variational refinement
                                    // (OpenCV DIS; its own default is 20)
   double track_blur = 2.0;         // Gaussian blur (pixels of the flow level) of the images the
