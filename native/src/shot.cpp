@@ -140,6 +140,11 @@ const char* tangent_name(TangentRule rule) {
 
 }  // namespace
 
+int knot_spacing_frames(const SolverSettings& s, double fps) {
+  if (s.knot_spacing >= 0) return s.knot_spacing;
+  return std::max(2, static_cast<int>(std::lround(0.15 * fps)));
+}
+
 SolverSettings settings_for_mode(const std::string& mode, const std::string& where) {
   SolverSettings s;
   if (mode == "default") return s;
@@ -215,9 +220,15 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "tukey_sigma") {
       s.tukey_sigma = positive(key, v, false);
     } else if (key == "knot_spacing") {
-      s.knot_spacing = integer(key, v, 0, 1000);
-      if (s.knot_spacing == 1) {
-        throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
+      if (v.is_string() && v.get<std::string>() == "auto") {
+        s.knot_spacing = -1;
+      } else {
+        if (v.is_string())
+          throw ShotError(where + ".knot_spacing: must be \"auto\" or a whole number, got " +
+                          v.dump());
+        s.knot_spacing = integer(key, v, 0, 1000);
+        if (s.knot_spacing == 1)
+          throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
       }
     } else if (key == "foreground") {
       s.foreground = positive(key, v, true);
@@ -360,7 +371,7 @@ json settings_to_json(const SolverSettings& s) {
           {"depth_prior_trunk", s.depth_prior_trunk},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
-          {"knot_spacing", s.knot_spacing},
+          {"knot_spacing", s.knot_spacing < 0 ? json("auto") : json(s.knot_spacing)},
           {"sweeps", s.sweeps},
           {"joint_iterations", s.joint_iterations},
           {"joint_anchor", s.joint_anchor},

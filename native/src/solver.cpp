@@ -325,7 +325,7 @@ class MotionSolver {
   }
 
   void build_spline(const MotionSpline& initial) {
-    spline_.knots = solver_knots(shot_, s_.knot_spacing, &spline_.is_key);
+    spline_.knots = solver_knots(shot_, knot_spacing_frames(s_, shot_.fps), &spline_.is_key);
     const bool tied = s_.tangents == TangentRule::CatmullRom;
     spline_.position = track_from(initial.root_position, spline_.knots, spline_.is_key, tied);
     spline_.rotation.clear();

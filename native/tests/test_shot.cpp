@@ -192,6 +192,24 @@ TEST(SolverSettings, ModesAndOverrides) {
   EXPECT_EQ(s.mode, "paper");
   EXPECT_THROW(kagami::apply_solver_block(s, {{"pyramid", {1, 2}}}, "solver"), kagami::ShotError);
   EXPECT_THROW(kagami::settings_for_mode("fast"), kagami::ShotError);
+  // Free knots every 0.15 s of footage unless given in frames.
+  const kagami::SolverSettings d = kagami::settings_for_mode("default");
+  EXPECT_EQ(kagami::knot_spacing_frames(d, 30), 5);
+  EXPECT_EQ(kagami::knot_spacing_frames(d, 15), 2);
+  EXPECT_EQ(kagami::knot_spacing_frames(d, 24), 4);
+  EXPECT_EQ(kagami::knot_spacing_frames(d, 60), 9);
+  EXPECT_EQ(kagami::knot_spacing_frames(d, 5), 2);
+  EXPECT_EQ(kagami::knot_spacing_frames(paper, 60), 0);
+  kagami::SolverSettings k = d;
+  kagami::apply_solver_block(k, {{"knot_spacing", 3}}, "solver");
+  EXPECT_EQ(kagami::knot_spacing_frames(k, 60), 3);
+  kagami::apply_solver_block(k, {{"knot_spacing", "auto"}}, "solver");
+  EXPECT_EQ(kagami::knot_spacing_frames(k, 60), 9);
+  EXPECT_EQ(kagami::settings_to_json(k)["knot_spacing"], "auto");
+  for (const nlohmann::json& bad : {nlohmann::json(1), nlohmann::json("often"), nlohmann::json(-2)})
+    EXPECT_THROW(kagami::apply_solver_block(k, {{"knot_spacing", bad}}, "solver"),
+                 kagami::ShotError)
+        << bad;
   // Every key settings_to_json writes is one apply_solver_block accepts.
   kagami::SolverSettings round = kagami::settings_for_mode("default");
   EXPECT_NO_THROW(kagami::apply_solver_block(round, kagami::settings_to_json(paper), "solver"));

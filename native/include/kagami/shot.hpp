@@ -66,7 +66,9 @@ struct SolverSettings {
   bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
                                // rigidly), so the pelvis is fitted with the whole body
   int carried_points = 96;     // at most this many descendants' points per link and level
-  int knot_spacing = 5;        // extra free knots every this many frames between keys; 0 = none
+  int knot_spacing = -1;       // extra free knots every this many frames between keys; 0 = none;
+                               // -1 ("auto" in the file): 0.15 s of footage, at least 2 frames
+                               // (5 at 30 fps, 2 at 15, 9 at 60)
   int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
   int joint_iterations = 10;   // iterations of the joint refinement of all links after the
                                // level-by-level passes (0 = none)
@@ -93,6 +95,9 @@ struct SolverSettings {
 };
 
 // The preset of a mode ("default" or "paper"); throws ShotError naming `where` otherwise.
+// The frames between free knots for footage at `fps`: knot_spacing, or for "auto" 0.15 s.
+int knot_spacing_frames(const SolverSettings& s, double fps);
+
 SolverSettings settings_for_mode(const std::string& mode, const std::string& where = "mode");
 // Applies a "solver" block on top of `settings`: unknown keys and bad values are errors
 // ("shot.json: solver.sweeps: must be an integer >= 1"). A "mode" key is applied first.
