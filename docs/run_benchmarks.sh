@@ -26,18 +26,27 @@ clip_specs=(
   "walk_passerby|cmu_131_01.bvh|--frames 100 336 --step 4 --camera-azimuth 120 --camera-height 1.8 --occluder person --clothes suit --seed 21"
   "hop_clutter|cmu_131_03.bvh|--frames 100 336 --step 4 --camera-azimuth 160 --camera-height 1.0 --background clutter --light-change --seed 31"
 )
-clip_dirs=()
-for spec in "${clip_specs[@]}"; do
-  IFS='|' read -r name bvh options <<<"$spec"
-  dir="$clips/$name"
+# Other frame rates (step 2: 60 fps, step 8: 15 fps), keyed at the same times as the clips above
+# (every 1/3 and 2/3 s).
+rate_specs=(
+  "walk60|cmu_131_02.bvh|--frames 400 638 --step 2 --camera-azimuth 35 --seed 41|20,40|40"
+  "hop15|cmu_131_03.bvh|--frames 700 1172 --step 8 --camera-azimuth -70 --camera-height 1.6 --seed 51|5,10|10"
+)
+render_clip() {  # NAME BVH OPTIONS: renders build/clips/NAME unless it is there
+  local dir="$clips/$1"
   if [ ! -f "$dir/shot.json" ] || [ ! -f "$dir/truth.json" ]; then
-    echo "rendering clip $name ($bvh $options)" >&2
+    echo "rendering clip $1 ($2 $3)" >&2
     # shellcheck disable=SC2086
     nice -n 10 blender -b --factory-startup -noaudio \
       --python "$here/addon/kagami/groundtruth/make_shot.py" -- \
-      --bvh "$shared/data/bvh/$bvh" --out "$dir" --samples 10 --key-every 10 $options >&2
+      --bvh "$shared/data/bvh/$2" --out "$dir" --samples 10 --key-every 10 $3 >&2
   fi
-  clip_dirs+=("$dir")
+}
+clip_dirs=()
+for spec in "${clip_specs[@]}"; do
+  IFS='|' read -r name bvh options <<<"$spec"
+  render_clip "$name" "$bvh" "$options"
+  clip_dirs+=("$clips/$name")
 done
 clip_dirs+=("$here/samples/walk")
 
@@ -45,6 +54,14 @@ echo "## Motion solver (kagami-bench-solve)"
 work="$build/bench_work"
 "$build/kagami-bench-solve" "${clip_dirs[@]}" --work "$work" 2>"$build/bench_solver.log" |
   tee "$build/bench_solver.md"
+
+echo "## Other frame rates (kagami-bench-solve)"
+for spec in "${rate_specs[@]}"; do
+  IFS='|' read -r name bvh options keys occluder_keys <<<"$spec"
+  render_clip "$name" "$bvh" "$options"
+  "$build/kagami-bench-solve" "$clips/$name" --keys "$keys" --occluder-keys "$occluder_keys" \
+    --work "$work" 2>>"$build/bench_solver.log" | tee -a "$build/bench_solver.md"
+done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
 for clip in walk2 hop walk2_pole walk_passerby hop_clutter; do

@@ -280,7 +280,9 @@ class MotionSolver {
                      {"track_seconds", track_seconds},  {"frames", end_ - begin_ + 1},
                      {"iterations", iterations},        {"settings", settings_to_json(s_)},
                      {"knots", spline_.knot_count()},   {"pyramid_levels", pyramid_},
+                     {"knot_spacing_frames", knot_spacing_frames(s_, shot_.fps)},
                      {"levels", level_reports}};
+    if (uses_flow()) motion.report["track_level"] = track_level();
     return motion;
   }
 

@@ -82,6 +82,8 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   }
   const auto& report = s.solved.report;
   EXPECT_GT(report["iterations"].get<int>(), 0);
+  EXPECT_EQ(report["knot_spacing_frames"].get<int>(), 5);  // "auto" at 30 fps
+  EXPECT_EQ(report["track_level"].get<int>(), 0);           // 320 pixels wide
   ASSERT_FALSE(report["levels"].empty());
   // The level-by-level pass, then the joint refinement of every link.
   EXPECT_TRUE(report["levels"].back().value("joint", false));
