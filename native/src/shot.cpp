@@ -153,6 +153,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     // frame-to-frame brightness constancy only, at full resolution.
     s.mode = "paper";
     s.tangents = TangentRule::Paper;
+    s.alpha = 1e-3;
     s.anchor = 0;
     s.depth_prior = 0;
     s.pose_prior = 0;

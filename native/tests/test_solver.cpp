@@ -52,7 +52,7 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("tiny: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm, s.solved_mm,
               s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.72 when last measured (keys every 8)
+  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.75 when last measured (keys every 8)
 
   // Every frame is there; keyframes are exactly the artist's.
   ASSERT_EQ(s.solved.frames.size(), 24u);

@@ -25,7 +25,7 @@ struct SolverSettings {
   std::string mode = "default";
   TangentRule tangents =
       TangentRule::CatmullRom;  // initial spline tangents ("catmull_rom"/"paper")
-  double alpha = 1e-3;          // torque term weight (eq. 16); torques are divided by their
+  double alpha = 5e-4;          // torque term weight (eq. 16); torques are divided by their
                                 // link's scale (subtree weight x reach), see torque_scale
   double beta = 1.0;            // frame-to-frame photometric term weight (eq. 16)
   double anchor = 0.3;          // weight of the term tying appearance to the nearest keyframe image
