@@ -276,10 +276,14 @@ class MotionSolver {
     }
     motion.spline = spline_.motion_spline();
     compute_joints(model_, motion);
-    motion.report = {{"seconds", seconds_since(start)}, {"footage_seconds", footage_seconds},
-                     {"track_seconds", track_seconds},  {"frames", end_ - begin_ + 1},
-                     {"iterations", iterations},        {"settings", settings_to_json(s_)},
-                     {"knots", spline_.knot_count()},   {"pyramid_levels", pyramid_},
+    motion.report = {{"seconds", seconds_since(start)},
+                     {"footage_seconds", footage_seconds},
+                     {"track_seconds", track_seconds},
+                     {"frames", end_ - begin_ + 1},
+                     {"iterations", iterations},
+                     {"settings", settings_to_json(s_)},
+                     {"knots", spline_.knot_count()},
+                     {"pyramid_levels", pyramid_},
                      {"knot_spacing_frames", knot_spacing_frames(s_, shot_.fps)},
                      {"levels", level_reports}};
     if (uses_flow()) motion.report["track_level"] = track_level();
@@ -469,7 +473,8 @@ class MotionSolver {
   // track_max_width wide (with the default 1000: 640 stays, 1280 -> 640, 1920 -> 960).
   int track_level() const {
     int level = s_.track_pyramid;
-    while (s_.track_max_width > 0 && level < 5 && (shot_.camera.width >> level) > s_.track_max_width)
+    while (s_.track_max_width > 0 && level < 5 &&
+           (shot_.camera.width >> level) > s_.track_max_width)
       ++level;
     return level;
   }
@@ -884,8 +889,8 @@ class MotionSolver {
       const double w = std::sqrt(s_.depth_prior);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
       const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
-      for (int f = std::max(begin_, key_frames_.front());
-           f <= std::min(end_, key_frames_.back()); ++f) {
+      for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
+           ++f) {
         if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
         const int fb = f - begin_;
         const int k = spline_.segment(f);

@@ -169,9 +169,8 @@ inline Model mocap_style_body() {
   for (int side = 0; side < 2; ++side) {
     const double s = side == 0 ? 1 : -1;
     auto n = [&](const char* base) { return (side == 0 ? std::string("l") : "r") + base; };
-    const std::string clav = n("clavicle"), hum = n("humerus"), rad = n("radius"),
-                      hand = n("hand"), fem = n("femur"), tib = n("tibia"), foot = n("foot"),
-                      toes = n("toes");
+    const std::string clav = n("clavicle"), hum = n("humerus"), rad = n("radius"), hand = n("hand"),
+                      fem = n("femur"), tib = n("tibia"), foot = n("foot"), toes = n("toes");
     add(clav.c_str(), "thorax", {s * 0.02, 0, 0.07}, {s * 0.16, 0, 0.01}, 0.05, 0.045);
     add(hum.c_str(), clav.c_str(), {s * 0.16, 0, 0.01}, {0, 0, -0.28}, 0.05, 0.04);
     add(rad.c_str(), hum.c_str(), {0, 0, -0.28}, {0, 0, -0.25}, 0.04, 0.032, "hinge");

@@ -83,7 +83,7 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const auto& report = s.solved.report;
   EXPECT_GT(report["iterations"].get<int>(), 0);
   EXPECT_EQ(report["knot_spacing_frames"].get<int>(), 5);  // "auto" at 30 fps
-  EXPECT_EQ(report["track_level"].get<int>(), 0);           // 320 pixels wide
+  EXPECT_EQ(report["track_level"].get<int>(), 0);          // 320 pixels wide
   ASSERT_FALSE(report["levels"].empty());
   // The level-by-level pass, then the joint refinement of every link.
   EXPECT_TRUE(report["levels"].back().value("joint", false));
@@ -114,7 +114,8 @@ TEST(Solver, FramesPastTheLastKeyAreSolvedToo) {
     for (int f = held + 1; f <= last; ++f) {
       const kagami::MotionFrame* a = m.find(f);
       const kagami::MotionFrame* t = truth.find(f);
-      for (size_t l = 0; l < a->joints.size(); ++l, ++n) sum += (a->joints[l] - t->joints[l]).norm();
+      for (size_t l = 0; l < a->joints.size(); ++l, ++n)
+        sum += (a->joints[l] - t->joints[l]).norm();
     }
     return 1000 * sum / n;
   };

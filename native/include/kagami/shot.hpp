@@ -94,10 +94,10 @@ struct SolverSettings {
   double quaternion_norm = 1e-3;  // weight keeping free quaternion knots near unit length
 };
 
-// The preset of a mode ("default" or "paper"); throws ShotError naming `where` otherwise.
 // The frames between free knots for footage at `fps`: knot_spacing, or for "auto" 0.15 s.
 int knot_spacing_frames(const SolverSettings& s, double fps);
 
+// The preset of a mode ("default" or "paper"); throws ShotError naming `where` otherwise.
 SolverSettings settings_for_mode(const std::string& mode, const std::string& where = "mode");
 // Applies a "solver" block on top of `settings`: unknown keys and bad values are errors
 // ("shot.json: solver.sweeps: must be an integer >= 1"). A "mode" key is applied first.
