@@ -268,9 +268,21 @@ def test_3_export_shot_matches_the_sample():
         with open(path, encoding="utf-8") as f:
             assert json.load(f)["solver"] == {"silhouette": 2e-6}
         assert kn.load_shot(path)["solver_settings"]["silhouette"] == 2e-6
+        # Second Pass turns retrack on (Kagami mode only)
+        bpy.context.scene.kagami.solve_clean_plate = False
+        bpy.context.scene.kagami.solve_second_pass = True
+        assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+        with open(path, encoding="utf-8") as f:
+            assert json.load(f)["solver"] == {"retrack": True}
+        assert kn.load_shot(path)["solver_settings"]["retrack"] is True
+        bpy.context.scene.kagami.solve_mode = "paper"
+        assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+        with open(path, encoding="utf-8") as f:
+            assert json.load(f)["solver"] == {"mode": "paper"}
     finally:
         bpy.context.scene.kagami.solve_mode = "default"
         bpy.context.scene.kagami.solve_clean_plate = False
+        bpy.context.scene.kagami.solve_second_pass = False
 
 
 def test_4_each_failure_is_one_clear_message():

@@ -85,6 +85,12 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         "against the background (the solver's silhouette term; hurts when others pass in front)",
         default=False,
     )
+    solve_second_pass: BoolProperty(
+        name="Second Pass",
+        description="Track the points again starting from the first solve's motion and refine "
+        "again (the solver's retrack setting): better on most clips, about 1.5 times the time",
+        default=False,
+    )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)
 

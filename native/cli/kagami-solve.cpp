@@ -94,6 +94,7 @@ int main(int argc, char** argv) {
     options.cancel = &interrupted;
     int last_level = -2, last_sweep = -2, last_pyramid = -2;
     bool tracks_said = false;
+    std::string last_stage;
     if (!quiet) {
       options.progress = [&](const kagami::SolveProgress& p) {
         if (p.stage == "solve") {
@@ -119,7 +120,12 @@ int main(int argc, char** argv) {
         } else if (p.stage == "tracks" && !tracks_said) {
           std::fprintf(stderr, "tracking points by optical flow\n");
           tracks_said = true;
+        } else if (p.stage == "tracks" && last_stage == "solve") {
+          // retrack: the second tracking pass, then the joint refinement again
+          std::fprintf(stderr, "tracking points again, the flow started from the solved motion\n");
+          last_level = -2;
         }
+        last_stage = p.stage;
       };
     }
     const kagami::Motion motion = kagami::solve_motion(shot, settings, options);

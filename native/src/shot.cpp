@@ -247,6 +247,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_consistency = positive(key, v, false);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
+    } else if (key == "retrack") {
+      s.retrack = boolean(key, v);
     } else if (key == "track_max_width") {
       s.track_max_width = integer(key, v, 0, 100000);
     } else if (key == "track_smoothness") {
@@ -375,6 +377,7 @@ json settings_to_json(const SolverSettings& s) {
           {"knot_spacing", s.knot_spacing < 0 ? json("auto") : json(s.knot_spacing)},
           {"sweeps", s.sweeps},
           {"joint_iterations", s.joint_iterations},
+          {"retrack", s.retrack},
           {"joint_anchor", s.joint_anchor},
           {"floor", s.floor},
           {"floor_reach", s.floor_reach},

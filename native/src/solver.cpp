@@ -243,6 +243,10 @@ class MotionSolver {
       }
     }
     if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
+    // The second tracking pass counts as much as a joint refinement, and then one.
+    if (s_.joint_iterations > 0 && s_.retrack && uses_flow())
+      total_units_ += 2 * (s_.joint_iterations + 1);
+    double retrack_seconds = 0;
     json level_reports = json::array();
     int iterations = 0;
     for (int pyramid : pyramid_) {
@@ -260,6 +264,21 @@ class MotionSolver {
       json rep = solve_joint();
       iterations += rep["iterations"].get<int>();
       level_reports.push_back(rep);
+      if (s_.retrack && uses_flow()) {
+        // The tracks again, their optical flow started from the flow the solved motion predicts
+        // (a fast limb the first flow lost is searched for where the solve put it), and the
+        // joint refinement again on them.
+        compute_views();
+        std::vector<Kinematics> predicted(end_ - begin_ + 1);
+        for (int i = 0; i <= end_ - begin_; ++i) predicted[i] = views_[i].kin;
+        const Clock::time_point t_retrack = Clock::now();
+        compute_tracks(&predicted);
+        done_units_ += s_.joint_iterations + 1;
+        retrack_seconds = seconds_since(t_retrack);
+        json again = solve_joint();
+        iterations += again["iterations"].get<int>();
+        level_reports.push_back(again);
+      }
     }
 
     // Per-frame photometric error on the finest fitted level.
@@ -287,6 +306,8 @@ class MotionSolver {
                      {"knot_spacing_frames", knot_spacing_frames(s_, shot_.fps)},
                      {"levels", level_reports}};
     if (uses_flow()) motion.report["track_level"] = track_level();
+    if (s_.retrack && s_.joint_iterations > 0 && uses_flow())
+      motion.report["retrack_seconds"] = retrack_seconds;
     return motion;
   }
 
@@ -478,7 +499,36 @@ class MotionSolver {
       ++level;
     return level;
   }
-  void compute_tracks() {
+  // The optical flow the motion `kin` predicts from frame index i to j inside `box` (pixels of
+  // track_camera_): a body pixel moves with the front-most link there, the background stays
+  // (the camera does not move).
+  cv::Mat predicted_flow(const Kinematics& from, const Kinematics& to, const cv::Rect& box) const {
+    LinkIdBuffer ids;
+    render_link_ids(model_, track_camera_, from, ids);
+    cv::Mat flow(box.size(), CV_32FC2, cv::Scalar(0, 0));
+    const Eigen::Matrix3d Rc = track_camera_.world_to_camera.topLeftCorner<3, 3>();
+    const Eigen::Vector3d tc = track_camera_.world_to_camera.topRightCorner<3, 1>();
+    for (int y = 0; y < box.height; ++y) {
+      cv::Vec2f* row = flow.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < box.width; ++x) {
+        const int u = box.x + x, v = box.y + y;
+        const int l = ids.at(u, v);
+        if (l < 0) continue;
+        const double z = ids.depth[static_cast<size_t>(v) * ids.width + u];
+        const Eigen::Vector3d xc((u - track_camera_.cx) / track_camera_.fx * z,
+                                 (v - track_camera_.cy) / track_camera_.fy * z, z);
+        const Eigen::Vector3d xw = Rc.transpose() * (xc - tc);
+        const Eigen::Vector3d moved =
+            to.joint[l] + to.rotation[l] * (from.rotation[l].transpose() * (xw - from.joint[l]));
+        double pu, pv, pz;
+        if (!track_camera_.project(moved, &pu, &pv, &pz)) continue;
+        row[x] = cv::Vec2f(static_cast<float>(pu - u), static_cast<float>(pv - v));
+      }
+    }
+    return flow;
+  }
+
+  void compute_tracks(const std::vector<Kinematics>* predicted = nullptr) {
     const int level = std::min<int>(track_level(), static_cast<int>(footage_.levels.size()) - 1);
     track_camera_ = pyramid_camera(shot_.camera, level);
     const int n = end_ - begin_ + 1;
@@ -548,14 +598,25 @@ class MotionSolver {
           if (fwd && opt_.progress) {
             SolveProgress p;
             p.stage = "tracks";
-            p.fraction =
-                0.1 + (solve_fraction_start() - 0.1) * double(pairs_done++) / std::max(1, n - 1);
+            const double done = double(pairs_done++) / std::max(1, n - 1);
+            p.fraction = predicted ? solve_fraction_start() +
+                                         (0.99 - solve_fraction_start()) *
+                                             (done_units_ + done * (s_.joint_iterations + 1)) /
+                                             std::max(1, total_units_)
+                                   : 0.1 + (solve_fraction_start() - 0.1) * done;
             opt_.progress(p);
           }
           if (rect[i].width < 16 || rect[i].height < 16) continue;
           // DIS wants continuous images: copy the boxes.
           const cv::Mat ia = grey[i](rect[i]).clone(), ib = grey[i + 1](rect[i]).clone();
           try {
+            // A predicted flow of the box's size starts DIS's search (OpenCV uses a flow passed
+            // in as the initial approximation).
+            if (predicted) {
+              (fwd ? forward[i] : backward[i + 1]) =
+                  fwd ? predicted_flow((*predicted)[i], (*predicted)[i + 1], rect[i])
+                      : predicted_flow((*predicted)[i + 1], (*predicted)[i], rect[i]);
+            }
             if (fwd) {
               dis->calc(ia, ib, forward[i]);
             } else {

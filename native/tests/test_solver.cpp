@@ -125,6 +125,37 @@ TEST(Solver, FramesPastTheLastKeyAreSolvedToo) {
   EXPECT_LT(solved, 0.6 * baseline);
 }
 
+TEST(Solver, RetrackRunsASecondTrackingPassAndJointRefinement) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  const kagami::SolverSettings settings =
+      kagami::resolve_settings(shot, "default", nlohmann::json{{"retrack", true}});
+  ASSERT_TRUE(settings.retrack);
+  double last_fraction = 0;
+  bool second_tracks = false, solved_before = false, monotonic = true;
+  kagami::SolveOptions options;
+  options.progress = [&](const kagami::SolveProgress& p) {
+    if (p.stage == "solve") solved_before = true;
+    if (p.stage == "tracks" && solved_before) second_tracks = true;
+    if (p.fraction + 1e-12 < last_fraction) monotonic = false;
+    last_fraction = std::max(last_fraction, p.fraction);
+  };
+  const kagami::Motion solved = kagami::solve_motion(shot, settings, options);
+  EXPECT_TRUE(second_tracks);
+  EXPECT_TRUE(monotonic);
+  const auto& levels = solved.report["levels"];
+  ASSERT_GE(levels.size(), 2u);
+  EXPECT_TRUE(levels[levels.size() - 1].value("joint", false));
+  EXPECT_TRUE(levels[levels.size() - 2].value("joint", false));
+  EXPECT_GT(solved.report["retrack_seconds"].get<double>(), 0);
+  kagami::SolveOptions interpolate;
+  interpolate.interpolate_only = true;
+  const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
+  const double mm = mpjpe(shot, truth, solved);
+  std::printf("tiny with retrack: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
+  EXPECT_LT(mm, 0.8 * baseline);  // 0.73 when last measured (0.75 without retrack)
+}
+
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
   // Cylinders with texture rendered from a known walk-like motion, keys every 10 frames.
   const fs::path dir =
