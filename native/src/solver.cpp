@@ -243,7 +243,8 @@ class MotionSolver {
       }
     }
     if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
-    // The second tracking pass counts as much as a joint refinement, and then one.
+    // With retrack, its second tracking pass counts as much as a joint refinement, and so does
+    // its second joint refinement.
     if (s_.joint_iterations > 0 && s_.retrack && uses_flow())
       total_units_ += 2 * (s_.joint_iterations + 1);
     double retrack_seconds = 0;
@@ -499,7 +500,7 @@ class MotionSolver {
       ++level;
     return level;
   }
-  // The optical flow the motion `kin` predicts from frame index i to j inside `box` (pixels of
+  // The optical flow a motion predicts from pose `from` to pose `to` inside `box` (pixels of
   // track_camera_): a body pixel moves with the front-most link there, the background stays
   // (the camera does not move).
   cv::Mat predicted_flow(const Kinematics& from, const Kinematics& to, const cv::Rect& box) const {
