@@ -87,8 +87,8 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     )
     solve_second_pass: BoolProperty(
         name="Second Pass",
-        description="Track the points again starting from the first solve's motion and refine "
-        "again (the solver's retrack setting): better on most clips, about 1.5 times the time",
+        description="Track the points a second time, starting from the motion found so far "
+        "(the solver's retrack setting): better on most clips, somewhat slower",
         default=False,
     )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)

@@ -121,8 +121,8 @@ int main(int argc, char** argv) {
           std::fprintf(stderr, "tracking points by optical flow\n");
           tracks_said = true;
         } else if (p.stage == "tracks" && last_stage == "solve") {
-          // retrack: the second tracking pass, then the joint refinement again
-          std::fprintf(stderr, "tracking points again, the flow started from the solved motion\n");
+          // retrack: the second, full-size tracking pass before the joint refinement
+          std::fprintf(stderr, "tracking points again, the flow started from the motion so far\n");
           last_level = -2;
         }
         last_stage = p.stage;

@@ -222,7 +222,8 @@ class MotionSolver {
       if (pyramid_.empty() || pyramid_.back() != level) pyramid_.push_back(level);
     }
     // Footage.
-    const int max_pyramid = std::max(pyramid_.front(), uses_flow() ? track_level() : 0);
+    const int max_pyramid =
+        std::max({pyramid_.front(), uses_flow() ? track_level() : 0, retracking() ? 1 : 0});
     report_progress("footage", -1, -1, -1, -1, 0, 0);
     const Clock::time_point t_footage = Clock::now();
     footage_ = read_footage(
@@ -243,10 +244,8 @@ class MotionSolver {
       }
     }
     if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
-    // With retrack, its second tracking pass counts as much as a joint refinement, and so does
-    // its second joint refinement.
-    if (s_.joint_iterations > 0 && s_.retrack && uses_flow())
-      total_units_ += 2 * (s_.joint_iterations + 1);
+    // With retrack, its second tracking pass counts as much as the joint refinement.
+    if (retracking()) total_units_ += s_.joint_iterations + 1;
     double retrack_seconds = 0;
     json level_reports = json::array();
     int iterations = 0;
@@ -262,13 +261,10 @@ class MotionSolver {
       }
     }
     if (s_.joint_iterations > 0) {
-      json rep = solve_joint();
-      iterations += rep["iterations"].get<int>();
-      level_reports.push_back(rep);
-      if (s_.retrack && uses_flow()) {
-        // The tracks again, their optical flow started from the flow the solved motion predicts
-        // (a fast limb the first flow lost is searched for where the solve put it), and the
-        // joint refinement again on them.
+      if (retracking()) {
+        // The tracks again, at full size, their optical flow started from the flow the level
+        // pass's motion predicts (a fast limb the first flow lost is searched for where the
+        // level pass put it); the joint refinement fits these.
         compute_views();
         std::vector<Kinematics> predicted(end_ - begin_ + 1);
         for (int i = 0; i <= end_ - begin_; ++i) predicted[i] = views_[i].kin;
@@ -276,10 +272,10 @@ class MotionSolver {
         compute_tracks(&predicted);
         done_units_ += s_.joint_iterations + 1;
         retrack_seconds = seconds_since(t_retrack);
-        json again = solve_joint();
-        iterations += again["iterations"].get<int>();
-        level_reports.push_back(again);
       }
+      json rep = solve_joint();
+      iterations += rep["iterations"].get<int>();
+      level_reports.push_back(rep);
     }
 
     // Per-frame photometric error on the finest fitted level.
@@ -307,8 +303,7 @@ class MotionSolver {
                      {"knot_spacing_frames", knot_spacing_frames(s_, shot_.fps)},
                      {"levels", level_reports}};
     if (uses_flow()) motion.report["track_level"] = track_level();
-    if (s_.retrack && s_.joint_iterations > 0 && uses_flow())
-      motion.report["retrack_seconds"] = retrack_seconds;
+    if (retracking()) motion.report["retrack_seconds"] = retrack_seconds;
     return motion;
   }
 
@@ -322,6 +317,7 @@ class MotionSolver {
   double solve_fraction_start() const { return uses_flow() ? 0.35 : 0.1; }
   // The optical flow is computed for the point tracks and the frame-to-frame flow term.
   bool uses_flow() const { return s_.tracks > 0 || s_.flow > 0; }
+  bool retracking() const { return s_.retrack && s_.joint_iterations > 0 && uses_flow(); }
 
   void report_progress(const char* stage, int pyramid, int sweep, int level, int iteration,
                        double cost, double fraction) const {
@@ -530,7 +526,10 @@ class MotionSolver {
   }
 
   void compute_tracks(const std::vector<Kinematics>* predicted = nullptr) {
-    const int level = std::min<int>(track_level(), static_cast<int>(footage_.levels.size()) - 1);
+    // With retrack the first tracks (for the level pass) are made at half size, if the flow's
+    // level is the full one: the second pass makes the full-size ones.
+    const int wanted = retracking() && !predicted ? std::max(track_level(), 1) : track_level();
+    const int level = std::min<int>(wanted, static_cast<int>(footage_.levels.size()) - 1);
     track_camera_ = pyramid_camera(shot_.camera, level);
     const int n = end_ - begin_ + 1;
     std::vector<cv::Mat> grey(n), forward(n),

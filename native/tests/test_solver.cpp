@@ -125,7 +125,7 @@ TEST(Solver, FramesPastTheLastKeyAreSolvedToo) {
   EXPECT_LT(solved, 0.6 * baseline);
 }
 
-TEST(Solver, RetrackRunsASecondTrackingPassAndJointRefinement) {
+TEST(Solver, RetrackTracksAgainBeforeTheJointRefinement) {
   const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
   const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
   const kagami::SolverSettings settings =
@@ -146,14 +146,15 @@ TEST(Solver, RetrackRunsASecondTrackingPassAndJointRefinement) {
   const auto& levels = solved.report["levels"];
   ASSERT_GE(levels.size(), 2u);
   EXPECT_TRUE(levels[levels.size() - 1].value("joint", false));
-  EXPECT_TRUE(levels[levels.size() - 2].value("joint", false));
+  EXPECT_FALSE(levels[levels.size() - 2].value("joint", false));  // one joint refinement
   EXPECT_GT(solved.report["retrack_seconds"].get<double>(), 0);
+  EXPECT_EQ(solved.report["track_level"].get<int>(), 0);  // the second pass's, at full size
   kagami::SolveOptions interpolate;
   interpolate.interpolate_only = true;
   const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
   const double mm = mpjpe(shot, truth, solved);
   std::printf("tiny with retrack: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
-  EXPECT_LT(mm, 0.8 * baseline);  // 0.73 when last measured (0.75 without retrack)
+  EXPECT_LT(mm, 0.8 * baseline);  // 0.74 when last measured (0.75 without retrack)
 }
 
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {

@@ -70,9 +70,9 @@ struct SolverSettings {
                                // -1 ("auto" in the file): 0.15 s of footage, at least 2 frames
                                // (5 at 30 fps, 2 at 15, 9 at 60)
   int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
-  bool retrack = false;        // after the joint refinement, the point tracks again with their
-                               // flow started from the solved motion's, and the joint
-                               // refinement again (better, about 1.4x the time)
+  bool retrack = false;        // the level pass on half-size tracks, then full-size tracks
+                               // with their flow started from the level pass's motion's for the
+                               // joint refinement (better on most clips, somewhat slower)
   int joint_iterations = 10;   // iterations of the joint refinement of all links after the
                                // level-by-level passes (0 = none)
   double still = 30.0;         // weight per m^2 keeping a point still in space where its track
