@@ -315,6 +315,11 @@ class MotionSolver {
   // Where the level-by-level solve starts on the progress bar: after the footage (10 %) and,
   // with point tracks, their optical flow (about a third of a default solve).
   double solve_fraction_start() const { return uses_flow() ? 0.35 : 0.1; }
+  // The progress bar's position once `units` of the solve's total_units_ are done.
+  double solve_fraction(double units) const {
+    return solve_fraction_start() +
+           (0.99 - solve_fraction_start()) * units / std::max(1, total_units_);
+  }
   // The optical flow is computed for the point tracks and the frame-to-frame flow term.
   bool uses_flow() const { return s_.tracks > 0 || s_.flow > 0; }
   bool retracking() const { return s_.retrack && s_.joint_iterations > 0 && uses_flow(); }
@@ -599,10 +604,7 @@ class MotionSolver {
             SolveProgress p;
             p.stage = "tracks";
             const double done = double(pairs_done++) / std::max(1, n - 1);
-            p.fraction = predicted ? solve_fraction_start() +
-                                         (0.99 - solve_fraction_start()) *
-                                             (done_units_ + done * (s_.joint_iterations + 1)) /
-                                             std::max(1, total_units_)
+            p.fraction = predicted ? solve_fraction(done_units_ + done * (s_.joint_iterations + 1))
                                    : 0.1 + (solve_fraction_start() - 0.1) * done;
             opt_.progress(p);
           }
@@ -1106,8 +1108,7 @@ class MotionSolver {
         p.level = level;
         p.iteration = it.iteration;
         p.cost = it.cost;
-        p.fraction = solve_fraction_start() + (0.99 - solve_fraction_start()) *
-                                                  double(done_units_) / std::max(1, total_units_);
+        p.fraction = solve_fraction(done_units_);
         opt_.progress(p);
       }
       return true;
