@@ -72,12 +72,12 @@ CLEAN_PLATE_SILHOUETTE = 2e-6
 
 def solver_block(settings):
     """The shot's "solver" block from the panel's Mode, Clean Plate and Second Pass options."""
-    block = {}
     if settings.solve_mode != "default":
-        block["mode"] = settings.solve_mode
-    if settings.solve_clean_plate and settings.solve_mode == "default":
+        return {"mode": settings.solve_mode}  # the paper preset has neither option
+    block = {}
+    if settings.solve_clean_plate:
         block["silhouette"] = CLEAN_PLATE_SILHOUETTE
-    if settings.solve_second_pass and settings.solve_mode == "default":
+    if settings.solve_second_pass:
         block["retrack"] = True
     return block
 
