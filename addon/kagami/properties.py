@@ -5,12 +5,14 @@ from bpy.props import (
     BoolProperty,
     EnumProperty,
     FloatProperty,
+    FloatVectorProperty,
     IntProperty,
     PointerProperty,
     StringProperty,
 )
 
 from .blender import body as body_module
+from .core import dress as dress_core
 
 
 # Shared with the Create Body operator's own height and mass, so the scene's values always fit it.
@@ -90,6 +92,33 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         description="Track the points a second time, starting from the motion found so far "
         "(the solver's retrack setting): better on most clips, somewhat slower",
         default=False,
+    )
+    dress_garment: EnumProperty(
+        name="Garment",
+        description="What the person wears (CC0 MakeHuman garments, fitted to the body rig)",
+        items=[(k, label, f"{label} ({stem})") for k, (stem, label) in dress_core.GARMENTS.items()]
+        + [("NONE", "None", "No garment")],
+        default="suit",
+    )
+    dress_hair: EnumProperty(
+        name="Hair",
+        description="Hairstyle of hair cards on the head (CC0 MakeHuman), simulated with the motion",
+        items=[(k, label, f"{label} hair cards ({k})") for k, label in dress_core.HAIRS.items()]
+        + [("NONE", "None", "No hair cards")],
+        default="short02",
+    )
+    dress_top_colour: FloatVectorProperty(
+        name="Top", description="Colour of the garment's upper piece (jacket, shirt, blouse)",
+        subtype="COLOR", size=3, min=0.0, max=1.0, default=dress_core.DEFAULT_TOP,
+    )
+    dress_bottom_colour: FloatVectorProperty(
+        name="Bottom", description="Colour of the garment's lower piece (trousers, skirt)",
+        subtype="COLOR", size=3, min=0.0, max=1.0, default=dress_core.DEFAULT_BOTTOM,
+    )
+    dress_seed: IntProperty(name="Hair Colour Seed", description="Picks the hair cards' colour", default=3, min=0)
+    composite_samples: IntProperty(
+        name="Samples", description="Cycles samples per pixel of the composite (no denoiser: more is smoother)",
+        default=32, min=1, max=4096,
     )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)

@@ -38,16 +38,14 @@ from kagami.blender import camera as camera_glue  # noqa: E402
 from kagami.blender import rig as rig_glue  # noqa: E402
 from kagami.core import bvh as bvh_io  # noqa: E402
 from kagami.core import pose_math, retarget  # noqa: E402
-from kagami.groundtruth import makehuman, materials  # noqa: E402
+from kagami.blender import materials  # noqa: E402
+from kagami.blender.mesh import skinned_mesh  # noqa: E402
+from kagami.core import dress as dress_core  # noqa: E402
+from kagami.core import makehuman  # noqa: E402
 
 TRUTH_TOLERANCE_M = 1e-4  # posed rig vs contract FK
-HAIRS = ["short02", "bob02", "ponytail01", "long01"]  # --hair: <assets>/hair/<name>.mhclo (CC0)
-GARMENTS = {  # --clothes: MakeHuman garment files (CC0) in <assets>/clothes
-    "casual": "male_casualsuit02",  # T-shirt and jeans
-    "casual2": "female_casualsuit01",
-    "suit": "male_elegantsuit01",
-    "blouse-skirt": "female_elegantsuit01",
-}
+HAIRS = list(dress_core.HAIRS)  # --hair: <assets>/hair/<name>.mhclo (CC0)
+GARMENTS = {k: stem for k, (stem, _) in dress_core.GARMENTS.items()}  # --clothes: <assets>/clothes (CC0)
 
 
 class ShotOptionError(ValueError):
@@ -148,43 +146,14 @@ def reset_scene(args):
     return scene
 
 
-def skinned_mesh(name, vertices, faces, face_uvs, weights, rig, scene):
-    """A smooth mesh skinned to the rig: a vertex group per link, an Armature modifier."""
-    mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(np.asarray(vertices).tolist(), [], faces)
-    mesh.update()
-    uv = mesh.uv_layers.new(name="UVMap")
-    for poly, corners in zip(mesh.polygons, face_uvs):
-        for li, c in zip(poly.loop_indices, corners):
-            uv.data[li].uv = c
-    for poly in mesh.polygons:
-        poly.use_smooth = True
-    obj = bpy.data.objects.new(name, mesh)
-    scene.collection.objects.link(obj)
-    q = np.round(weights, 3)
-    for li, link in enumerate(retarget.LINKS_17):
-        vg = obj.vertex_groups.new(name=link)
-        col = q[:, li]
-        for w in np.unique(col[col > 1e-4]):
-            vg.add(np.where(col == w)[0].tolist(), float(w), "REPLACE")
-    obj.parent = rig
-    mod = obj.modifiers.new("Armature", "ARMATURE")
-    mod.object = rig
-    mod.use_vertex_groups = True
-    sub = obj.modifiers.new("Subsurf", "SUBSURF")
-    sub.levels = 0
-    sub.render_levels = 1
-    return obj
-
-
 def build_body_mesh(mh, rig, scene):
-    return skinned_mesh("kagami_person", mh.vertices, mh.faces, mh.face_uvs, mh.weights, rig, scene)
+    return skinned_mesh("kagami_person", mh.vertices, mh.faces, mh.face_uvs, mh.weights, rig, scene.collection)
 
 
 def build_hair(hair, rig, scene, seed):
     """Hair cards fitted to the head (skinned like the body), with a strand material."""
-    obj = skinned_mesh("kagami_hair_" + hair.name, hair.vertices, hair.faces, hair.face_uvs, hair.weights, rig, scene)
-    obj.modifiers.remove(obj.modifiers["Subsurf"])
+    obj = skinned_mesh("kagami_hair_" + hair.name, hair.vertices, hair.faces, hair.face_uvs, hair.weights, rig,
+                       scene.collection, subdivide=False)
     v = hair.vertices
     obj.data.materials.append(materials.hair_card_material(seed, tuple(float(x) for x in (v.max(0) - v.min(0)))))
     return obj
@@ -194,27 +163,12 @@ def build_garment(garment, rig, scene, seed):
     """The fitted MakeHuman garment, skinned like the body; its upper piece takes the shirt
     material, the lower the trousers (the garments are two connected pieces: top and bottom)."""
     obj = skinned_mesh("kagami_" + garment.name, garment.vertices, garment.faces, garment.face_uvs,
-                       garment.weights, rig, scene)
+                       garment.weights, rig, scene.collection)
     v = garment.vertices
     mats = materials.clothing_materials(seed, tuple(float(x) for x in (v.max(0) - v.min(0))))
     obj.data.materials.append(mats["shirt"])
     obj.data.materials.append(mats["trousers"])
-    parent = np.arange(len(v))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    for face in garment.faces:
-        r = find(face[0])
-        for i in face[1:]:
-            parent[find(i)] = r
-    roots = np.array([find(i) for i in range(len(v))])
-    pieces = {r: v[roots == r][:, 2].mean() for r in np.unique(roots)}
-    lowest = min(pieces.values())
-    index = [0 if len(pieces) == 1 or pieces[roots[face[0]]] > lowest else 1 for face in garment.faces]
+    index = dress_core.lower_piece(v, garment.faces)
     obj.data.polygons.foreach_set("material_index", index)
     obj.data.update()
     return obj

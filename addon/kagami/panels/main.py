@@ -113,9 +113,43 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
             layout.prop(rig, '["kagami_solve_error"]', text="Solve Error")
 
 
+class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_dress"
+    bl_label = "4. Dress and Composite"
+
+    def draw(self, context):
+        from ..blender import dress as dress_module
+        from ..operators import dress as dress_operator
+
+        layout = self.layout
+        settings = context.scene.kagami
+        rig = _rig(context)
+        col = layout.column(align=True)
+        col.prop(settings, "dress_garment")
+        row = col.row(align=True)
+        row.enabled = settings.dress_garment != "NONE"
+        row.prop(settings, "dress_top_colour")
+        row.prop(settings, "dress_bottom_colour")
+        col.prop(settings, "dress_hair")
+        if dress_operator.running:
+            layout.label(text="Simulating cloth… (Esc to cancel)", icon="SORTTIME")
+        else:
+            row = layout.row(align=True)
+            row.operator("kagami.dress", icon="MATCLOTH")
+            row.operator("kagami.undress", text="", icon="X")
+        dressed = rig is not None and dress_module.dressing_objects(rig)
+        if dressed:
+            worn = bpy.data.collections[dress_module.collection_name(rig)].get("kagami_dressing", {})
+            layout.label(text="Wearing: " + (", ".join(str(v) for v in worn.values()) or "—"), icon="CHECKMARK")
+        layout.prop(settings, "composite_samples")
+        layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
+        if dressed and context.scene.use_nodes:
+            layout.label(text="Render Animation (Ctrl F12) writes the composite", icon="RENDER_ANIMATION")
+
+
 class KAGAMI_PT_files(KagamiPanel, bpy.types.Panel):
     bl_idname = "KAGAMI_PT_files"
-    bl_label = "4. Shot and Motion Files"
+    bl_label = "5. Shot and Motion Files"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -125,4 +159,4 @@ class KAGAMI_PT_files(KagamiPanel, bpy.types.Panel):
         layout.operator("kagami.export_motion", icon="EXPORT")
 
 
-classes = (KAGAMI_PT_footage, KAGAMI_PT_body, KAGAMI_PT_solve, KAGAMI_PT_files)
+classes = (KAGAMI_PT_footage, KAGAMI_PT_body, KAGAMI_PT_solve, KAGAMI_PT_dress, KAGAMI_PT_files)

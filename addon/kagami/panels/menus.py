@@ -26,6 +26,10 @@ class KAGAMI_MT_main(bpy.types.Menu):
         layout.operator("kagami.show_action", text="Show Keys").which = "KEYS"
         layout.operator("kagami.show_action", text="Show Solved").which = "SOLVED"
         layout.separator()
+        layout.operator("kagami.dress", icon="MATCLOTH")
+        layout.operator("kagami.undress", icon="X")
+        layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
+        layout.separator()
         layout.operator("kagami.export_shot", icon="EXPORT")
         layout.operator("kagami.import_motion", icon="IMPORT")
         layout.operator("kagami.export_motion", icon="EXPORT")

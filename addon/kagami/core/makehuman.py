@@ -5,7 +5,7 @@ import os
 
 import numpy as np
 
-from ..core import retarget
+from . import retarget
 
 MH_UNIT = 0.1  # MakeHuman's base mesh is modelled in decimetres
 
@@ -50,9 +50,15 @@ for _side, _s in (("L", "l"), ("R", "r")):
 
 
 def default_asset_dir():
+    """The MakeHuman assets: shipped inside the add-on (kagami/assets/makehuman, staged there by
+    the build from ../shared) or, running from a source tree, ../shared/assets/makehuman."""
     here = os.path.dirname(os.path.abspath(__file__))
-    # addon/kagami/groundtruth -> project root -> ../shared
-    root = os.path.dirname(os.path.dirname(os.path.dirname(here)))
+    package = os.path.dirname(here)  # kagami
+    shipped = os.path.join(package, "assets", "makehuman")
+    if os.path.isfile(os.path.join(shipped, "base.obj")):
+        return shipped
+    # addon/kagami/core -> project root -> ../shared
+    root = os.path.dirname(os.path.dirname(package))
     return os.path.join(os.path.dirname(root), "shared", "assets", "makehuman")
 
 

@@ -256,3 +256,22 @@ def hair_card_material(seed, size):
     nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
     m.blend_method = "HASHED"
     return m
+
+
+def garment_material(name, colour, size, sheen=0.3):
+    """A virtual garment's cloth: the artist's colour, a fine woven grain and soft tonal variation
+    on the garment's undeformed coordinates (they stay on the cloth while it moves)."""
+    m = bpy.data.materials.new(name)
+    nt, bsdf = _nodes(m)
+    bsdf.inputs["Roughness"].default_value = 0.85
+    bsdf.inputs["Sheen"].default_value = sheen
+    vec = _metric_coords(nt, size)
+    colour = tuple(colour[:3]) + (1.0,)
+    darker = tuple(c * 0.7 for c in colour[:3]) + (1.0,)
+    tone = _noise(nt, vec, 3.0, detail=3.0)
+    grain = _noise(nt, vec, 220.0, detail=1.0)
+    base = _mix(nt, colour, darker, _ramp(nt, tone.outputs["Fac"], 0.35, 0.75))
+    nt.links.new(_mix(nt, base, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.85, 0.85, 0.85, 1)), 1.0, "MULTIPLY"),
+                 bsdf.inputs["Base Color"])
+    m.diffuse_color = colour  # the viewport's solid colour
+    return m

@@ -1,0 +1,110 @@
+# The composite (METHOD.md §5.3): Cycles renders the dressing over a transparent film, the
+# body itself a holdout, so a body part in front of the garment cuts it away; the compositor lays
+# that over the footage (Movie Clip node, the same clip the camera shows). Rendering the
+# animation from the timeline then writes the composite.
+import math
+
+import bpy
+import numpy as np
+
+NODE_PREFIX = "Kagami "
+LIGHT_NAME = "Kagami Key Light"
+
+
+class CompositeError(ValueError):
+    """What is missing to composite, in one line."""
+
+
+def _footage_clip(scene):
+    clip = scene.kagami.footage_clip
+    if clip is None:
+        raise CompositeError("No footage in the scene: import the footage first (Kagami > Footage)")
+    return clip
+
+
+def setup(context, samples=32, key_light=True):
+    """Cycles on the CPU with a transparent film, and a compositor tree footage -> Alpha Over
+    (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay.
+    Returns the Alpha Over node."""
+    scene = context.scene
+    clip = _footage_clip(scene)
+    if scene.camera is None:
+        raise CompositeError("The scene has no camera: import the footage or the shot's camera first")
+    scene.render.engine = "CYCLES"
+    cy = scene.cycles
+    cy.device = "CPU"
+    cy.samples = samples
+    cy.use_denoising = False  # Debian's Blender has no OpenImageDenoise
+    cy.use_adaptive_sampling = True
+    cy.max_bounces = 4
+    for layer in scene.view_layers:
+        layer.cycles.denoising_store_passes = False
+    scene.render.film_transparent = True
+    scene.render.use_compositing = True
+    scene.view_settings.view_transform = "Standard"
+    if scene.world is None:
+        world = bpy.data.worlds.new("Kagami World")
+        world.use_nodes = True
+        bg = world.node_tree.nodes["Background"]
+        bg.inputs["Color"].default_value = (0.55, 0.6, 0.68, 1.0)
+        bg.inputs["Strength"].default_value = 0.8
+        scene.world = world
+    if key_light and not any(o.type == "LIGHT" for o in scene.objects):
+        data = bpy.data.lights.new(LIGHT_NAME, "SUN")
+        data.energy = 3.0
+        data.angle = math.radians(10.0)
+        light = bpy.data.objects.new(LIGHT_NAME, data)
+        # From above and behind the camera's left shoulder.
+        cam = scene.camera.matrix_world
+        forward = -(cam.to_3x3().col[2])
+        yaw = math.atan2(forward.y, forward.x)
+        light.rotation_euler = (math.radians(45), 0.0, yaw + math.radians(90 - 30))
+        scene.collection.objects.link(light)
+
+    scene.use_nodes = True
+    tree = scene.node_tree
+    for node in list(tree.nodes):
+        if node.name.startswith(NODE_PREFIX):
+            tree.nodes.remove(node)
+    layers = next((n for n in tree.nodes if n.type == "R_LAYERS"), None) or tree.nodes.new("CompositorNodeRLayers")
+    comp = next((n for n in tree.nodes if n.type == "COMPOSITE"), None) or tree.nodes.new("CompositorNodeComposite")
+    footage = tree.nodes.new("CompositorNodeMovieClip")
+    footage.name = footage.label = NODE_PREFIX + "Footage"
+    footage.clip = clip
+    over = tree.nodes.new("CompositorNodeAlphaOver")
+    over.name = over.label = NODE_PREFIX + "Dressing over Footage"
+    over.use_premultiply = False
+    over.premul = 0.0
+    tree.links.new(footage.outputs["Image"], over.inputs[1])
+    tree.links.new(layers.outputs["Image"], over.inputs[2])
+    tree.links.new(over.outputs["Image"], comp.inputs["Image"])
+    layers.location, footage.location = (-300, 200), (-300, -150)
+    over.location, comp.location = (0, 0), (250, 0)
+    return over
+
+
+def render_mask(scene, path):
+    """Render the current frame's coverage (alpha) with one sample, without the compositor, and
+    return it as a boolean array [height, width] (row 0 at the top), written to `path` (PNG)."""
+    r, cy = scene.render, scene.cycles
+    keep = (cy.samples, cy.use_adaptive_sampling, r.use_compositing, r.image_settings.file_format,
+            r.image_settings.color_mode, r.filepath, r.film_transparent)
+    try:
+        cy.samples, cy.use_adaptive_sampling = 1, False
+        r.use_compositing = False
+        r.film_transparent = True
+        r.image_settings.file_format = "PNG"
+        r.image_settings.color_mode = "RGBA"
+        r.filepath = path
+        bpy.ops.render.render(write_still=True)
+    finally:
+        (cy.samples, cy.use_adaptive_sampling, r.use_compositing, r.image_settings.file_format,
+         r.image_settings.color_mode, r.filepath, r.film_transparent) = keep
+    img = bpy.data.images.load(path, check_existing=False)
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1, :, 3] > 0.5

@@ -1,0 +1,249 @@
+# Dressing the solved body (METHOD.md §5.1-5.2): the smooth MakeHuman body reshaped to the rig's
+# links and skinned to it (a holdout: it shows the footage and hides what is behind it), a garment
+# and hair cards on it, both Blender cloth pinned where they touch the skin, colliding with it.
+# Everything lives in one collection per rig, so dressing again or undressing never touches the
+# rig, its actions or anything else in the scene.
+import os
+
+import bpy
+import numpy as np
+
+from ..core import dress as dress_core
+from ..core import makehuman, retarget
+from . import materials
+from . import rig as rig_glue
+from .mesh import skinned_mesh
+
+PIN_GROUP = "kagami_pin"
+ROLE = "kagami_dress_role"  # "skin", "garment" or "hair" on each object the dressing made
+
+
+def collection_name(rig, pending=False):
+    return f"Kagami Dressing ({rig.name}){' (simulating)' if pending else ''}"
+
+
+def dressing_objects(rig, pending=False):
+    """The dressing's objects of this rig by role ({} when it is not dressed)."""
+    coll = bpy.data.collections.get(collection_name(rig, pending))
+    if coll is None:
+        return {}
+    return {obj[ROLE]: obj for obj in coll.objects if ROLE in obj}
+
+
+def undress(rig, pending=False):
+    """Remove the rig's dressing (its collection, objects, meshes and their caches)."""
+    coll = bpy.data.collections.get(collection_name(rig, pending))
+    if coll is None:
+        return False
+    remove_collection(coll)
+    return True
+
+
+def remove_collection(coll):
+    for obj in list(coll.objects):
+        mesh = obj.data
+        bpy.data.objects.remove(obj, do_unlink=True)
+        if mesh is not None and mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+    bpy.data.collections.remove(coll)
+
+
+def holdout_material():
+    mat = bpy.data.materials.get("Kagami Skin (footage)")
+    if mat is None:
+        mat = bpy.data.materials.new("Kagami Skin (footage)")
+        mat.use_nodes = True
+        nt = mat.node_tree
+        nt.nodes.clear()
+        out = nt.nodes.new("ShaderNodeOutputMaterial")
+        hold = nt.nodes.new("ShaderNodeHoldout")
+        nt.links.new(hold.outputs[0], out.inputs["Surface"])
+        mat.diffuse_color = (0.9, 0.75, 0.65, 0.35)  # how the viewport shows it
+    return mat
+
+
+def _pin_group(obj, weights):
+    vg = obj.vertex_groups.new(name=PIN_GROUP)
+    q = np.round(weights, 2)
+    for w in np.unique(q[q > 0]):
+        vg.add(np.where(q == w)[0].tolist(), float(w), "REPLACE")
+    return vg
+
+
+def _cloth(obj, frame_start, frame_end, hair=False):
+    mod = obj.modifiers.new("Cloth", "CLOTH")
+    s = mod.settings
+    s.quality = 6
+    s.mass = 0.15 if hair else 0.3
+    s.air_damping = 2.0 if hair else 1.0
+    s.tension_stiffness = s.compression_stiffness = 40.0 if hair else 15.0
+    s.shear_stiffness = 20.0 if hair else 5.0
+    s.bending_stiffness = 5.0 if hair else 0.5
+    s.vertex_group_mass = PIN_GROUP
+    s.pin_stiffness = 1.0
+    c = mod.collision_settings
+    c.use_collision = True
+    c.distance_min = 0.006
+    c.use_self_collision = False
+    cache = mod.point_cache
+    cache.frame_start = frame_start
+    cache.frame_end = frame_end
+    return mod
+
+
+def dress(context, rig, garment="suit", hair="short02", seed=0, assets=None, simulate=True,
+          top_colour=dress_core.DEFAULT_TOP, bottom_colour=dress_core.DEFAULT_BOTTOM):
+    """Dress `rig` (a Kagami body rig with the 17 default links): returns {role: object}.
+    `garment` is a key of core.dress.GARMENTS or None, `hair` a key of HAIRS or None. The cloth
+    caches span the scene's frame range; they fill as frames are stepped in order (bake()).
+    The new dressing is *pending* (its own collection) until commit() replaces the rig's earlier
+    dressing with it, so a cancelled simulation leaves that one as it was (discard())."""
+    body = rig_glue.body_of(rig)
+    dress_core.check_body(body)
+    if garment is not None and garment not in dress_core.GARMENTS:
+        raise dress_core.DressError(f"unknown garment {garment!r} (one of {', '.join(dress_core.GARMENTS)})")
+    if hair is not None and hair not in dress_core.HAIRS:
+        raise dress_core.DressError(f"unknown hairstyle {hair!r} (one of {', '.join(dress_core.HAIRS)})")
+    asset_dir = assets or makehuman.default_asset_dir()
+    mh = makehuman.load_makehuman(asset_dir, leg_length=retarget.body_leg_length(body))
+    maps = dress_core.link_maps(mh.body, body)
+    pieces = []
+    if garment is not None:
+        g = makehuman.load_garment(os.path.join(asset_dir, "clothes", dress_core.GARMENTS[garment][0] + ".mhclo"), mh)
+        pieces.append(("garment", g))
+    if hair is not None:
+        pieces.append(("hair", makehuman.load_garment(os.path.join(asset_dir, "hair", hair + ".mhclo"), mh)))
+
+    undress(rig, pending=True)
+    try:
+        return _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour)
+    except BaseException:
+        undress(rig, pending=True)  # never half a dressing
+        raise
+
+
+def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour):
+    scene = context.scene
+    coll = bpy.data.collections.new(collection_name(rig, pending=True))
+    scene.collection.children.link(coll)
+    skin_vertices = dress_core.reshape(mh.vertices, mh.weights, maps)
+    skin = skinned_mesh("KagamiSkin", skin_vertices, mh.faces, mh.face_uvs, mh.weights, rig, coll, subdivide=False)
+    skin[ROLE] = "skin"
+    skin.data.materials.append(holdout_material())
+    skin.modifiers.new("Collision", "COLLISION")
+    skin.collision.thickness_outer = 0.004
+    skin.collision.cloth_friction = 5.0
+    skin.collision.damping = 0.5
+    made = {"skin": skin}
+    head = retarget.LINKS_17.index("head")
+    for role, piece in pieces:
+        v = dress_core.reshape(piece.vertices, piece.weights, maps)
+        obj = skinned_mesh(f"Kagami{role.title()} {piece.name}", v, piece.faces, piece.face_uvs, piece.weights, rig,
+                           coll, subdivide=False)
+        obj[ROLE] = role
+        size = tuple(float(x) for x in (v.max(0) - v.min(0)))
+        if role == "hair":
+            scalp = skin_vertices[mh.weights[:, head] > 0.5]
+            pins = dress_core.pin_weights(v, scalp, dress_core.HAIR_PIN_NEAR, dress_core.HAIR_PIN_FAR)
+            obj.data.materials.append(materials.hair_card_material(seed, size))
+        else:
+            pins = dress_core.pin_weights(v, skin_vertices)
+            obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} top", top_colour, size))
+            obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} bottom", bottom_colour, size))
+            obj.data.polygons.foreach_set("material_index", dress_core.lower_piece(v, piece.faces))
+        _pin_group(obj, pins)
+        obj["kagami_pinned_share"] = float(np.mean(pins > 0.99))
+        if simulate and np.any(pins < 0.99):
+            _cloth(obj, scene.frame_start, scene.frame_end, hair=(role == "hair"))
+        made[role] = obj
+    coll["kagami_dressing"] = {role: piece.name for role, piece in pieces}
+    return made
+
+
+def commit(rig):
+    """The pending dressing becomes the rig's dressing (the earlier one is removed)."""
+    coll = bpy.data.collections.get(collection_name(rig, pending=True))
+    if coll is None:
+        raise dress_core.DressError(f"'{rig.name}' has no new dressing to keep")
+    undress(rig)
+    coll.name = collection_name(rig)
+    return dressing_objects(rig)
+
+
+def discard(rig):
+    """Drop the pending dressing (a cancelled one); the rig's earlier dressing stays."""
+    return undress(rig, pending=True)
+
+
+def cloth_modifiers(rig, pending=False):
+    return [(obj, m) for obj in dressing_objects(rig, pending).values() for m in obj.modifiers if m.type == "CLOTH"]
+
+
+class Simulation:
+    """Steps the pending dressing's cloth through the scene's range one frame per step() (what
+    fills a cache), so a modal operator can show progress and stop on Esc; finish() marks the
+    caches baked, stop() frees them. The scene's current frame comes back either way."""
+
+    def __init__(self, context, rig):
+        self.context, self.rig_name = context, rig.name
+        scene = context.scene
+        self.keep = scene.frame_current
+        self.frames = list(range(scene.frame_start, scene.frame_end + 1))
+        self.done = 0
+        self.mods = cloth_modifiers(rig, pending=True)
+        for obj, m in self.mods:
+            m.point_cache.frame_start, m.point_cache.frame_end = scene.frame_start, scene.frame_end
+        self._free()
+
+    @property
+    def fraction(self):
+        return self.done / len(self.frames) if self.mods else 1.0
+
+    def step(self):
+        """Simulate the next frame; False once every frame is done."""
+        if not self.mods or self.done >= len(self.frames):
+            return False
+        self.context.scene.frame_set(self.frames[self.done])
+        self.done += 1
+        return self.done < len(self.frames)
+
+    def finish(self):
+        for obj, m in self.mods:
+            with self.context.temp_override(scene=self.context.scene, active_object=obj, point_cache=m.point_cache):
+                bpy.ops.ptcache.bake_from_cache()
+        self.context.scene.frame_set(self.keep)
+
+    def stop(self):
+        self._free()
+        self.context.scene.frame_set(self.keep)
+
+    def _free(self):
+        for obj, m in self.mods:
+            if m.point_cache.is_baked:
+                with self.context.temp_override(scene=self.context.scene, active_object=obj,
+                                                point_cache=m.point_cache):
+                    bpy.ops.ptcache.free_bake()
+
+
+def bake(context, rig, progress=None, cancelled=None):
+    """Simulate the pending dressing over the scene's range and keep it (commit()).
+    `progress(fraction)` after every frame; `cancelled()` true stops: the pending dressing is
+    dropped, the earlier one kept, and False returned."""
+    sim = Simulation(context, rig)
+    try:
+        while sim.step():
+            if progress is not None:
+                progress(sim.fraction)
+            if cancelled is not None and cancelled():
+                sim.stop()
+                discard(rig)
+                return False
+        sim.finish()
+    except BaseException:
+        sim.stop()
+        discard(rig)
+        raise
+    if progress is not None:
+        progress(1.0)
+    commit(rig)
+    return True

@@ -1,0 +1,223 @@
+# kagami-composite: a shot and a motion in, the dressed composite out, in headless Blender, through
+# the add-on's own operators (footage, camera, body, motion, dress and bake, composite).
+"""Dress the person of a shot in a motion and composite over the footage. Run in headless Blender:
+
+    blender -b --factory-startup -noaudio --python addon/kagami/cli/composite.py -- \\
+        SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--samples 32]
+        [--masks masks.npz] [--truth TRUTH_MOTION] [--report report.json] [--frames A B]
+
+With --truth, the same dressing is also simulated on the true motion and the two are compared
+frame by frame (DESIGN.md "Composite"): garment-mask IoU and the share of the body parts truly
+in front of the garment that the composite leaves showing the footage.
+"""
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PACKAGE_PARENT = os.path.dirname(os.path.dirname(HERE))  # the folder holding kagami/
+if PACKAGE_PARENT not in sys.path:
+    sys.path.insert(0, PACKAGE_PARENT)
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+
+import kagami  # noqa: E402
+from kagami.blender import composite, dress  # noqa: E402
+from kagami.blender import solve as solve_glue  # noqa: E402
+from kagami.core import dress as dress_core  # noqa: E402
+from kagami.core import shot_io  # noqa: E402
+
+
+class CompositeOptionError(ValueError):
+    pass
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="kagami-composite", description=__doc__.splitlines()[0])
+    p.add_argument("shot")
+    p.add_argument("motion", help="kagami-motion/1 file to dress (e.g. from kagami-solve)")
+    p.add_argument("-o", "--output", help="composite video (.mp4) or a folder for PNG frames")
+    p.add_argument("--garment", default="suit", choices=sorted(dress_core.GARMENTS) + ["none"])
+    p.add_argument("--hair", default="short02", choices=sorted(dress_core.HAIRS) + ["none"])
+    p.add_argument("--seed", type=int, default=3, help="garment colours and pattern")
+    p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
+    p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
+    p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
+    p.add_argument("--truth", help="true motion: compare the dressing on it with the motion's")
+    p.add_argument("--report", help="write the comparison (JSON)")
+    p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
+    a = p.parse_args(argv)
+    if not a.output and not a.masks and not a.truth:
+        raise CompositeOptionError("nothing to do: give -o, --masks or --truth")
+    if a.samples < 1:
+        raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
+    return a
+
+
+def _ok(result, what):
+    if result != {"FINISHED"}:
+        raise RuntimeError(f"{what} did not finish (see the message above)")
+
+
+def build_scene(args, shot_path, shot):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    footage = os.path.join(os.path.dirname(os.path.abspath(shot_path)), shot["footage"])
+    if "%" in footage:
+        footage = footage % int(shot["first_frame"])
+    scene.kagami.footage_first_frame = int(shot["first_frame"])
+    _ok(bpy.ops.kagami.import_footage(filepath=footage), "import footage")
+    _ok(bpy.ops.kagami.camera_from_shot(filepath=shot_path), "camera from shot")
+    _ok(bpy.ops.kagami.body_from_shot(filepath=shot_path), "body from shot")
+    a, b = args.frames if args.frames else shot["frames"]
+    lo, hi = shot["frames"]
+    if not (lo <= a <= b <= hi):
+        raise CompositeOptionError(f"--frames {a} {b}: outside the shot's range {lo}-{hi}")
+    scene.frame_start, scene.frame_end = a, b
+    return scene
+
+
+def dress_motion(args, motion_path, label):
+    """Put a motion on the rig, dress it and bake the cloth; returns the dressing's objects."""
+    context = bpy.context
+    scene = context.scene
+    _ok(bpy.ops.kagami.import_motion(filepath=os.path.abspath(motion_path)), f"import motion {motion_path}")
+    rig = solve_glue.find_rig(context)
+    motion = shot_io.read_motion(motion_path)
+    have = {f["frame"] for f in motion["frames"]}
+    missing = [f for f in range(scene.frame_start, scene.frame_end + 1) if f not in have]
+    if missing:
+        raise CompositeOptionError(f"{motion_path}: no pose for frame {missing[0]} of the range")
+    t0 = time.time()
+    objs = dress.dress(context, rig, garment=None if args.garment == "none" else args.garment,
+                       hair=None if args.hair == "none" else args.hair, seed=args.seed, assets=args.assets)
+    n = scene.frame_end - scene.frame_start + 1
+    last = [0.0]
+
+    def progress(frac):
+        if frac - last[0] >= 0.1 or frac >= 1.0:
+            last[0] = frac
+            print(f"kagami-composite: {label}: cloth {int(round(frac * n))}/{n} frames", flush=True)
+
+    dress.bake(context, rig, progress=progress)
+    print(f"kagami-composite: {label}: dressed and simulated in {time.time() - t0:.1f} s", flush=True)
+    return objs
+
+
+def render_masks(scene, objs, folder):
+    """Per frame: the garment as the composite shows it (V) and its whole silhouette with the
+    body taken away (S); S and not V is where the body is in front of it."""
+    skin = objs["skin"]
+    visible, silhouette = [], []
+    for f in range(scene.frame_start, scene.frame_end + 1):
+        scene.frame_set(f)
+        visible.append(composite.render_mask(scene, os.path.join(folder, f"v{f:05d}.png")))
+        skin.hide_render = True
+        try:
+            silhouette.append(composite.render_mask(scene, os.path.join(folder, f"s{f:05d}.png")))
+        finally:
+            skin.hide_render = False
+    return np.array(visible), np.array(silhouette)
+
+
+def render_video(scene, output):
+    r = scene.render
+    if output.lower().endswith((".mp4", ".mkv", ".mov")):
+        r.image_settings.file_format = "FFMPEG"
+        r.ffmpeg.format = "MPEG4" if output.lower().endswith(".mp4") else (
+            "MATROSKA" if output.lower().endswith(".mkv") else "QUICKTIME")
+        r.ffmpeg.codec = "H264"
+        r.ffmpeg.constant_rate_factor = "HIGH"
+        r.filepath = os.path.abspath(output)
+        os.makedirs(os.path.dirname(r.filepath) or ".", exist_ok=True)
+    else:
+        os.makedirs(output, exist_ok=True)
+        r.image_settings.file_format = "PNG"
+        r.image_settings.color_mode = "RGB"
+        r.filepath = os.path.join(os.path.abspath(output), "")
+    r.use_file_extension = True
+    t0 = time.time()
+    n = scene.frame_end - scene.frame_start + 1
+    print(f"kagami-composite: rendering {n} frames ({scene.cycles.samples} samples) to {output}", flush=True)
+    bpy.ops.render.render(animation=True)
+    print(f"kagami-composite: rendered in {time.time() - t0:.1f} s ({(time.time() - t0) / n:.2f} s per frame)",
+          flush=True)
+
+
+def compare(visible, true_visible, true_silhouette):
+    front = true_silhouette & ~true_visible
+    ious = [dress_core.mask_iou(a, b) for a, b in zip(visible, true_visible)]
+    kept = dress_core.occlusion_kept(front, visible)
+    return {"garment_iou_mean": float(np.mean(ious)), "garment_iou_min": float(np.min(ious)),
+            "garment_iou_per_frame": [round(x, 4) for x in ious],
+            "occluding_body_pixels": int(np.count_nonzero(front)), "occluding_body_kept": float(kept)}
+
+
+def read_shot(path):
+    try:
+        with open(path, encoding="utf-8") as f:
+            shot = json.load(f)
+    except OSError as e:
+        raise CompositeOptionError(f"{path}: cannot read the shot: {e.strerror}")
+    except json.JSONDecodeError as e:
+        raise CompositeOptionError(f"{path}: not JSON ({e.msg}, line {e.lineno})")
+    if not isinstance(shot, dict):
+        raise CompositeOptionError(f"{path}: not a kagami-shot/1 file (expected a JSON object)")
+    try:
+        shot_io.validate_shot(shot)
+    except shot_io.FormatError as e:
+        raise CompositeOptionError(f"{path}: {e}")
+    return shot
+
+
+def run(args):
+    t_start = time.time()
+    shot = read_shot(args.shot)
+    kagami.register()
+    scene = build_scene(args, args.shot, shot)
+    objs = dress_motion(args, args.motion, "motion")
+    composite.setup(bpy.context, samples=args.samples)
+    report = {"shot": os.path.abspath(args.shot), "motion": os.path.abspath(args.motion),
+              "garment": args.garment, "hair": args.hair, "frames": [scene.frame_start, scene.frame_end]}
+    if args.output:
+        render_video(scene, args.output)
+    if args.masks or args.truth:
+        with tempfile.TemporaryDirectory(prefix="kagami-masks-") as tmp:
+            visible, silhouette = render_masks(scene, objs, tmp)
+            if args.masks:
+                np.savez_compressed(args.masks, visible=visible, silhouette=silhouette,
+                                    frames=np.arange(scene.frame_start, scene.frame_end + 1))
+            if args.truth:
+                true_objs = dress_motion(args, args.truth, "truth")
+                t_visible, t_silhouette = render_masks(scene, true_objs, tmp)
+                report.update(compare(visible, t_visible, t_silhouette))
+                print(f"kagami-composite: garment-mask IoU against the truth's dressing "
+                      f"{report['garment_iou_mean']:.3f} (lowest frame {report['garment_iou_min']:.3f}); "
+                      f"body parts in front of the garment left showing: "
+                      f"{100 * report['occluding_body_kept']:.1f} % of {report['occluding_body_pixels']} px",
+                      flush=True)
+    report["seconds"] = time.time() - t_start
+    if args.report:
+        with open(args.report, "w", encoding="utf-8") as f:
+            json.dump(report, f, indent=1)
+            f.write("\n")
+    return report
+
+
+def main(argv=None):
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    try:
+        run(parse_args(argv))
+    except (CompositeOptionError, shot_io.FormatError, dress_core.DressError, composite.CompositeError,
+            FileNotFoundError, OSError) as e:
+        print(f"kagami-composite: error: {e}", file=sys.stderr, flush=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,158 @@
+# Dressing without Blender: the smooth MakeHuman body reshaped onto a shot's body (the same segment
+# dimensions as the solver's cylinders, METHOD.md §5.1), pin weights that keep a garment or hair
+# cards on it, and the composite's measures (garment-mask IoU, occluding body parts left showing).
+import numpy as np
+
+from . import pose_math, retarget
+
+# Garments and hairstyles of the CC0 MakeHuman assets: option -> (file stem, what it is).
+GARMENTS = {
+    "casual": ("male_casualsuit02", "T-shirt and jeans"),
+    "casual2": ("female_casualsuit01", "T-shirt and jeans (fitted)"),
+    "suit": ("male_elegantsuit01", "Suit: jacket and trousers"),
+    "blouse-skirt": ("female_elegantsuit01", "Blouse and skirt"),
+}
+HAIRS = {
+    "short02": "Short",
+    "bob02": "Bob",
+    "ponytail01": "Ponytail",
+    "long01": "Long",
+}
+
+DEFAULT_TOP = (0.42, 0.06, 0.07)  # colours: a deep red jacket or shirt ...
+DEFAULT_BOTTOM = (0.06, 0.07, 0.1)  # ... over charcoal trousers or skirt
+
+PIN_NEAR = 0.012  # m: a garment vertex this close to the skin follows the body exactly ...
+PIN_FAR = 0.045  # ... and from this far on it is free cloth; linear in between
+HAIR_PIN_NEAR = 0.02  # m from the scalp (the head's own skin)
+HAIR_PIN_FAR = 0.06
+
+
+class DressError(ValueError):
+    """What is wrong with a body or a request to dress it, in one line."""
+
+
+def check_body(body):
+    """The dressing maps the MakeHuman body link by link: the body needs the 17 default links."""
+    names = {link.get("name") for link in body.get("links", [])}
+    missing = [n for n in retarget.LINKS_17 if n not in names]
+    if missing:
+        raise DressError(
+            "dressing needs the 17-link Kagami body (links named pelvis ... foot_r); "
+            f"this body has no {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
+    for link in body["links"]:
+        if link["name"] in retarget.LINKS_17 and link["name"] not in ("hand_l", "hand_r", "foot_l", "foot_r"):
+            if np.linalg.norm(np.asarray(link["tip"], float)) < 1e-3:
+                raise DressError(f"body: link {link['name']} has no length (its tip is at its joint)")
+
+
+def _rest(body):
+    _, joints, tips = pose_math.world_frames(body, pose_math.identity_pose(body))
+    names = pose_math.link_names(body)
+    return ({n: joints[i] for i, n in enumerate(names)}, {n: tips[i] for i, n in enumerate(names)})
+
+
+def _mean_radius(link):
+    if "radii" in link:
+        return 0.5 * (float(link["radii"][0]) + float(link["radii"][1]))
+    return float(link.get("radius", 0.05))
+
+
+def link_maps(source_body, target_body):
+    """Per link of LINKS_17 an affine map (A [3,3], t [3]) taking the source body's rest link onto
+    the target's: source joint -> target joint, the link's direction turned onto the target's by
+    the shortest arc, lengths scaled along it and radii across it."""
+    check_body(target_body)
+    sj, st = _rest(source_body)
+    tj, tt = _rest(target_body)
+    s_links = {link["name"]: link for link in source_body["links"]}
+    t_links = {link["name"]: link for link in target_body["links"]}
+    maps = []
+    for name in retarget.LINKS_17:
+        ds, dt = st[name] - sj[name], tt[name] - tj[name]
+        ls, lt = np.linalg.norm(ds), np.linalg.norm(dt)
+        if ls < 1e-6 or lt < 1e-6:
+            rot, along = np.eye(3), 1.0
+            axis = np.array([0.0, 0.0, 1.0])
+        else:
+            axis = ds / ls
+            rot, along = retarget.min_rotation(axis, dt), lt / ls
+        across = np.clip(_mean_radius(t_links[name]) / max(_mean_radius(s_links[name]), 1e-6), 0.5, 2.0)
+        scale = across * np.eye(3) + (along - across) * np.outer(axis, axis)
+        a = rot @ scale
+        maps.append((a, tj[name] - a @ sj[name]))
+    return maps
+
+
+def reshape(vertices, weights, maps):
+    """Vertices [n,3] carried by their links' maps, blended by their skin weights [n,17]."""
+    v = np.asarray(vertices, float)
+    out = np.zeros_like(v)
+    for li, (a, t) in enumerate(maps):
+        w = weights[:, li]
+        sel = w > 1e-6
+        if sel.any():
+            out[sel] += w[sel, None] * (v[sel] @ a.T + t)
+    return out / np.maximum(weights.sum(axis=1), 1e-12)[:, None]
+
+
+def lower_piece(v, faces):
+    """Material index per face: 1 on the garment's lowest connected piece (trousers, skirt), else 0
+    (MakeHuman suits are two connected pieces, top and bottom)."""
+    parent = np.arange(len(v))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for face in faces:
+        r = find(face[0])
+        for i in face[1:]:
+            parent[find(i)] = r
+    roots = np.array([find(i) for i in range(len(v))])
+    heights = {r: v[roots == r][:, 2].mean() for r in np.unique(roots)}
+    lowest = min(heights.values())
+    return [0 if len(heights) == 1 or heights[roots[face[0]]] > lowest else 1 for face in faces]
+
+
+def nearest_distance(points, cloud, chunk=2048):
+    """Distance from every point [n,3] to the nearest of `cloud` [m,3]."""
+    points, cloud = np.asarray(points, float), np.asarray(cloud, float)
+    out = np.empty(len(points))
+    c2 = (cloud ** 2).sum(axis=1)
+    for s in range(0, len(points), chunk):
+        p = points[s:s + chunk]
+        d2 = (p ** 2).sum(axis=1)[:, None] - 2 * p @ cloud.T + c2[None, :]
+        out[s:s + chunk] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    return out
+
+
+def pin_weights(vertices, skin, near=PIN_NEAR, far=PIN_FAR):
+    """Cloth pin weight per vertex: 1 where it lies on the skin (it moves with the body), falling
+    linearly to 0 at `far` (free cloth: a skirt's hem, a jacket's tails, long hair)."""
+    d = nearest_distance(vertices, skin)
+    return np.clip((far - d) / (far - near), 0.0, 1.0)
+
+
+def _as_masks(a, b):
+    a, b = np.asarray(a, bool), np.asarray(b, bool)
+    if a.shape != b.shape:
+        raise ValueError(f"masks of different sizes: {a.shape} and {b.shape}")
+    return a, b
+
+
+def mask_iou(a, b):
+    """Intersection over union of two boolean masks (1.0 when both are empty)."""
+    a, b = _as_masks(a, b)
+    union = np.count_nonzero(a | b)
+    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
+
+
+def occlusion_kept(true_body_front, garment):
+    """Share of the pixels where the true body is in front (its parts the garment must not cover)
+    that the composite's garment leaves showing the footage (1.0 when there are none)."""
+    front, g = _as_masks(true_body_front, garment)
+    n = np.count_nonzero(front)
+    return 1.0 if n == 0 else np.count_nonzero(front & ~g) / n
