@@ -45,3 +45,8 @@ add_custom_command(OUTPUT ${KAGAMI_ADDON_ZIP}
   DEPENDS ${KAGAMI_STAGED_FILES} ${KAGAMI_STAGED_ASSETS} kagami_native $<TARGET_FILE:kagami_native>
   COMMENT "Zipping the Blender add-on to ${KAGAMI_ADDON_ZIP}" VERBATIM)
 add_custom_target(addon_zip ALL DEPENDS ${KAGAMI_ADDON_ZIP})
+
+# build/kagami-composite: the command-line composite (headless Blender running the staged add-on).
+configure_file(${CMAKE_SOURCE_DIR}/tools/kagami-composite.in ${CMAKE_BINARY_DIR}/kagami-composite
+  FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE
+  @ONLY)

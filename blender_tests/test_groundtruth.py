@@ -28,7 +28,8 @@ from kagami.blender import camera as camera_glue  # noqa: E402
 from kagami.blender import rig as rig_glue  # noqa: E402
 from kagami.core import bvh as bvh_io  # noqa: E402
 from kagami.core import pose_math, retarget  # noqa: E402
-from kagami.groundtruth import make_shot, makehuman  # noqa: E402
+from kagami.core import makehuman  # noqa: E402
+from kagami.groundtruth import make_shot  # noqa: E402
 
 BVH = os.path.join(harness.SHARED_DIR, "data", "bvh", "cmu_131_01.bvh")
 ASSETS = os.path.join(harness.SHARED_DIR, "assets", "makehuman")

@@ -73,7 +73,7 @@ def _pin_group(obj, weights):
 def _cloth(obj, frame_start, frame_end, hair=False):
     mod = obj.modifiers.new("Cloth", "CLOTH")
     s = mod.settings
-    s.quality = 6
+    s.quality = 4  # simulation steps per frame: 6 costs 1.6x the time for the same look
     s.mass = 0.15 if hair else 0.3
     s.air_damping = 2.0 if hair else 1.0
     s.tension_stiffness = s.compression_stiffness = 40.0 if hair else 15.0

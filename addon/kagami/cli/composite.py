@@ -4,11 +4,13 @@
 
     blender -b --factory-startup -noaudio --python addon/kagami/cli/composite.py -- \\
         SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--samples 32]
-        [--masks masks.npz] [--truth TRUTH_MOTION] [--report report.json] [--frames A B]
+        [--masks masks.npz] [--truth TRUTH_MOTION [--also OTHER_MOTION ...]] [--report report.json]
+        [--frames A B]
 
-With --truth, the same dressing is also simulated on the true motion and the two are compared
-frame by frame (DESIGN.md "Composite"): garment-mask IoU and the share of the body parts truly
-in front of the garment that the composite leaves showing the footage.
+With --truth, the same dressing is also simulated on the true motion and compared with the
+motion's frame by frame (DESIGN.md "Composite"): garment-mask IoU and the share of the body parts
+truly in front of the garment that the composite leaves showing the footage. --also scores more
+motions the same way (e.g. the keyframe spline, kagami-solve --interpolate-only).
 """
 import argparse
 import json
@@ -36,23 +38,41 @@ class CompositeOptionError(ValueError):
     pass
 
 
+def _colour(text):
+    try:
+        c = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        c = ()
+    if len(c) != 3 or not all(0.0 <= x <= 1.0 for x in c):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected R,G,B with each in 0-1, e.g. 0.4,0.1,0.1")
+    return c
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="kagami-composite", description=__doc__.splitlines()[0])
-    p.add_argument("shot")
+    p.add_argument("shot", help="kagami-shot/1 file (footage, camera, body)")
     p.add_argument("motion", help="kagami-motion/1 file to dress (e.g. from kagami-solve)")
     p.add_argument("-o", "--output", help="composite video (.mp4) or a folder for PNG frames")
     p.add_argument("--garment", default="suit", choices=sorted(dress_core.GARMENTS) + ["none"])
     p.add_argument("--hair", default="short02", choices=sorted(dress_core.HAIRS) + ["none"])
-    p.add_argument("--seed", type=int, default=3, help="garment colours and pattern")
+    p.add_argument("--top", type=_colour, default=dress_core.DEFAULT_TOP, metavar="R,G,B",
+                   help="colour of the garment's upper piece, 0-1 each (default: deep red)")
+    p.add_argument("--bottom", type=_colour, default=dress_core.DEFAULT_BOTTOM, metavar="R,G,B",
+                   help="colour of the garment's lower piece (default: charcoal)")
+    p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
     p.add_argument("--truth", help="true motion: compare the dressing on it with the motion's")
+    p.add_argument("--also", nargs="+", default=[], metavar="MOTION",
+                   help="with --truth: more motions to dress and compare (no video)")
     p.add_argument("--report", help="write the comparison (JSON)")
     p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
     a = p.parse_args(argv)
     if not a.output and not a.masks and not a.truth:
         raise CompositeOptionError("nothing to do: give -o, --masks or --truth")
+    if a.also and not a.truth:
+        raise CompositeOptionError("--also compares with the truth: give --truth too")
     if a.samples < 1:
         raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
     return a
@@ -94,7 +114,8 @@ def dress_motion(args, motion_path, label):
         raise CompositeOptionError(f"{motion_path}: no pose for frame {missing[0]} of the range")
     t0 = time.time()
     objs = dress.dress(context, rig, garment=None if args.garment == "none" else args.garment,
-                       hair=None if args.hair == "none" else args.hair, seed=args.seed, assets=args.assets)
+                       hair=None if args.hair == "none" else args.hair, seed=args.seed, assets=args.assets,
+                       top_colour=args.top, bottom_colour=args.bottom)
     n = scene.frame_end - scene.frame_start + 1
     last = [0.0]
 
@@ -174,6 +195,13 @@ def read_shot(path):
     return shot
 
 
+def _say(motion, r):
+    print(f"kagami-composite: {os.path.basename(motion)}: garment-mask IoU against the truth's dressing "
+          f"{r['garment_iou_mean']:.3f} (lowest frame {r['garment_iou_min']:.3f}); body parts in front of "
+          f"the garment left showing {100 * r['occluding_body_kept']:.1f} % of {r['occluding_body_pixels']} px",
+          flush=True)
+
+
 def run(args):
     t_start = time.time()
     shot = read_shot(args.shot)
@@ -195,11 +223,13 @@ def run(args):
                 true_objs = dress_motion(args, args.truth, "truth")
                 t_visible, t_silhouette = render_masks(scene, true_objs, tmp)
                 report.update(compare(visible, t_visible, t_silhouette))
-                print(f"kagami-composite: garment-mask IoU against the truth's dressing "
-                      f"{report['garment_iou_mean']:.3f} (lowest frame {report['garment_iou_min']:.3f}); "
-                      f"body parts in front of the garment left showing: "
-                      f"{100 * report['occluding_body_kept']:.1f} % of {report['occluding_body_pixels']} px",
-                      flush=True)
+                _say(args.motion, report)
+                report["also"] = {}
+                for other in args.also:
+                    objs = dress_motion(args, other, os.path.basename(other))
+                    o_visible, _ = render_masks(scene, objs, tmp)
+                    report["also"][os.path.abspath(other)] = r = compare(o_visible, t_visible, t_silhouette)
+                    _say(other, r)
     report["seconds"] = time.time() - t_start
     if args.report:
         with open(args.report, "w", encoding="utf-8") as f:

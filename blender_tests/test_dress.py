@@ -1,0 +1,228 @@
+# Dressing and the composite, through the add-on's operators in a real Blender on the tiny sample
+# with its true motion: the garment and hair stay on the body while the cloth moves, the composite
+# is the footage everywhere but on the garment, the person's own body parts in front of the
+# garment show the footage, Esc keeps the earlier dressing, the rig's actions are never touched,
+# and each failure is one message. The command-line tool writes a video and compares dressings.
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import bpy
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import harness  # noqa: E402
+
+SAMPLE = os.path.join(harness.SOURCE_DIR, "samples", "tiny")
+SHOT = os.path.join(SAMPLE, "shot.json")
+TRUTH = os.path.join(SAMPLE, "truth.json")
+OUT = os.path.join(harness.BUILD_DIR, "test_dress")
+LAST_FRAME = 8  # the cloth is simulated over frames 1-8 of the sample
+
+
+def _message(call):
+    try:
+        result = call()
+    except RuntimeError as exc:  # bpy.ops raises an operator's ERROR report as RuntimeError
+        return str(exc)
+    raise AssertionError(f"expected an error report, got {result}")
+
+
+def _scene(motion=TRUTH):
+    with open(SHOT, encoding="utf-8") as f:
+        shot = json.load(f)
+    harness.empty_scene()
+    scene = bpy.context.scene
+    scene.kagami.footage_first_frame = shot["first_frame"]
+    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
+    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
+    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
+    rig = bpy.context.active_object
+    assert bpy.ops.kagami.import_motion(filepath=motion) == {"FINISHED"}
+    scene.frame_start, scene.frame_end = 1, LAST_FRAME
+    return scene, rig
+
+
+def _actions():
+    from kagami.blender import fcurves
+
+    return {a.name: fcurves.snapshot(a) for a in bpy.data.actions}
+
+
+def _world_vertices(obj):
+    deps = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(deps)
+    mesh = ev.to_mesh()
+    co = np.empty(len(mesh.vertices) * 3)
+    mesh.vertices.foreach_get("co", co)
+    ev.to_mesh_clear()
+    m = np.array(obj.matrix_world)
+    co = co.reshape(-1, 3)
+    return co @ m[:3, :3].T + m[:3, 3]
+
+
+def test_1_garment_and_hair_stay_on_the_body():
+    from kagami.blender import dress
+    from kagami.core import dress as dress_core
+
+    scene, rig = _scene()
+    before = _actions()
+    scene.kagami.dress_garment, scene.kagami.dress_hair = "suit", "short02"
+    scene.frame_set(3)
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    assert scene.frame_current == 3, "dressing must give the current frame back"
+    assert _actions() == before, "dressing changed the rig's actions"
+    objs = dress.dressing_objects(rig)
+    assert set(objs) == {"skin", "garment", "hair"}, objs
+    cloth = dress.cloth_modifiers(rig)
+    assert cloth, "no cloth simulation on the garment or hair"
+    assert all(m.point_cache.is_baked for _, m in cloth)
+    # Loose parts are free cloth, the parts on the skin pinned.
+    assert 0.05 < objs["garment"]["kagami_pinned_share"] < 0.98, objs["garment"]["kagami_pinned_share"]
+    rest = _world_vertices(objs["garment"])
+    moved = []
+    for f in (1, LAST_FRAME):
+        scene.frame_set(f)
+        skin = _world_vertices(objs["skin"])
+        for role in ("garment", "hair"):
+            v = _world_vertices(objs[role])
+            assert np.all(np.isfinite(v)), f"{role} vertices blew up at frame {f}"
+            d = dress_core.nearest_distance(v, skin)
+            # Clothes stay on the person: nearly every vertex within a few cm of the moving skin.
+            assert np.percentile(d, 95) < 0.06, f"{role} left the body at frame {f}: p95 {np.percentile(d, 95):.3f} m"
+        moved.append(_world_vertices(objs["garment"]))
+    assert np.linalg.norm(moved[1] - moved[0], axis=1).mean() > 0.02, "the garment did not follow the motion"
+    assert rest.shape == moved[0].shape
+
+
+def _render(scene, path):
+    scene.render.filepath = path
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGB"
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    w, h = img.size
+    px = np.empty(w * h * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1, :, :3]
+
+
+def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_front():
+    from kagami.blender import composite, dress
+
+    scene, rig = _scene()
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    scene.kagami.composite_samples = 4
+    assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
+    objs = dress.dressing_objects(rig)
+    best = None
+    for f in range(1, LAST_FRAME + 1):  # the frame where the arm covers most of the garment
+        scene.frame_set(f)
+        visible = composite.render_mask(scene, os.path.join(OUT, f"v{f}.png"))
+        objs["skin"].hide_render = True
+        whole = composite.render_mask(scene, os.path.join(OUT, f"s{f}.png"))
+        objs["skin"].hide_render = False
+        front = whole & ~visible
+        if best is None or front.sum() > best[1].sum():
+            best = (f, front, visible)
+    f, front, visible = best
+    assert front.sum() > 30, f"the body is never in front of the garment here ({front.sum()} px)"
+    scene.frame_set(f)
+    dressed = _render(scene, os.path.join(OUT, "dressed.png"))
+    for obj in objs.values():
+        obj.hide_render = True
+    footage = _render(scene, os.path.join(OUT, "footage.png"))  # the compositor with nothing over it
+    for obj in objs.values():
+        obj.hide_render = False
+    diff = np.abs(dressed - footage).max(axis=2)
+    grown = visible.copy()  # the garment's anti-aliased edge
+    for axis in (0, 1):
+        for shift in (-1, 1):
+            grown |= np.roll(visible, shift, axis=axis)
+    assert np.percentile(diff[~grown], 99) < 0.02, "the composite is not the footage outside the garment"
+    assert diff[visible].mean() > 0.08, "the garment does not show in the composite"
+    inner = front & ~np.roll(grown, 1, axis=0) & ~np.roll(grown, -1, axis=0)
+    assert np.median(diff[inner if inner.any() else front]) < 0.05, "body parts in front of the garment are covered"
+
+
+def test_3_esc_keeps_the_earlier_dressing():
+    from kagami.blender import dress
+
+    scene, rig = _scene()
+    scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "short02"
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    earlier = {role: obj.name for role, obj in dress.dressing_objects(rig).items()}
+    objects, meshes = len(bpy.data.objects), len(bpy.data.meshes)
+    before = _actions()
+    scene.kagami.dress_garment = "blouse-skirt"
+    scene.frame_set(5)
+    assert bpy.ops.kagami.dress(cancel_at_fraction=0.4) == {"CANCELLED"}
+    assert {role: obj.name for role, obj in dress.dressing_objects(rig).items()} == earlier
+    assert not dress.dressing_objects(rig, pending=True)
+    assert (len(bpy.data.objects), len(bpy.data.meshes)) == (objects, meshes), "the cancelled dressing left data"
+    assert scene.frame_current == 5
+    assert _actions() == before
+    assert all(m.point_cache.is_baked for _, m in dress.cloth_modifiers(rig))
+    assert bpy.ops.kagami.undress() == {"FINISHED"}
+    assert not dress.dressing_objects(rig)
+    assert not [o for o in bpy.data.objects if o.name.startswith("Kagami") and o.name != rig.name and o.type == "MESH"
+                and o.get(dress.ROLE)]
+    assert _actions() == before
+
+
+def test_4_failures_are_one_message():
+    scene, rig = _scene()
+    scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "NONE"
+    assert "Choose a garment or a hairstyle" in _message(lambda: bpy.ops.kagami.dress())
+    assert "not dressed" in _message(lambda: bpy.ops.kagami.setup_composite())
+    # A body without the default links cannot take the MakeHuman body's shape.
+    body = json.loads(rig["kagami_body"])
+    body["links"][1]["name"] = "lumbar"
+    for link in body["links"]:
+        if link["parent"] == "spine":
+            link["parent"] = "lumbar"
+    rig["kagami_body"] = json.dumps(body)
+    scene.kagami.dress_hair = "short02"
+    assert "17-link Kagami body" in _message(lambda: bpy.ops.kagami.dress())
+    harness.empty_scene()
+    assert "rig" in _message(lambda: bpy.ops.kagami.dress()).lower()
+
+
+def test_5_command_line_composite_and_comparison():
+    tool = os.path.join(harness.BUILD_DIR, "addon", "kagami", "cli", "composite.py")
+    video = os.path.join(OUT, "composite.mp4")
+    report = os.path.join(OUT, "report.json")
+    masks = os.path.join(OUT, "masks.npz")
+    interp = os.path.join(OUT, "interpolated.json")
+    solve = subprocess.run([os.path.join(harness.BUILD_DIR, "kagami-solve"), SHOT, "-o", interp, "--interpolate-only"],
+                           capture_output=True, text=True, timeout=120)
+    assert solve.returncode == 0, solve.stderr
+    cmd = [bpy.app.binary_path, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python", tool,
+           "--"]
+    out = subprocess.run(cmd + [SHOT, interp, "-o", video, "--frames", "1", "6", "--samples", "2", "--masks", masks,
+                                "--truth", TRUTH, "--report", report, "--garment", "casual", "--hair", "none"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert os.path.getsize(video) > 1000
+    with open(report, encoding="utf-8") as f:
+        r = json.load(f)
+    assert len(r["garment_iou_per_frame"]) == 6
+    assert r["garment_iou_per_frame"][0] > 0.97, r  # frame 1 is a key: the same pose
+    assert 0.3 < r["garment_iou_mean"] < 1.0, r
+    m = np.load(masks)
+    assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
+    bad = subprocess.run(cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
+    assert len(lines) == 1 and "missing.json" in lines[0] and "cannot read" in lines[0], bad.stderr
+
+
+harness.install_addon()
+harness.enable_addon()
+os.makedirs(OUT, exist_ok=True)
+tempfile.tempdir = OUT
+harness.run(globals())
