@@ -258,6 +258,88 @@ def step_graph_shot():
     return 0.5
 
 
+DRESS_FRAMES = 30  # the session dresses the first second of the sample (a short test)
+
+
+def _dressing():
+    from kagami.blender import dress
+
+    return dress.dressing_objects(_rig()), dress.dressing_objects(_rig(), pending=True)
+
+
+def step_dress_cancel_start():
+    scene = bpy.context.scene
+    RESULT["frame_range"] = [scene.frame_start, scene.frame_end]
+    scene.frame_end = min(scene.frame_end, scene.frame_start + DRESS_FRAMES - 1)
+    RESULT["data_before_dress"] = [len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+    with _override():
+        result = bpy.ops.kagami.dress("INVOKE_DEFAULT")
+    assert result == {"RUNNING_MODAL"}, result
+    RESULT["checks"]["dress_modal_started"] = True
+    return 1.5
+
+
+def step_dress_cancel_press():
+    win, _, _ = _window()
+    win.event_simulate(type="ESC", value="PRESS")
+    win.event_simulate(type="ESC", value="RELEASE")
+    return 1.0
+
+
+def step_dress_cancel_check():
+    from kagami.operators import dress as dress_operator
+
+    done, pending = _dressing()
+    RESULT["checks"]["esc_stopped_the_dressing"] = dress_operator.running == 0 and not done and not pending
+    RESULT["checks"]["nothing_left_after_dress_esc"] = RESULT["data_before_dress"] == [
+        len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+    return 0.5
+
+
+def step_dress_start():
+    with _override():
+        result = bpy.ops.kagami.dress("INVOKE_DEFAULT")
+    assert result == {"RUNNING_MODAL"}, result
+    RESULT["dress_started"] = time.time()
+    RESULT["_shot_taken"] = False
+    return 0.2
+
+
+def step_dress_wait():
+    from kagami.operators import dress as dress_operator
+
+    if dress_operator.running:
+        if time.time() - RESULT["dress_started"] > 2.0 and not RESULT["_shot_taken"]:
+            _screenshot("07-dressing")
+            RESULT["_shot_taken"] = True
+        return ("again", 0.2)
+    RESULT["dress_seconds"] = time.time() - RESULT["dress_started"]
+    done, pending = _dressing()
+    from kagami.blender import dress
+
+    RESULT["checks"]["modal_dress_applied"] = set(done) == {"skin", "garment", "hair"} and not pending and all(
+        m.point_cache.is_baked for _, m in dress.cloth_modifiers(_rig()))
+    scene = bpy.context.scene
+    scene.frame_set(scene.frame_start + DRESS_FRAMES // 2)
+    _redraw()
+    return 1.0
+
+
+def step_dress_undo():
+    with _override():
+        bpy.ops.ed.undo()
+    return 0.5
+
+
+def step_dress_undo_check():
+    done, pending = _dressing()
+    RESULT["checks"]["undo_takes_the_dressing_back"] = not done and not pending and RESULT["data_before_dress"] == [
+        len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = RESULT["frame_range"]
+    return 0.5
+
+
 def step_cancel_start():
     RESULT["state_before_cancel"] = _state()
     with _override():
@@ -300,6 +382,9 @@ STEPS = [step_setup, step_footage, step_timeline, *panel_shot("KAGAMI_PT_footage
          step_body, *panel_shot("KAGAMI_PT_body", "02-body"), step_keys, *panel_shot("KAGAMI_PT_solve", "03-keys"),
          step_solve_start, step_solve_wait, *panel_shot("KAGAMI_PT_solve", "05-solved"),
          step_graph, step_graph_view, step_graph_shot,
+         step_dress_cancel_start, step_dress_cancel_press, step_dress_cancel_check,
+         step_dress_start, step_dress_wait, *panel_shot("KAGAMI_PT_dress", "08-dressed"),
+         step_dress_undo, step_dress_undo_check,
          step_cancel_start, step_cancel_press, step_cancel_check, step_undo, step_undo_check]
 
 

@@ -1,5 +1,6 @@
 # The real modal Solve in Blender with a window (Xvfb): started like a click, applied as a new
-# action, Esc cancels leaving the scene as it was, and Undo takes the solve back.
+# action, Esc cancels leaving the scene as it was, and Undo takes the solve back; the same for the
+# modal Dress Person (cloth simulated frame by frame).
 import json
 import os
 import shutil
@@ -15,7 +16,8 @@ import harness  # noqa: E402
 CHECKS = (
     "solve_modal_started", "modal_solve_applied", "keys_unchanged_after_modal_solve",
     "esc_stopped_the_solve", "scene_unchanged_after_esc", "undo_restores_the_keys",
-    "undo_state_equals_before_solve",
+    "undo_state_equals_before_solve", "dress_modal_started", "esc_stopped_the_dressing",
+    "nothing_left_after_dress_esc", "modal_dress_applied", "undo_takes_the_dressing_back",
 )
 
 

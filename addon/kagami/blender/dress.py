@@ -15,6 +15,7 @@ from . import rig as rig_glue
 from .mesh import skinned_mesh
 
 PIN_GROUP = "kagami_pin"
+UNDERSHIRT = (0.8, 0.8, 0.76)
 ROLE = "kagami_dress_role"  # "skin", "garment" or "hair" on each object the dressing made
 
 
@@ -84,7 +85,7 @@ def _cloth(obj, frame_start, frame_end, hair=False):
     c = mod.collision_settings
     c.use_collision = True
     c.distance_min = 0.006
-    c.use_self_collision = False
+    c.use_self_collision = False  # doubles the time; the hem over the waist is pinned instead
     cache = mod.point_cache
     cache.frame_start = frame_start
     cache.frame_end = frame_end
@@ -130,6 +131,13 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     skin = skinned_mesh("KagamiSkin", skin_vertices, mh.faces, mh.face_uvs, mh.weights, rig, coll, subdivide=False)
     skin[ROLE] = "skin"
     skin.data.materials.append(holdout_material())
+    garments = [piece for role, piece in pieces if role == "garment"]
+    if garments:
+        # The skin the garment is made to cover (MakeHuman's delete_verts) wears an undershirt:
+        # through an open jacket's front the footage's own clothes would show.
+        under = mh.faces_touching(garments[0].deleted)
+        skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
+        skin.data.polygons.foreach_set("material_index", [1 if u else 0 for u in under])
     skin.modifiers.new("Collision", "COLLISION")
     skin.collision.thickness_outer = 0.004
     skin.collision.cloth_friction = 5.0
@@ -150,7 +158,12 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
             pins = dress_core.pin_weights(v, skin_vertices)
             obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} top", top_colour, size))
             obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} bottom", bottom_colour, size))
-            obj.data.polygons.foreach_set("material_index", dress_core.lower_piece(v, piece.faces))
+            lower = dress_core.lower_piece(v, piece.faces)
+            obj.data.polygons.foreach_set("material_index", lower)
+            # Where the upper piece's hem hangs over the lower piece's waist both follow the body:
+            # the cloth does not collide with itself (that doubles the time), so a free hem would
+            # sink through the waistband.
+            pins = np.maximum(pins, dress_core.hem_overlap(v, piece.faces, lower))
         _pin_group(obj, pins)
         obj["kagami_pinned_share"] = float(np.mean(pins > 0.99))
         if simulate and np.any(pins < 0.99):

@@ -117,6 +117,20 @@ def lower_piece(v, faces):
     return [0 if len(heights) == 1 or heights[roots[face[0]]] > lowest else 1 for face in faces]
 
 
+def hem_overlap(vertices, faces, lower, band=0.12):
+    """Vertices where a two-piece garment's upper piece hangs over its lower one: the upper
+    piece's lowest `band` metres and the lower piece's vertices from just below that hem up."""
+    v = np.asarray(vertices, float)
+    piece = np.zeros(len(v), dtype=int)
+    for face, low in zip(faces, lower):
+        piece[face] = low
+    top, bottom = piece == 0, piece == 1
+    if not top.any() or not bottom.any():
+        return np.zeros(len(v), dtype=bool)
+    hem = v[top, 2].min()
+    return (top & (v[:, 2] < hem + band)) | (bottom & (v[:, 2] > hem - 0.03))
+
+
 def nearest_distance(points, cloud, chunk=2048):
     """Distance from every point [n,3] to the nearest of `cloud` [m,3]."""
     points, cloud = np.asarray(points, float), np.asarray(cloud, float)

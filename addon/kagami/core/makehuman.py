@@ -87,10 +87,17 @@ class MakeHumanBody:
         self.raw_to_world = raw_to_world
         self.raw_vertices = raw_vertices
 
+    def faces_touching(self, base_vertices):
+        """Per body face: does it touch any of these base-mesh vertices (e.g. a garment's hidden ones)?"""
+        hidden = np.zeros(len(self.raw_vertices), dtype=bool)
+        hidden[np.asarray(list(base_vertices), dtype=int)] = True
+        under = hidden[self.used]
+        return [bool(under[face].any()) for face in self.faces]
+
     def without_base_vertices(self, deleted):
         """Drop the body faces that touch any of these base-mesh vertices (hidden under clothes)."""
-        deleted = set(int(i) for i in deleted)
-        keep = [k for k, face in enumerate(self.faces) if not any(int(self.used[i]) in deleted for i in face)]
+        touching = self.faces_touching(deleted)
+        keep = [k for k, t in enumerate(touching) if not t]
         self.faces = [self.faces[k] for k in keep]
         self.face_uvs = [self.face_uvs[k] for k in keep]
 

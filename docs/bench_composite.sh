@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The composite benchmark (DESIGN.md "Composite"): on each clip's keys-every-20 shot from the
+# solver benchmark (build/bench_work), the same dressing (suit, short hair, Blender cloth) on the
+# true motion, the default solve and the keyframe spline; garment-mask IoU against the truth's
+# dressing and the share of body parts truly in front of the garment left showing the footage.
+# Usage: bash docs/bench_composite.sh BUILD [CLIP ...]  (default: the solver benchmark's clips)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$here/build}"
+shift || true
+work="$build/bench_work"
+out="$build/bench_composite"
+mkdir -p "$out"
+clips=("$@")
+[ ${#clips[@]} -gt 0 ] || clips=(walk2 hop walk2_pole walk_passerby hop_clutter walk_far walk)
+for clip in "${clips[@]}"; do
+  d="$work/$clip/k20"
+  truth="$build/clips/$clip/truth.json"
+  [ "$clip" = walk ] && truth="$here/samples/walk/truth.json"
+  if [ ! -f "$d/default.json" ] || [ ! -f "$truth" ]; then
+    echo "bench_composite: $clip: no solver benchmark output in $d (run docs/run_benchmarks.sh first)" >&2
+    continue
+  fi
+  echo "bench_composite: $clip" >&2
+  "$build/kagami-composite" "$d/shot.json" "$d/default.json" --truth "$truth" \
+    --also "$d/interpolate.json" --report "$out/$clip.json" 2>&1 | grep "^kagami-composite" >&2
+done
+/usr/bin/python3 - "$out" "${clips[@]}" <<'PY'
+import json, os, sys
+out, clips = sys.argv[1], sys.argv[2:]
+print("| clip | method | garment IoU (mean) | lowest frame | body in front left showing | s |")
+print("| --- | --- | ---: | ---: | ---: | ---: |")
+for clip in clips:
+    path = os.path.join(out, clip + ".json")
+    if not os.path.isfile(path):
+        continue
+    r = json.load(open(path))
+    rows = [("default", r)] + [("`--interpolate-only`", v) for v in r.get("also", {}).values()]
+    for name, v in rows[::-1]:
+        print(f"| {clip} | {name} | {v['garment_iou_mean']:.3f} | {v['garment_iou_min']:.3f} | "
+              f"{100 * v['occluding_body_kept']:.1f} % | {r['seconds']:.0f} |" if name == "default" else
+              f"| {clip} | {name} | {v['garment_iou_mean']:.3f} | {v['garment_iou_min']:.3f} | "
+              f"{100 * v['occluding_body_kept']:.1f} % | |")
+PY
