@@ -137,6 +137,20 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
     footage = _render(scene, os.path.join(OUT, "footage.png"))  # the compositor with nothing over it
     for obj in objs.values():
         obj.hide_render = False
+    # ... and it is the footage's own frame f, not a neighbour (the Movie Clip node's frame offset).
+    errors = {}
+    for k in (k for k in (f - 1, f, f + 1) if k >= 1):
+        png = os.path.join(OUT, f"footage_{k}.png")
+        subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-i", os.path.join(SAMPLE, "footage.mp4"), "-vf",
+                        f"select=eq(n\\,{k - 1})", "-vsync", "0", png], check=True, timeout=60)
+        img = bpy.data.images.load(png, check_existing=False)
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+        bpy.data.images.remove(img)
+        errors[k] = float(np.abs(px.reshape(h, w, 4)[::-1, :, :3] - footage).mean())
+    print(f"composite vs footage frames around {f}: {errors}", flush=True)
+    assert errors[f] < 0.005 and all(errors[f] < e for k, e in errors.items() if k != f), errors
     diff = np.abs(dressed - footage).max(axis=2)
     grown = visible.copy()  # the garment's anti-aliased edge
     for axis in (0, 1):
