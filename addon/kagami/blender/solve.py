@@ -12,7 +12,6 @@ from ..core import shot_io
 from . import body as body_module
 from . import camera as camera_module
 from . import fcurves
-from . import rig as rig_module
 
 
 class SolveError(RuntimeError):
