@@ -187,6 +187,38 @@ def test_3_esc_keeps_the_earlier_dressing():
     assert _actions() == before
 
 
+def test_6_every_garment_and_hairstyle_fits_the_shot_body_and_a_created_one():
+    from kagami.blender import dress
+    from kagami.blender import rig as rig_module
+    from kagami.core import dress as dress_core
+    from kagami.core import pose_math
+
+    for source in ("shot", "created"):
+        if source == "shot":
+            scene, rig = _scene()
+        else:
+            harness.empty_scene()
+            assert bpy.ops.kagami.create_body(height=1.62, mass=58.0) == {"FINISHED"}
+            rig = bpy.context.active_object
+        body = rig_module.body_of(rig)
+        _, joints, tips = pose_math.world_frames(body, pose_math.identity_pose(body))
+        top = max(joints[:, 2].max(), tips[:, 2].max())
+        for garment in dress_core.GARMENTS:
+            for hair in (dress_core.HAIRS if garment == "suit" else ("short02",)):
+                objs = dress.dress(bpy.context, rig, garment=garment, hair=hair, simulate=False)
+                skin = _world_vertices(objs["skin"])
+                assert abs(skin[:, 2].max() - top) < 0.08, f"{source}: the skin's top {skin[:, 2].max():.2f} != {top:.2f}"
+                for role in ("garment", "hair"):
+                    v = _world_vertices(objs[role])
+                    d = dress_core.nearest_distance(v, skin)
+                    where = f"{source} body, {garment} + {hair}, {role}"
+                    assert np.all(np.isfinite(v)), where
+                    assert np.percentile(d, 95) < (0.12 if role == "hair" else 0.06), f"{where}: p95 {np.percentile(d, 95):.3f} m"
+                    assert v[:, 2].max() < top + 0.06, f"{where}: reaches {v[:, 2].max():.2f} m, the head {top:.2f}"
+                dress.discard(rig)
+    assert not [c for c in bpy.data.collections if c.name.startswith("Kagami Dressing")]
+
+
 def test_4_failures_are_one_message():
     scene, rig = _scene()
     scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "NONE"

@@ -16,6 +16,7 @@ from .mesh import skinned_mesh
 
 PIN_GROUP = "kagami_pin"
 UNDERSHIRT = (0.8, 0.8, 0.76)
+UNDER_INSET = 0.006  # m: the covered skin moves this far inwards
 ROLE = "kagami_dress_role"  # "skin", "garment" or "hair" on each object the dressing made
 
 
@@ -138,6 +139,16 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
         under = mh.faces_touching(garments[0].deleted)
         skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
         skin.data.polygons.foreach_set("material_index", [1 if u else 0 for u in under])
+        # ... and sits a little inside, so that it does not poke through where the garment hugs it.
+        covered = np.zeros(len(skin_vertices), dtype=bool)
+        for face, u in zip(mh.faces, under):
+            if u:
+                covered[face] = True
+        normals = np.empty(3 * len(skin.data.vertices))
+        skin.data.vertices.foreach_get("normal", normals)
+        moved = skin_vertices - UNDER_INSET * covered[:, None] * normals.reshape(-1, 3)
+        skin.data.vertices.foreach_set("co", moved.ravel())
+        skin.data.update()
     skin.modifiers.new("Collision", "COLLISION")
     skin.collision.thickness_outer = 0.004
     skin.collision.cloth_friction = 5.0

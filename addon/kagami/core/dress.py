@@ -58,41 +58,53 @@ def _mean_radius(link):
     return float(link.get("radius", 0.05))
 
 
+class LinkMap:
+    """Carries points near one rest link of a source body onto the same link of a target body:
+    the source joint onto the target joint, the link's direction turned onto the target's by the
+    shortest arc, the part along the segment stretched to the target's length (beyond either end
+    it moves rigidly with that end, so far points are not flung away) and the part across it
+    scaled by the radii's ratio."""
+
+    def __init__(self, joint_s, tip_s, radius_s, joint_t, tip_t, radius_t):
+        ds, dt = tip_s - joint_s, tip_t - joint_t
+        self.ls, self.lt = float(np.linalg.norm(ds)), float(np.linalg.norm(dt))
+        if self.ls < 1e-6 or self.lt < 1e-6:
+            self.axis, self.rot = np.array([0.0, 0.0, 1.0]), np.eye(3)
+            self.ls = self.lt = 1.0
+        else:
+            self.axis, self.rot = ds / self.ls, retarget.min_rotation(ds, dt)
+        self.js, self.jt = joint_s, joint_t
+        self.across = float(np.clip(radius_t / max(radius_s, 1e-6), 0.5, 2.0))
+
+    def __call__(self, points):
+        d = np.asarray(points, float) - self.js
+        a = d @ self.axis
+        radial = d - np.outer(a, self.axis)
+        stretched = np.where(a < 0, a, np.where(a > self.ls, a - self.ls + self.lt, a * (self.lt / self.ls)))
+        local = np.outer(stretched, self.axis) + self.across * radial
+        return self.jt + local @ self.rot.T
+
+
 def link_maps(source_body, target_body):
-    """Per link of LINKS_17 an affine map (A [3,3], t [3]) taking the source body's rest link onto
-    the target's: source joint -> target joint, the link's direction turned onto the target's by
-    the shortest arc, lengths scaled along it and radii across it."""
+    """A LinkMap per link of LINKS_17 from the source body's rest pose onto the target's."""
     check_body(target_body)
     sj, st = _rest(source_body)
     tj, tt = _rest(target_body)
     s_links = {link["name"]: link for link in source_body["links"]}
     t_links = {link["name"]: link for link in target_body["links"]}
-    maps = []
-    for name in retarget.LINKS_17:
-        ds, dt = st[name] - sj[name], tt[name] - tj[name]
-        ls, lt = np.linalg.norm(ds), np.linalg.norm(dt)
-        if ls < 1e-6 or lt < 1e-6:
-            rot, along = np.eye(3), 1.0
-            axis = np.array([0.0, 0.0, 1.0])
-        else:
-            axis = ds / ls
-            rot, along = retarget.min_rotation(axis, dt), lt / ls
-        across = np.clip(_mean_radius(t_links[name]) / max(_mean_radius(s_links[name]), 1e-6), 0.5, 2.0)
-        scale = across * np.eye(3) + (along - across) * np.outer(axis, axis)
-        a = rot @ scale
-        maps.append((a, tj[name] - a @ sj[name]))
-    return maps
+    return [LinkMap(sj[n], st[n], _mean_radius(s_links[n]), tj[n], tt[n], _mean_radius(t_links[n]))
+            for n in retarget.LINKS_17]
 
 
 def reshape(vertices, weights, maps):
     """Vertices [n,3] carried by their links' maps, blended by their skin weights [n,17]."""
     v = np.asarray(vertices, float)
     out = np.zeros_like(v)
-    for li, (a, t) in enumerate(maps):
+    for li, carry in enumerate(maps):
         w = weights[:, li]
         sel = w > 1e-6
         if sel.any():
-            out[sel] += w[sel, None] * (v[sel] @ a.T + t)
+            out[sel] += w[sel, None] * carry(v[sel])
     return out / np.maximum(weights.sum(axis=1), 1e-12)[:, None]
 
 

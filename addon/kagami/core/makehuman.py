@@ -150,8 +150,8 @@ def load_garment(mhclo_path, mh):
                     else:
                         deleted.append(int(words[i]))
                         i += 1
-            elif mode == "verts":
-                mode = None
+            # Other keys may sit inside the verts section (long01.mhclo has its "material" line
+            # after "verts 0"): they are skipped, the section goes on.
     if obj_file is None or not refs:
         raise ValueError(f"{mhclo_path}: not a MakeHuman clothes file (no obj_file or verts)")
     gverts, guvs, gfaces, gface_uvs = _read_obj(os.path.join(os.path.dirname(mhclo_path), obj_file))
@@ -169,7 +169,9 @@ def load_garment(mhclo_path, mh):
     offsets = r[:, 6:9] * scale
     fitted_raw = np.einsum("nk,nkd->nd", w, raw[idx]) + offsets
     vertices = mh.raw_to_world(fitted_raw)
-    weights = np.einsum("nk,nkl->nl", w, mh.all_weights[idx])
+    # The three reference weights may be negative (a point outside their triangle): skin weights
+    # may not, as Blender's Armature modifier drops them (and renormalises what is left).
+    weights = np.clip(np.einsum("nk,nkl->nl", w, mh.all_weights[idx]), 0.0, None)
     weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-12)
     uv_list = [[guvs[t].tolist() if t >= 0 else [0.0, 0.0] for t in tex] for tex in gface_uvs]
     return Garment(os.path.splitext(os.path.basename(mhclo_path))[0], vertices, gfaces, uv_list, weights, deleted)
