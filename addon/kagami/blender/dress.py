@@ -180,7 +180,9 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
         if simulate and np.any(pins < 0.99):
             _cloth(obj, scene.frame_start, scene.frame_end, hair=(role == "hair"))
         made[role] = obj
-    coll["kagami_dressing"] = {role: piece.name for role, piece in pieces}
+    labels = {stem: label for stem, label in dress_core.GARMENTS.values()}
+    labels.update({stem: f"{label} hair" for stem, label in dress_core.HAIRS.items()})
+    coll["kagami_dressing"] = {role: labels.get(piece.name, piece.name) for role, piece in pieces}
     return made
 
 
