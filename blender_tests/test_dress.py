@@ -258,6 +258,9 @@ def test_5_command_line_composite_and_comparison():
     assert len(r["garment_iou_per_frame"]) == 6
     assert r["garment_iou_per_frame"][0] > 0.97, r  # frame 1 is a key: the same pose
     assert 0.3 < r["garment_iou_mean"] < 1.0, r
+    # All of the body that truly shows (hands, face) holds its parts in front of the garment.
+    assert r["visible_body_pixels"] > r["occluding_body_pixels"] > 0, r
+    assert 0.0 < r["occluding_body_kept"] <= 1.0 and 0.5 < r["visible_body_kept"] <= 1.0, r
     m = np.load(masks)
     assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
     bad = subprocess.run(cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video],

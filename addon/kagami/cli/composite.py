@@ -129,11 +129,14 @@ def dress_motion(args, motion_path, label):
     return objs
 
 
-def render_masks(scene, objs, folder):
+def render_masks(scene, objs, folder, body=False):
     """Per frame: the garment as the composite shows it (V) and its whole silhouette with the
-    body taken away (S); S and not V is where the body is in front of it."""
+    body taken away (S); S and not V is where the body is in front of it. With `body`, also the
+    body's own silhouette (B; B and not V is all of the body that shows)."""
     skin = objs["skin"]
-    visible, silhouette = [], []
+    clothes = [o for role, o in objs.items() if role != "skin"]
+    visible, silhouette, whole = [], [], []
+    plain = bpy.data.materials.new("kagami mask")
     for f in range(scene.frame_start, scene.frame_end + 1):
         scene.frame_set(f)
         visible.append(composite.render_mask(scene, os.path.join(folder, f"v{f:05d}.png")))
@@ -142,7 +145,21 @@ def render_masks(scene, objs, folder):
             silhouette.append(composite.render_mask(scene, os.path.join(folder, f"s{f:05d}.png")))
         finally:
             skin.hide_render = False
-    return np.array(visible), np.array(silhouette)
+        if body:
+            held = list(skin.data.materials)
+            for o in clothes:
+                o.hide_render = True
+            try:
+                for i in range(len(held)):
+                    skin.data.materials[i] = plain
+                whole.append(composite.render_mask(scene, os.path.join(folder, f"b{f:05d}.png")))
+            finally:
+                for i, m in enumerate(held):
+                    skin.data.materials[i] = m
+                for o in clothes:
+                    o.hide_render = False
+    bpy.data.materials.remove(plain)
+    return np.array(visible), np.array(silhouette), np.array(whole) if body else None
 
 
 def render_video(scene, output):
@@ -169,13 +186,17 @@ def render_video(scene, output):
           flush=True)
 
 
-def compare(visible, true_visible, true_silhouette):
-    front = true_silhouette & ~true_visible
+def compare(visible, true_visible, true_silhouette, true_body):
+    """DESIGN.md's composite measures of a dressing's garment masks against the truth's."""
+    front = true_silhouette & ~true_visible  # the body truly in front of the garment
+    shows = true_body & ~true_visible  # all of the body that truly shows
     ious = [dress_core.mask_iou(a, b) for a, b in zip(visible, true_visible)]
-    kept = dress_core.occlusion_kept(front, visible)
     return {"garment_iou_mean": float(np.mean(ious)), "garment_iou_min": float(np.min(ious)),
             "garment_iou_per_frame": [round(x, 4) for x in ious],
-            "occluding_body_pixels": int(np.count_nonzero(front)), "occluding_body_kept": float(kept)}
+            "occluding_body_pixels": int(np.count_nonzero(front)),
+            "occluding_body_kept": float(dress_core.occlusion_kept(front, visible)),
+            "visible_body_pixels": int(np.count_nonzero(shows)),
+            "visible_body_kept": float(dress_core.occlusion_kept(shows, visible))}
 
 
 def read_shot(path):
@@ -198,7 +219,8 @@ def read_shot(path):
 def _say(motion, r):
     print(f"kagami-composite: {os.path.basename(motion)}: garment-mask IoU against the truth's dressing "
           f"{r['garment_iou_mean']:.3f} (lowest frame {r['garment_iou_min']:.3f}); body parts in front of "
-          f"the garment left showing {100 * r['occluding_body_kept']:.1f} % of {r['occluding_body_pixels']} px",
+          f"the garment left showing {100 * r['occluding_body_kept']:.1f} % of {r['occluding_body_pixels']} px "
+          f"(all of the body that shows: {100 * r['visible_body_kept']:.1f} %)",
           flush=True)
 
 
@@ -215,20 +237,20 @@ def run(args):
         render_video(scene, args.output)
     if args.masks or args.truth:
         with tempfile.TemporaryDirectory(prefix="kagami-masks-") as tmp:
-            visible, silhouette = render_masks(scene, objs, tmp)
+            visible, silhouette, _ = render_masks(scene, objs, tmp)
             if args.masks:
                 np.savez_compressed(args.masks, visible=visible, silhouette=silhouette,
                                     frames=np.arange(scene.frame_start, scene.frame_end + 1))
             if args.truth:
                 true_objs = dress_motion(args, args.truth, "truth")
-                t_visible, t_silhouette = render_masks(scene, true_objs, tmp)
-                report.update(compare(visible, t_visible, t_silhouette))
+                t_visible, t_silhouette, t_body = render_masks(scene, true_objs, tmp, body=True)
+                report.update(compare(visible, t_visible, t_silhouette, t_body))
                 _say(args.motion, report)
                 report["also"] = {}
                 for other in args.also:
                     objs = dress_motion(args, other, os.path.basename(other))
-                    o_visible, _ = render_masks(scene, objs, tmp)
-                    report["also"][os.path.abspath(other)] = r = compare(o_visible, t_visible, t_silhouette)
+                    o_visible, _, _ = render_masks(scene, objs, tmp)
+                    report["also"][os.path.abspath(other)] = r = compare(o_visible, t_visible, t_silhouette, t_body)
                     _say(other, r)
     report["seconds"] = time.time() - t_start
     if args.report:
