@@ -23,22 +23,20 @@ for clip in "${clips[@]}"; do
   fi
   echo "bench_composite: $clip" >&2
   "$build/kagami-composite" "$d/shot.json" "$d/default.json" --truth "$truth" \
-    --also "$d/interpolate.json" --report "$out/$clip.json" 2>&1 | grep "^kagami-composite" >&2
+    --also "$d/interpolate.json" --report "$out/$clip.json" 2>&1 | grep --line-buffered "^kagami-composite" >&2
 done
 /usr/bin/python3 - "$out" "${clips[@]}" <<'PY'
 import json, os, sys
 out, clips = sys.argv[1], sys.argv[2:]
-print("| clip | method | garment IoU (mean) | lowest frame | body in front left showing | s |")
+print("| clip | method | garment IoU (mean) | lowest frame | body in front of the garment left showing | all visible body left showing |")
 print("| --- | --- | ---: | ---: | ---: | ---: |")
 for clip in clips:
     path = os.path.join(out, clip + ".json")
     if not os.path.isfile(path):
         continue
     r = json.load(open(path))
-    rows = [("default", r)] + [("`--interpolate-only`", v) for v in r.get("also", {}).values()]
-    for name, v in rows[::-1]:
+    rows = [("`--interpolate-only`", v) for v in r.get("also", {}).values()] + [("default", r)]
+    for name, v in rows:
         print(f"| {clip} | {name} | {v['garment_iou_mean']:.3f} | {v['garment_iou_min']:.3f} | "
-              f"{100 * v['occluding_body_kept']:.1f} % | {r['seconds']:.0f} |" if name == "default" else
-              f"| {clip} | {name} | {v['garment_iou_mean']:.3f} | {v['garment_iou_min']:.3f} | "
-              f"{100 * v['occluding_body_kept']:.1f} % | |")
+              f"{100 * v['occluding_body_kept']:.1f} % | {100 * v.get('visible_body_kept', float('nan')):.1f} % |")
 PY

@@ -72,3 +72,8 @@ for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far; do
     --title "$clip, keys every 20" --out "$here/docs/img/bench_${clip}_k20.svg" \
     "interpolate-only=$d/interpolate.json" "paper mode=$d/paper.json" "default=$d/default.json"
 done
+
+# How well the clothes stay on the person: the same dressing on the true, solved and keyframe-
+# spline motions of each clip's keys-every-20 shot (slow: about 4 minutes a clip).
+echo "## Composite (docs/bench_composite.sh)"
+bash "$here/docs/bench_composite.sh" "$build" 2>>"$build/bench_composite.log" | tee "$build/bench_composite.md"
