@@ -117,6 +117,11 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
     assert bpy.ops.kagami.dress() == {"FINISHED"}
     scene.kagami.composite_samples = 4
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
+    nodes = scene.node_tree.nodes
+    assert nodes["Kagami Footage"].clip == scene.kagami.footage_clip
+    assert scene.render.filepath == "//kagami_composite_" and scene.render.image_settings.file_format == "FFMPEG"
+    assert bpy.ops.kagami.setup_composite() == {"FINISHED"}  # again: the same tree, not a second one
+    assert len([n for n in scene.node_tree.nodes if n.name.startswith("Kagami")]) == 2
     objs = dress.dressing_objects(rig)
     best = None
     for f in range(1, LAST_FRAME + 1):  # the frame where the arm covers most of the garment

@@ -9,6 +9,7 @@ import numpy as np
 
 NODE_PREFIX = "Kagami "
 LIGHT_NAME = "Kagami Key Light"
+DEFAULT_OUTPUTS = ("", "/tmp/", "/tmp\\")  # Blender's own default output path
 
 
 class CompositeError(ValueError):
@@ -24,7 +25,8 @@ def _footage_clip(scene):
 
 def setup(context, samples=32, key_light=True):
     """Cycles on the CPU with a transparent film, and a compositor tree footage -> Alpha Over
-    (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay.
+    (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay. An
+    output path still at Blender's default becomes an H.264 movie beside the .blend.
     Returns the Alpha Over node."""
     scene = context.scene
     clip = _footage_clip(scene)
@@ -80,6 +82,13 @@ def setup(context, samples=32, key_light=True):
     tree.links.new(over.outputs["Image"], comp.inputs["Image"])
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, comp.location = (0, 0), (250, 0)
+    r = scene.render
+    if r.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead
+        r.filepath = "//kagami_composite_"
+        r.image_settings.file_format = "FFMPEG"
+        r.ffmpeg.format = "MPEG4"
+        r.ffmpeg.codec = "H264"
+        r.ffmpeg.constant_rate_factor = "HIGH"
     return over
 
 

@@ -124,6 +124,36 @@ def dress(context, rig, garment="suit", hair="short02", seed=0, assets=None, sim
         raise
 
 
+def _under_garment(skin, skin_vertices, mh, garment, maps, bottom_colour):
+    """The skin a garment is made to cover (MakeHuman's delete_verts) is not a holdout: through
+    an open jacket's front the footage's own shirt would show, so there it wears an undershirt,
+    and under the lower piece the lower piece's colour (where a bent knee pokes through the
+    trousers). It also sits a little inside, so it pokes through less."""
+    under = np.array(mh.faces_touching(garment.deleted))
+    centres = np.array([skin_vertices[face].mean(axis=0) for face in mh.faces])
+    gv = dress_core.reshape(garment.vertices, garment.weights, maps)
+    lower = dress_core.lower_piece(gv, garment.faces)
+    piece = np.zeros(len(gv), dtype=int)
+    for face, low in zip(garment.faces, lower):
+        piece[face] = low
+    index = np.zeros(len(mh.faces), dtype=int)
+    if under.any():
+        _, nearest = dress_core.nearest_distance(centres[under], gv, index=True)
+        index[under] = 1 + piece[nearest]
+    skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
+    skin.data.materials.append(materials.garment_material("Kagami under the lower piece", bottom_colour, (1.0, 1.0, 1.0)))
+    skin.data.polygons.foreach_set("material_index", index.tolist())
+    covered = np.zeros(len(skin_vertices), dtype=bool)
+    for face, u in zip(mh.faces, under):
+        if u:
+            covered[face] = True
+    normals = np.empty(3 * len(skin.data.vertices))
+    skin.data.vertices.foreach_get("normal", normals)
+    moved = skin_vertices - UNDER_INSET * covered[:, None] * normals.reshape(-1, 3)
+    skin.data.vertices.foreach_set("co", moved.ravel())
+    skin.data.update()
+
+
 def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour):
     scene = context.scene
     coll = bpy.data.collections.new(collection_name(rig, pending=True))
@@ -134,21 +164,7 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     skin.data.materials.append(holdout_material())
     garments = [piece for role, piece in pieces if role == "garment"]
     if garments:
-        # The skin the garment is made to cover (MakeHuman's delete_verts) wears an undershirt:
-        # through an open jacket's front the footage's own clothes would show.
-        under = mh.faces_touching(garments[0].deleted)
-        skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
-        skin.data.polygons.foreach_set("material_index", [1 if u else 0 for u in under])
-        # ... and sits a little inside, so that it does not poke through where the garment hugs it.
-        covered = np.zeros(len(skin_vertices), dtype=bool)
-        for face, u in zip(mh.faces, under):
-            if u:
-                covered[face] = True
-        normals = np.empty(3 * len(skin.data.vertices))
-        skin.data.vertices.foreach_get("normal", normals)
-        moved = skin_vertices - UNDER_INSET * covered[:, None] * normals.reshape(-1, 3)
-        skin.data.vertices.foreach_set("co", moved.ravel())
-        skin.data.update()
+        _under_garment(skin, skin_vertices, mh, garments[0], maps, bottom_colour)
     skin.modifiers.new("Collision", "COLLISION")
     skin.collision.thickness_outer = 0.004
     skin.collision.cloth_friction = 5.0

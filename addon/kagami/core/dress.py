@@ -143,16 +143,19 @@ def hem_overlap(vertices, faces, lower, band=0.12):
     return (top & (v[:, 2] < hem + band)) | (bottom & (v[:, 2] > hem - 0.03))
 
 
-def nearest_distance(points, cloud, chunk=2048):
-    """Distance from every point [n,3] to the nearest of `cloud` [m,3]."""
+def nearest_distance(points, cloud, chunk=2048, index=False):
+    """Distance from every point [n,3] to the nearest of `cloud` [m,3] (and, with `index`, which
+    one it is)."""
     points, cloud = np.asarray(points, float), np.asarray(cloud, float)
     out = np.empty(len(points))
+    which = np.empty(len(points), dtype=int)
     c2 = (cloud ** 2).sum(axis=1)
     for s in range(0, len(points), chunk):
         p = points[s:s + chunk]
         d2 = (p ** 2).sum(axis=1)[:, None] - 2 * p @ cloud.T + c2[None, :]
-        out[s:s + chunk] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
-    return out
+        which[s:s + chunk] = d2.argmin(axis=1)
+        out[s:s + chunk] = np.sqrt(np.maximum(d2[np.arange(len(p)), which[s:s + chunk]], 0.0))
+    return (out, which) if index else out
 
 
 def pin_weights(vertices, skin, near=PIN_NEAR, far=PIN_FAR):

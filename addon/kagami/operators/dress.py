@@ -174,7 +174,8 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
         except (SolveError, DressError, composite_module.CompositeError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, "Composite ready: Render > Render Animation (Ctrl F12) writes it")
+        self.report({"INFO"}, "Composite ready: Render > Render Animation (Ctrl F12) writes it to "
+                              f"{context.scene.render.filepath}")
         return {"FINISHED"}
 
 
