@@ -40,6 +40,22 @@ def empty_scene():
     bpy.ops.wm.read_homefile(use_empty=True)
 
 
+def scene_from_shot(shot_path):
+    """An empty scene with a shot's footage, camera and body brought in through the add-on's
+    operators, as an artist does; returns (shot, rig)."""
+    import json
+
+    with open(shot_path, encoding="utf-8") as f:
+        shot = json.load(f)
+    empty_scene()
+    bpy.context.scene.kagami.footage_first_frame = shot["first_frame"]
+    footage = os.path.join(os.path.dirname(shot_path), shot["footage"])
+    assert bpy.ops.kagami.import_footage(filepath=footage) == {"FINISHED"}
+    assert bpy.ops.kagami.camera_from_shot(filepath=shot_path) == {"FINISHED"}
+    assert bpy.ops.kagami.body_from_shot(filepath=shot_path) == {"FINISHED"}
+    return shot, bpy.context.active_object
+
+
 def run(namespace):
     """Run every test_* function of the calling module; exit non-zero if any failed."""
     tests = [(n, f) for n, f in sorted(namespace.items()) if n.startswith("test_") and callable(f)]

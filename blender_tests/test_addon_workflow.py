@@ -82,14 +82,7 @@ def _score(motion_path):
 
 def _prepare_scene():
     """Footage, camera and body from the sample, the sample's keyframes keyed in Pose Mode."""
-    shot = _shot()
-    harness.empty_scene()
-    scene = bpy.context.scene
-    scene.kagami.footage_first_frame = shot["first_frame"]
-    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
-    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
-    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
-    rig = bpy.context.active_object
+    shot, rig = harness.scene_from_shot(SHOT)
     _key_poses(rig, shot["keyframes"])
     return shot, rig
 

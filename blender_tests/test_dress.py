@@ -31,15 +31,8 @@ def _message(call):
 
 
 def _scene(motion=TRUTH):
-    with open(SHOT, encoding="utf-8") as f:
-        shot = json.load(f)
-    harness.empty_scene()
+    _, rig = harness.scene_from_shot(SHOT)
     scene = bpy.context.scene
-    scene.kagami.footage_first_frame = shot["first_frame"]
-    assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
-    assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
-    assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
-    rig = bpy.context.active_object
     assert bpy.ops.kagami.import_motion(filepath=motion) == {"FINISHED"}
     scene.frame_start, scene.frame_end = 1, LAST_FRAME
     return scene, rig

@@ -23,6 +23,20 @@ def _footage_clip(scene):
     return clip
 
 
+def use_cycles_cpu(scene, samples):
+    """Cycles on the CPU without the denoiser (Debian's Blender has no OpenImageDenoise: a render
+    with it on fails) and with few bounces, as every Kagami render is."""
+    scene.render.engine = "CYCLES"
+    cy = scene.cycles
+    cy.device = "CPU"
+    cy.samples = samples
+    cy.use_denoising = False
+    cy.max_bounces = 4
+    for layer in scene.view_layers:
+        layer.cycles.denoising_store_passes = False
+    scene.view_settings.view_transform = "Standard"
+
+
 def setup(context, samples=32, key_light=True):
     """Cycles on the CPU with a transparent film, and a compositor tree footage -> Alpha Over
     (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay. An
@@ -32,18 +46,10 @@ def setup(context, samples=32, key_light=True):
     clip = _footage_clip(scene)
     if scene.camera is None:
         raise CompositeError("The scene has no camera: import the footage or the shot's camera first")
-    scene.render.engine = "CYCLES"
-    cy = scene.cycles
-    cy.device = "CPU"
-    cy.samples = samples
-    cy.use_denoising = False  # Debian's Blender has no OpenImageDenoise
-    cy.use_adaptive_sampling = True
-    cy.max_bounces = 4
-    for layer in scene.view_layers:
-        layer.cycles.denoising_store_passes = False
+    use_cycles_cpu(scene, samples)
+    scene.cycles.use_adaptive_sampling = True
     scene.render.film_transparent = True
     scene.render.use_compositing = True
-    scene.view_settings.view_transform = "Standard"
     if scene.world is None:
         world = bpy.data.worlds.new("Kagami World")
         world.use_nodes = True

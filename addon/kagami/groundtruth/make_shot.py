@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 from kagami.blender import camera as camera_glue  # noqa: E402
+from kagami.blender import composite  # noqa: E402
 from kagami.blender import rig as rig_glue  # noqa: E402
 from kagami.core import bvh as bvh_io  # noqa: E402
 from kagami.core import pose_math, retarget  # noqa: E402
@@ -119,20 +120,14 @@ def footage_to_bvh_frame(f, first_bvh_frame, step, first_frame=1):
 def reset_scene(args):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
+    composite.use_cycles_cpu(scene, args.samples)
     cy = scene.cycles
-    cy.device = "CPU"
-    cy.samples = args.samples
     cy.seed = args.seed
-    cy.use_denoising = False
     cy.use_adaptive_sampling = False
-    cy.max_bounces = 4
     cy.diffuse_bounces = 2
     cy.glossy_bounces = 1
     cy.transmission_bounces = 1
     cy.transparent_max_bounces = 2
-    scene.view_layers[0].cycles.denoising_store_passes = False
-    scene.view_settings.view_transform = "Standard"
     scene.render.film_transparent = args.background == "none"
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA" if args.background == "none" else "RGB"

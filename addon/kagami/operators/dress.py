@@ -10,6 +10,7 @@ from ..blender import dress as dress_module
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
 from ..core.dress import DressError
+from . import modal
 
 running = 0  # modal simulations in progress (the panel shows it)
 
@@ -96,20 +97,13 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             return {"CANCELLED"}
         global running
         running += 1
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.01, window=context.window)
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
+        modal.begin(self, context, 0.01)  # a frame of cloth per tick
         return {"RUNNING_MODAL"}
 
     def _cleanup(self, context):
         global running
         running = max(0, running - 1)
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
+        modal.end(self, context)
         if context.workspace is not None:
             context.workspace.status_text_set(None)
 

@@ -8,6 +8,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty
 from .. import native
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
+from . import modal
 
 POLL_SECONDS = 0.1
 running = 0  # modal solves in progress (the panel shows it; GUI tests wait on it)
@@ -100,10 +101,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         global running
         running += 1
         self._session = session
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(POLL_SECONDS, window=context.window)
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
+        modal.begin(self, context, POLL_SECONDS)
         self._status(context, "starting")
         return {"RUNNING_MODAL"}
 
@@ -116,11 +114,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
     def _cleanup(self, context):
         global running
         running = max(0, running - 1)
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
+        modal.end(self, context)
         self._status(context, None)
 
     def modal(self, context, event):
