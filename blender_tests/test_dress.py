@@ -167,14 +167,15 @@ def test_3_esc_keeps_the_earlier_dressing():
     scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "short02"
     assert bpy.ops.kagami.dress() == {"FINISHED"}
     earlier = {role: obj.name for role, obj in dress.dressing_objects(rig).items()}
-    objects, meshes = len(bpy.data.objects), len(bpy.data.meshes)
+    objects, meshes, materials = len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)
     before = _actions()
     scene.kagami.dress_garment = "blouse-skirt"
     scene.frame_set(5)
     assert bpy.ops.kagami.dress(cancel_at_fraction=0.4) == {"CANCELLED"}
     assert {role: obj.name for role, obj in dress.dressing_objects(rig).items()} == earlier
     assert not dress.dressing_objects(rig, pending=True)
-    assert (len(bpy.data.objects), len(bpy.data.meshes)) == (objects, meshes), "the cancelled dressing left data"
+    assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)) == (objects, meshes, materials), \
+        "the cancelled dressing left data"
     assert scene.frame_current == 5
     assert _actions() == before
     assert all(m.point_cache.is_baked for _, m in dress.cloth_modifiers(rig))

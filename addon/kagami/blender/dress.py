@@ -42,11 +42,19 @@ def undress(rig, pending=False):
 
 
 def remove_collection(coll):
+    """Remove a dressing's collection with its objects, and their meshes and materials where
+    nothing else uses them."""
+    used = set()
     for obj in list(coll.objects):
         mesh = obj.data
+        if mesh is not None:
+            used.update(m for m in mesh.materials if m is not None)
         bpy.data.objects.remove(obj, do_unlink=True)
         if mesh is not None and mesh.users == 0:
             bpy.data.meshes.remove(mesh)
+    for mat in used:
+        if mat.users == 0:
+            bpy.data.materials.remove(mat)
     bpy.data.collections.remove(coll)
 
 
