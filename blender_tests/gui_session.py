@@ -317,7 +317,7 @@ def step_dress_wait():
     done, pending = _dressing()
     from kagami.blender import dress
 
-    RESULT["checks"]["modal_dress_applied"] = set(done) == {"skin", "garment", "hair"} and not pending and all(
+    RESULT["checks"]["modal_dress_applied"] = set(done) == {"skin", "collision", "garment", "hair"} and not pending and all(
         m.point_cache.is_baked for _, m in dress.cloth_modifiers(_rig()))
     scene = bpy.context.scene
     scene.frame_set(scene.frame_start + DRESS_FRAMES // 2)

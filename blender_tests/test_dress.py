@@ -68,7 +68,8 @@ def test_1_garment_and_hair_stay_on_the_body():
     assert scene.frame_current == 3, "dressing must give the current frame back"
     assert _actions() == before, "dressing changed the rig's actions"
     objs = dress.dressing_objects(rig)
-    assert set(objs) == {"skin", "garment", "hair"}, objs
+    assert set(objs) == {"skin", "collision", "garment", "hair"}, objs
+    assert objs["collision"].hide_render and len(objs["collision"].data.vertices) < len(objs["skin"].data.vertices) / 2
     cloth = dress.cloth_modifiers(rig)
     assert cloth, "no cloth simulation on the garment or hair"
     assert all(m.point_cache.is_baked for _, m in cloth)
@@ -130,10 +131,11 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
     assert front.sum() > 30, f"the body is never in front of the garment here ({front.sum()} px)"
     scene.frame_set(f)
     dressed = _render(scene, os.path.join(OUT, "dressed.png"))
-    for obj in objs.values():
+    shown = [obj for obj in objs.values() if not obj.hide_render]
+    for obj in shown:
         obj.hide_render = True
     footage = _render(scene, os.path.join(OUT, "footage.png"))  # the compositor with nothing over it
-    for obj in objs.values():
+    for obj in shown:
         obj.hide_render = False
     # ... and it is the footage's own frame f, not a neighbour (the Movie Clip node's frame offset).
     errors = {}

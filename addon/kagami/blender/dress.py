@@ -17,7 +17,7 @@ from .mesh import skinned_mesh
 PIN_GROUP = "kagami_pin"
 UNDERSHIRT = (0.8, 0.8, 0.76)
 UNDER_INSET = 0.006  # m: the covered skin moves this far inwards
-ROLE = "kagami_dress_role"  # "skin", "garment" or "hair" on each object the dressing made
+ROLE = "kagami_dress_role"  # "skin", "collision", "garment" or "hair" on each object the dressing made
 
 
 def collection_name(rig, pending=False):
@@ -162,6 +162,39 @@ def _under_garment(skin, skin_vertices, mh, garment, maps, bottom_colour):
     skin.data.update()
 
 
+def _collision_proxy(skin, rig, coll, ratio=0.25):
+    """What the cloth collides with: a copy of the skin decimated once at rest to a quarter of its
+    faces (its vertex groups carried along), deformed by the rig, never rendered. Collision
+    against the whole 13k-vertex skin took half of the simulation's time."""
+    proxy = bpy.data.objects.new(skin.name + " collision", skin.data.copy())
+    proxy.data.name = proxy.name
+    coll.objects.link(proxy)
+    for vg in skin.vertex_groups:
+        proxy.vertex_groups.new(name=vg.name)
+    dec = proxy.modifiers.new("Decimate", "DECIMATE")
+    dec.ratio = ratio
+    deps = bpy.context.evaluated_depsgraph_get()
+    low = bpy.data.meshes.new_from_object(proxy.evaluated_get(deps), preserve_all_data_layers=True,
+                                          depsgraph=deps)
+    proxy.modifiers.remove(dec)
+    full = proxy.data
+    proxy.data = low
+    low.name = proxy.name
+    bpy.data.meshes.remove(full)
+    proxy.parent = rig
+    arm = proxy.modifiers.new("Armature", "ARMATURE")
+    arm.object = rig
+    proxy.modifiers.new("Collision", "COLLISION")
+    proxy.collision.thickness_outer = 0.004
+    proxy.collision.cloth_friction = 5.0
+    proxy.collision.damping = 0.5
+    proxy.hide_render = True
+    proxy.display_type = "BOUNDS"  # hidden objects do not collide: it stays, as a box
+    proxy.hide_select = True
+    proxy[ROLE] = "collision"
+    return proxy
+
+
 def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour):
     scene = context.scene
     coll = bpy.data.collections.new(collection_name(rig, pending=True))
@@ -173,11 +206,7 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     garments = [piece for role, piece in pieces if role == "garment"]
     if garments:
         _under_garment(skin, skin_vertices, mh, garments[0], maps, bottom_colour)
-    skin.modifiers.new("Collision", "COLLISION")
-    skin.collision.thickness_outer = 0.004
-    skin.collision.cloth_friction = 5.0
-    skin.collision.damping = 0.5
-    made = {"skin": skin}
+    made = {"skin": skin, "collision": _collision_proxy(skin, rig, coll)}
     head = retarget.LINKS_17.index("head")
     for role, piece in pieces:
         v = dress_core.reshape(piece.vertices, piece.weights, maps)

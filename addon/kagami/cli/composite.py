@@ -134,7 +134,7 @@ def render_masks(scene, objs, folder, body=False):
     body taken away (S); S and not V is where the body is in front of it. With `body`, also the
     body's own silhouette (B; B and not V is all of the body that shows)."""
     skin = objs["skin"]
-    clothes = [o for role, o in objs.items() if role != "skin"]
+    clothes = [o for role, o in objs.items() if role in ("garment", "hair")]
     visible, silhouette, whole = [], [], []
     plain = bpy.data.materials.new("kagami mask")
     for f in range(scene.frame_start, scene.frame_end + 1):

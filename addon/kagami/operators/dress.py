@@ -61,7 +61,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
     def _done(self, context, rig, sim, started):
         sim.finish()
         objs = dress_module.commit(rig)
-        names = ", ".join(sorted(o.name for o in objs.values() if o.get(dress_module.ROLE) != "skin"))
+        names = ", ".join(sorted(o.name for role, o in objs.items() if role in ("garment", "hair")))
         self.report({"INFO"}, f"Dressed '{rig.name}' ({names}): {len(sim.frames)} frames simulated "
                               f"in {time.time() - started:.1f} s")
         return {"FINISHED"}
