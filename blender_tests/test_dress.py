@@ -269,6 +269,20 @@ def test_5_command_line_composite_and_comparison():
     assert bad.returncode == 2
     lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
     assert len(lines) == 1 and "missing.json" in lines[0] and "cannot read" in lines[0], bad.stderr
+    bad = subprocess.run(cmd + [SHOT, os.path.join(OUT, "no_motion.json"), "-o", video],
+                         capture_output=True, text=True, timeout=120)
+    lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
+    assert bad.returncode == 2 and len(lines) == 1 and "no_motion.json" in lines[0], bad.stderr
+    short = os.path.join(OUT, "short_motion.json")  # a motion that ends before the range does
+    with open(interp, encoding="utf-8") as f:
+        motion = json.load(f)
+    motion["frames"] = motion["frames"][:3]
+    with open(short, "w", encoding="utf-8") as f:
+        json.dump(motion, f)
+    bad = subprocess.run(cmd + [SHOT, short, "-o", video, "--frames", "1", "6"], capture_output=True, text=True,
+                         timeout=120)
+    lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
+    assert bad.returncode == 2 and len(lines) == 1 and "no pose for frame 4" in lines[0], bad.stderr
 
 
 harness.install_addon()

@@ -105,9 +105,12 @@ def dress_motion(args, motion_path, label):
     """Put a motion on the rig, dress it and bake the cloth; returns the dressing's objects."""
     context = bpy.context
     scene = context.scene
+    try:
+        motion = shot_io.read_motion(motion_path)
+    except OSError as e:
+        raise CompositeOptionError(f"{motion_path}: cannot read the motion: {e.strerror}")
     _ok(bpy.ops.kagami.import_motion(filepath=os.path.abspath(motion_path)), f"import motion {motion_path}")
     rig = solve_glue.find_rig(context)
-    motion = shot_io.read_motion(motion_path)
     have = {f["frame"] for f in motion["frames"]}
     missing = [f for f in range(scene.frame_start, scene.frame_end + 1) if f not in have]
     if missing:
@@ -268,6 +271,10 @@ def main(argv=None):
     except (CompositeOptionError, shot_io.FormatError, dress_core.DressError, composite.CompositeError,
             FileNotFoundError, OSError) as e:
         print(f"kagami-composite: error: {e}", file=sys.stderr, flush=True)
+        sys.exit(2)
+    except RuntimeError as e:  # an operator's error report (bpy.ops raises it as RuntimeError)
+        text = " ".join(line.strip() for line in str(e).splitlines() if line.strip())
+        print(f"kagami-composite: error: {text.removeprefix('Error: ')}", file=sys.stderr, flush=True)
         sys.exit(2)
 
 

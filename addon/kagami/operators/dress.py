@@ -48,11 +48,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             request = _request(context)
             if request["garment"] is None and request["hair"] is None:
                 raise DressError("Choose a garment or a hairstyle to dress the person in")
-            if context.object is not None and context.object.mode != "OBJECT":
-                bpy.ops.object.mode_set(mode="OBJECT")
-            t0 = time.time()
             dress_module.dress(context, rig, **request)
-            self._built = time.time() - t0
             return rig, dress_module.Simulation(context, rig)
         except (SolveError, DressError, FileNotFoundError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
@@ -72,6 +68,13 @@ class KAGAMI_OT_dress(bpy.types.Operator):
         self.report({"WARNING"}, "Dressing cancelled; the scene is unchanged")
         return {"CANCELLED"}
 
+    def _failed(self, rig, sim, exc):
+        """A simulation that breaks must not leave half a dressing."""
+        sim.stop()
+        dress_module.discard(rig)
+        self.report({"ERROR"}, f"The cloth simulation failed: {exc}")
+        return {"CANCELLED"}
+
     def execute(self, context):
         started = time.time()
         rig, sim = self._start(context)
@@ -81,11 +84,8 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             while sim.step():
                 if 0.0 <= self.cancel_at_fraction <= sim.fraction:
                     return self._cancelled(rig, sim)
-        except Exception as exc:  # a simulation that breaks must not leave a half dressing
-            sim.stop()
-            dress_module.discard(rig)
-            self.report({"ERROR"}, f"The cloth simulation failed: {exc}")
-            return {"CANCELLED"}
+        except Exception as exc:
+            return self._failed(rig, sim, exc)
         return self._done(context, rig, sim, started)
 
     def invoke(self, context, event):
@@ -114,7 +114,11 @@ class KAGAMI_OT_dress(bpy.types.Operator):
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         sim = self._sim
-        more = sim.step()
+        try:
+            more = sim.step()
+        except Exception as exc:
+            self._cleanup(context)
+            return self._failed(self._rig, sim, exc)
         context.window_manager.progress_update(int(round(100 * sim.fraction)))
         if context.workspace is not None:
             context.workspace.status_text_set(
