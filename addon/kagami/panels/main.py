@@ -131,6 +131,9 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         row.prop(settings, "dress_top_colour")
         row.prop(settings, "dress_bottom_colour")
         col.prop(settings, "dress_hair")
+        row = col.row(align=True)
+        row.enabled = settings.dress_hair != "NONE"
+        row.prop(settings, "dress_seed")
         if dress_operator.running:
             layout.label(text="Simulating cloth… (Esc to cancel)", icon="SORTTIME")
         else:
