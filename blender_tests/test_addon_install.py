@@ -10,11 +10,11 @@ import bpy
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 
-PANELS = ("KAGAMI_PT_footage", "KAGAMI_PT_body", "KAGAMI_PT_solve", "KAGAMI_PT_files")
+PANELS = ("KAGAMI_PT_footage", "KAGAMI_PT_body", "KAGAMI_PT_solve", "KAGAMI_PT_dress", "KAGAMI_PT_files")
 OPERATORS = (
     "import_footage", "set_camera_intrinsics", "camera_from_shot", "create_body", "body_from_shot",
     "set_link_length", "store_body", "update_overlay", "remove_overlay", "solve", "show_action",
-    "export_shot", "import_motion", "export_motion",
+    "export_shot", "import_motion", "export_motion", "dress", "undress", "setup_composite",
 )
 STATE = {}
 
