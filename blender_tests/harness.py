@@ -40,6 +40,15 @@ def empty_scene():
     bpy.ops.wm.read_homefile(use_empty=True)
 
 
+def error_message(call):
+    """The error an operator reports (bpy.ops raises its ERROR report as RuntimeError)."""
+    try:
+        result = call()
+    except RuntimeError as exc:
+        return str(exc)
+    raise AssertionError(f"expected an error report, got {result}")
+
+
 def scene_from_shot(shot_path):
     """An empty scene with a shot's footage, camera and body brought in through the add-on's
     operators, as an artist does; returns (shot, rig)."""

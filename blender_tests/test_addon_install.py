@@ -79,14 +79,6 @@ def test_1_install_enable_disable_enable():
     _assert_clean(before)
 
 
-def _message(call):
-    try:
-        result = call()
-    except RuntimeError as exc:  # bpy.ops raises the operator's ERROR report as RuntimeError
-        return str(exc)
-    raise AssertionError(f"expected an error report, got {result}")
-
-
 def test_2_enables_without_native_module():
     addon_dir = os.path.join(STATE["scripts"], "addons", "kagami")
     libraries = glob.glob(os.path.join(addon_dir, "kagami_native*.so"))
@@ -99,7 +91,7 @@ def test_2_enables_without_native_module():
         harness.empty_scene()
         harness.enable_addon()
         _assert_enabled()
-        message = _message(lambda: bpy.ops.kagami.create_body())
+        message = harness.error_message(lambda: bpy.ops.kagami.create_body())
         assert "Kagami's native module is missing or failed to load:" in message, message
         assert "Traceback" not in message
         bpy.ops.preferences.addon_disable(module="kagami")

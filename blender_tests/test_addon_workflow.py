@@ -31,14 +31,6 @@ def _shot():
         return json.load(f)
 
 
-def _message(call):
-    try:
-        result = call()
-    except RuntimeError as exc:  # bpy.ops raises an operator's ERROR report as RuntimeError
-        return str(exc)
-    raise AssertionError(f"expected an error report, got {result}")
-
-
 def _key_poses(rig, keyframes):
     """Pose the rig in Pose Mode and insert keys as an artist does (one channel per bone)."""
     from kagami.blender import rig as rig_module
@@ -151,7 +143,7 @@ def test_1b_image_sequence_footage():
     assert (scene.frame_start, scene.frame_end) == (1, 6), (scene.frame_start, scene.frame_end)
     assert (scene.render.resolution_x, scene.render.resolution_y) == (64, 48)
     assert scene.camera is not None and scene.camera.data.background_images[0].clip.frame_duration == 6
-    message = _message(lambda: bpy.ops.kagami.import_footage(filepath=os.path.join(folder, "missing.mp4")))
+    message = harness.error_message(lambda: bpy.ops.kagami.import_footage(filepath=os.path.join(folder, "missing.mp4")))
     assert "No such file" in message, message
 
 
@@ -285,33 +277,33 @@ def test_4_each_failure_is_one_clear_message():
     assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
     rig = bpy.context.active_object
     _key_poses(rig, shot["keyframes"][:2])
-    message = _message(lambda: bpy.ops.kagami.solve())
+    message = harness.error_message(lambda: bpy.ops.kagami.solve())
     assert "No footage" in message and "Traceback" not in message, message
     # no camera
     assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
     camera = bpy.context.scene.camera
     bpy.data.objects.remove(camera)
-    message = _message(lambda: bpy.ops.kagami.solve())
+    message = harness.error_message(lambda: bpy.ops.kagami.solve())
     assert "No camera" in message, message
     # fewer than two keyframes
     assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
     fc = rig.animation_data.action.fcurves
     for curve in fc:
         curve.keyframe_points.remove(curve.keyframe_points[-1])
-    message = _message(lambda: bpy.ops.kagami.solve())
+    message = harness.error_message(lambda: bpy.ops.kagami.solve())
     assert "Fewer than two keyframes" in message, message
     # a rig not from Kagami
     arm = bpy.data.objects.new("SomeoneElsesRig", bpy.data.armatures.new("SomeoneElsesRig"))
     bpy.context.scene.collection.objects.link(arm)
     bpy.context.scene.kagami.rig = None
     bpy.context.view_layer.objects.active = arm
-    message = _message(lambda: bpy.ops.kagami.solve())
+    message = harness.error_message(lambda: bpy.ops.kagami.solve())
     assert "'SomeoneElsesRig' is not a rig from Kagami" in message, message
     # a shot file that is not one
     bad = os.path.join(OUT, "not_a_shot.json")
     with open(bad, "w") as f:
         f.write("{}")
-    message = _message(lambda: bpy.ops.kagami.body_from_shot(filepath=bad))
+    message = harness.error_message(lambda: bpy.ops.kagami.body_from_shot(filepath=bad))
     assert "not_a_shot.json: body" in message, message
 
 

@@ -22,14 +22,6 @@ OUT = os.path.join(harness.BUILD_DIR, "test_dress")
 LAST_FRAME = 8  # the cloth is simulated over frames 1-8 of the sample
 
 
-def _message(call):
-    try:
-        result = call()
-    except RuntimeError as exc:  # bpy.ops raises an operator's ERROR report as RuntimeError
-        return str(exc)
-    raise AssertionError(f"expected an error report, got {result}")
-
-
 def _scene(motion=TRUTH):
     _, rig = harness.scene_from_shot(SHOT)
     scene = bpy.context.scene
@@ -223,8 +215,8 @@ def test_6_every_garment_and_hairstyle_fits_the_shot_body_and_a_created_one():
 def test_4_failures_are_one_message():
     scene, rig = _scene()
     scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "NONE"
-    assert "Choose a garment or a hairstyle" in _message(lambda: bpy.ops.kagami.dress())
-    assert "not dressed" in _message(lambda: bpy.ops.kagami.setup_composite())
+    assert "Choose a garment or a hairstyle" in harness.error_message(lambda: bpy.ops.kagami.dress())
+    assert "not dressed" in harness.error_message(lambda: bpy.ops.kagami.setup_composite())
     # A body without the default links cannot take the MakeHuman body's shape.
     body = json.loads(rig["kagami_body"])
     body["links"][1]["name"] = "lumbar"
@@ -233,9 +225,9 @@ def test_4_failures_are_one_message():
             link["parent"] = "lumbar"
     rig["kagami_body"] = json.dumps(body)
     scene.kagami.dress_hair = "short02"
-    assert "17-link Kagami body" in _message(lambda: bpy.ops.kagami.dress())
+    assert "17-link Kagami body" in harness.error_message(lambda: bpy.ops.kagami.dress())
     harness.empty_scene()
-    assert "rig" in _message(lambda: bpy.ops.kagami.dress()).lower()
+    assert "rig" in harness.error_message(lambda: bpy.ops.kagami.dress()).lower()
 
 
 def test_5_command_line_composite_and_comparison():

@@ -37,6 +37,17 @@ def use_cycles_cpu(scene, samples):
     scene.view_settings.view_transform = "Standard"
 
 
+def grey_sky(scene, strength, name="Kagami World"):
+    """A plain bluish-grey sky as the scene's world (its light; the film may hide it)."""
+    world = bpy.data.worlds.new(name)
+    world.use_nodes = True
+    bg = world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (0.55, 0.6, 0.68, 1.0)
+    bg.inputs["Strength"].default_value = strength
+    scene.world = world
+    return world
+
+
 def setup(context, samples=32, key_light=True):
     """Cycles on the CPU with a transparent film, and a compositor tree footage -> Alpha Over
     (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay. An
@@ -51,12 +62,7 @@ def setup(context, samples=32, key_light=True):
     scene.render.film_transparent = True
     scene.render.use_compositing = True
     if scene.world is None:
-        world = bpy.data.worlds.new("Kagami World")
-        world.use_nodes = True
-        bg = world.node_tree.nodes["Background"]
-        bg.inputs["Color"].default_value = (0.55, 0.6, 0.68, 1.0)
-        bg.inputs["Strength"].default_value = 0.8
-        scene.world = world
+        grey_sky(scene, 0.8)
     if key_light and not any(o.type == "LIGHT" for o in scene.objects):
         data = bpy.data.lights.new(LIGHT_NAME, "SUN")
         data.energy = 3.0

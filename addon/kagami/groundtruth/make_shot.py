@@ -132,12 +132,7 @@ def reset_scene(args):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA" if args.background == "none" else "RGB"
     scene.render.use_motion_blur = False
-    world = bpy.data.worlds.new("kagami_world")
-    world.use_nodes = True
-    bg = world.node_tree.nodes["Background"]
-    bg.inputs["Color"].default_value = (0.55, 0.6, 0.68, 1.0)
-    bg.inputs["Strength"].default_value = 0.6
-    scene.world = world
+    composite.grey_sky(scene, 0.6, name="kagami_world")
     return scene
 
 
