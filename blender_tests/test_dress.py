@@ -81,6 +81,16 @@ def test_1_garment_and_hair_stay_on_the_body():
         moved.append(_world_vertices(objs["garment"]))
     assert np.linalg.norm(moved[1] - moved[0], axis=1).mean() > 0.02, "the garment did not follow the motion"
     assert rest.shape == moved[0].shape
+    # The panel warns when the motion under the dressing changes.
+    assert dress.stale(rig, scene) == ""
+    fc = rig.animation_data.action.fcurves[0]
+    fc.keyframe_points[1].co.y += 0.1
+    assert "changed since dressing" in dress.stale(rig, scene)
+    fc.keyframe_points[1].co.y -= 0.1
+    assert dress.stale(rig, scene) == ""
+    scene.frame_end += 1
+    assert "frames 1-8" in dress.stale(rig, scene)
+    scene.frame_end -= 1
 
 
 def _render(scene, path):

@@ -239,13 +239,41 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     return made
 
 
-def commit(rig):
+def motion_signature(rig, scene):
+    """What the cloth was simulated on: the rig's action (every key, exactly) and the frames."""
+    import hashlib
+
+    from . import fcurves
+
+    action = rig.animation_data.action if rig.animation_data else None
+    keys = repr(fcurves.snapshot(action)) if action is not None else ""
+    return {"action": action.name if action else "", "frames": f"{scene.frame_start}-{scene.frame_end}",
+            "keys": hashlib.sha1(keys.encode()).hexdigest()}
+
+
+def stale(rig, scene):
+    """Why the rig's dressing no longer matches its motion ("" when it does or it is not dressed)."""
+    coll = bpy.data.collections.get(collection_name(rig))
+    if coll is None or "kagami_motion" not in coll:
+        return ""
+    then, now = coll["kagami_motion"].to_dict(), motion_signature(rig, scene)
+    if then["action"] != now["action"]:
+        return f"The rig plays '{now['action']}', the cloth was simulated on '{then['action']}': Dress again"
+    if then["frames"] != now["frames"]:
+        return f"The cloth covers frames {then['frames']}, the scene {now['frames']}: Dress again"
+    if then["keys"] != now["keys"]:
+        return "The motion changed since dressing: Dress again"
+    return ""
+
+
+def commit(rig, scene=None):
     """The pending dressing becomes the rig's dressing (the earlier one is removed)."""
     coll = bpy.data.collections.get(collection_name(rig, pending=True))
     if coll is None:
         raise dress_core.DressError(f"'{rig.name}' has no new dressing to keep")
     undress(rig)
     coll.name = collection_name(rig)
+    coll["kagami_motion"] = motion_signature(rig, scene or bpy.context.scene)
     return dressing_objects(rig)
 
 

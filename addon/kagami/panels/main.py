@@ -144,6 +144,11 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         if dressed:
             worn = bpy.data.collections[dress_module.collection_name(rig)].get("kagami_dressing", {})
             layout.label(text="Wearing: " + (", ".join(str(v) for v in worn.values()) or "—"), icon="CHECKMARK")
+            why = dress_module.stale(rig, context.scene)
+            if why:
+                box = layout.box()
+                box.alert = True
+                box.label(text=why, icon="ERROR")
         layout.prop(settings, "composite_samples")
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
         if dressed and context.scene.use_nodes:
