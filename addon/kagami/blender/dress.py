@@ -140,10 +140,7 @@ def _under_garment(skin, skin_vertices, mh, garment, maps, bottom_colour):
     under = np.array(mh.faces_touching(garment.deleted))
     centres = np.array([skin_vertices[face].mean(axis=0) for face in mh.faces])
     gv = dress_core.reshape(garment.vertices, garment.weights, maps)
-    lower = dress_core.lower_piece(gv, garment.faces)
-    piece = np.zeros(len(gv), dtype=int)
-    for face, low in zip(garment.faces, lower):
-        piece[face] = low
+    piece = dress_core.vertex_pieces(len(gv), garment.faces, dress_core.lower_piece(gv, garment.faces))
     index = np.zeros(len(mh.faces), dtype=int)
     if under.any():
         _, nearest = dress_core.nearest_distance(centres[under], gv, index=True)

@@ -129,13 +129,19 @@ def lower_piece(v, faces):
     return [0 if len(heights) == 1 or heights[roots[face[0]]] > lowest else 1 for face in faces]
 
 
+def vertex_pieces(count, faces, lower):
+    """lower_piece's 0/1 per face as 0/1 per vertex (of `count`)."""
+    piece = np.zeros(count, dtype=int)
+    for face, low in zip(faces, lower):
+        piece[face] = low
+    return piece
+
+
 def hem_overlap(vertices, faces, lower, band=0.12):
     """Vertices where a two-piece garment's upper piece hangs over its lower one: the upper
     piece's lowest `band` metres and the lower piece's vertices from just below that hem up."""
     v = np.asarray(vertices, float)
-    piece = np.zeros(len(v), dtype=int)
-    for face, low in zip(faces, lower):
-        piece[face] = low
+    piece = vertex_pieces(len(v), faces, lower)
     top, bottom = piece == 0, piece == 1
     if not top.any() or not bottom.any():
         return np.zeros(len(v), dtype=bool)
