@@ -12,7 +12,7 @@ from ..core import dress as dress_core
 from ..core import makehuman, retarget
 from . import materials
 from . import rig as rig_glue
-from .mesh import skinned_mesh
+from .mesh import skinned_mesh, weighted_group
 
 PIN_GROUP = "kagami_pin"
 UNDERSHIRT = (0.8, 0.8, 0.76)
@@ -72,14 +72,6 @@ def holdout_material():
     return mat
 
 
-def _pin_group(obj, weights):
-    vg = obj.vertex_groups.new(name=PIN_GROUP)
-    q = np.round(weights, 2)
-    for w in np.unique(q[q > 0]):
-        vg.add(np.where(q == w)[0].tolist(), float(w), "REPLACE")
-    return vg
-
-
 def _cloth(obj, frame_start, frame_end, hair=False):
     mod = obj.modifiers.new("Cloth", "CLOTH")
     s = mod.settings
@@ -132,18 +124,18 @@ def dress(context, rig, garment="suit", hair="short02", seed=0, assets=None, sim
         raise
 
 
-def _under_garment(skin, skin_vertices, mh, garment, maps, bottom_colour):
+def _under_garment(skin, skin_vertices, mh, garment, vertices, lower, bottom_colour):
     """The skin a garment is made to cover (MakeHuman's delete_verts) is not a holdout: through
     an open jacket's front the footage's own shirt would show, so there it wears an undershirt,
     and under the lower piece the lower piece's colour (where a bent knee pokes through the
-    trousers). It also sits a little inside, so it pokes through less."""
+    trousers). It also sits a little inside, so it pokes through less. `vertices` are the garment's
+    reshaped ones, `lower` its lower_piece() per face."""
     under = np.array(mh.faces_touching(garment.deleted))
     centres = np.array([skin_vertices[face].mean(axis=0) for face in mh.faces])
-    gv = dress_core.reshape(garment.vertices, garment.weights, maps)
-    piece = dress_core.vertex_pieces(len(gv), garment.faces, dress_core.lower_piece(gv, garment.faces))
+    piece = dress_core.vertex_pieces(len(vertices), garment.faces, lower)
     index = np.zeros(len(mh.faces), dtype=int)
     if under.any():
-        _, nearest = dress_core.nearest_distance(centres[under], gv, index=True)
+        _, nearest = dress_core.nearest_distance(centres[under], vertices, index=True)
         index[under] = 1 + piece[nearest]
     skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
     skin.data.materials.append(materials.garment_material("Kagami under the lower piece", bottom_colour, (1.0, 1.0, 1.0)))
@@ -200,13 +192,15 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     skin = skinned_mesh("KagamiSkin", skin_vertices, mh.faces, mh.face_uvs, mh.weights, rig, coll, subdivide=False)
     skin[ROLE] = "skin"
     skin.data.materials.append(holdout_material())
-    garments = [piece for role, piece in pieces if role == "garment"]
-    if garments:
-        _under_garment(skin, skin_vertices, mh, garments[0], maps, bottom_colour)
+    shaped = {role: dress_core.reshape(piece.vertices, piece.weights, maps) for role, piece in pieces}
+    lower = {role: dress_core.lower_piece(shaped[role], piece.faces) for role, piece in pieces if role == "garment"}
+    for role, piece in pieces:
+        if role == "garment":
+            _under_garment(skin, skin_vertices, mh, piece, shaped[role], lower[role], bottom_colour)
     made = {"skin": skin, "collision": _collision_proxy(skin, rig, coll)}
     head = retarget.LINKS_17.index("head")
     for role, piece in pieces:
-        v = dress_core.reshape(piece.vertices, piece.weights, maps)
+        v = shaped[role]
         obj = skinned_mesh(f"Kagami{role.title()} {piece.name}", v, piece.faces, piece.face_uvs, piece.weights, rig,
                            coll, subdivide=False)
         obj[ROLE] = role
@@ -219,13 +213,12 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
             pins = dress_core.pin_weights(v, skin_vertices)
             obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} top", top_colour, size))
             obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} bottom", bottom_colour, size))
-            lower = dress_core.lower_piece(v, piece.faces)
-            obj.data.polygons.foreach_set("material_index", lower)
+            obj.data.polygons.foreach_set("material_index", lower[role])
             # Where the upper piece's hem hangs over the lower piece's waist both follow the body:
             # the cloth does not collide with itself (that doubles the time), so a free hem would
             # sink through the waistband.
-            pins = np.maximum(pins, dress_core.hem_overlap(v, piece.faces, lower))
-        _pin_group(obj, pins)
+            pins = np.maximum(pins, dress_core.hem_overlap(v, piece.faces, lower[role]))
+        weighted_group(obj, PIN_GROUP, pins, decimals=2)
         obj["kagami_pinned_share"] = float(np.mean(pins > 0.99))
         if simulate and np.any(pins < 0.99):
             _cloth(obj, scene.frame_start, scene.frame_end, hair=(role == "hair"))
@@ -289,15 +282,12 @@ class Simulation:
     caches baked, stop() frees them. The scene's current frame comes back either way."""
 
     def __init__(self, context, rig):
-        self.context, self.rig_name = context, rig.name
+        self.context = context
         scene = context.scene
         self.keep = scene.frame_current
-        self.frames = list(range(scene.frame_start, scene.frame_end + 1))
+        self.frames = list(range(scene.frame_start, scene.frame_end + 1))  # the caches' range (_cloth)
         self.done = 0
         self.mods = cloth_modifiers(rig, pending=True)
-        for obj, m in self.mods:
-            m.point_cache.frame_start, m.point_cache.frame_end = scene.frame_start, scene.frame_end
-        self._free()
 
     @property
     def fraction(self):

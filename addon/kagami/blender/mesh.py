@@ -6,6 +6,16 @@ import numpy as np
 from ..core import retarget
 
 
+def weighted_group(obj, name, weights, decimals):
+    """A vertex group `name` on obj holding weights [n] rounded to `decimals` (one add() per
+    distinct value, as Blender takes them; zero weights stay out of the group)."""
+    vg = obj.vertex_groups.new(name=name)
+    q = np.round(weights, decimals)
+    for w in np.unique(q[q > 0]):
+        vg.add(np.where(q == w)[0].tolist(), float(w), "REPLACE")
+    return vg
+
+
 def skinned_mesh(name, vertices, faces, face_uvs, weights, rig, collection, subdivide=True):
     """A smooth mesh skinned to the rig: vertices [n,3] in the rig's rest space, faces as lists of
     vertex indices, a UV per face corner, weights [n,17] over retarget.LINKS_17 (a vertex group
@@ -21,12 +31,8 @@ def skinned_mesh(name, vertices, faces, face_uvs, weights, rig, collection, subd
     mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
     obj = bpy.data.objects.new(name, mesh)
     collection.objects.link(obj)
-    q = np.round(weights, 3)
     for li, link in enumerate(retarget.LINKS_17):
-        vg = obj.vertex_groups.new(name=link)
-        col = q[:, li]
-        for w in np.unique(col[col > 1e-4]):
-            vg.add(np.where(col == w)[0].tolist(), float(w), "REPLACE")
+        weighted_group(obj, link, weights[:, li], decimals=3)
     obj.parent = rig
     mod = obj.modifiers.new("Armature", "ARMATURE")
     mod.object = rig
