@@ -94,14 +94,21 @@ def setup(context, samples=32, key_light=True):
     tree.links.new(over.outputs["Image"], comp.inputs["Image"])
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, comp.location = (0, 0), (250, 0)
-    r = scene.render
-    if r.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead
-        r.filepath = "//kagami_composite_"
-        r.image_settings.file_format = "FFMPEG"
-        r.ffmpeg.format = "MPEG4"
-        r.ffmpeg.codec = "H264"
-        r.ffmpeg.constant_rate_factor = "HIGH"
+    if scene.render.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead
+        movie_output(scene.render, "//kagami_composite_")
     return over
+
+
+MOVIE_CONTAINERS = {".mp4": "MPEG4", ".mkv": "MATROSKA", ".mov": "QUICKTIME"}
+
+
+def movie_output(render, filepath, container="MPEG4"):
+    """Render the animation to an H.264 movie at `filepath` (a MOVIE_CONTAINERS value)."""
+    render.filepath = filepath
+    render.image_settings.file_format = "FFMPEG"
+    render.ffmpeg.format = container
+    render.ffmpeg.codec = "H264"
+    render.ffmpeg.constant_rate_factor = "HIGH"
 
 
 def render_mask(scene, path):

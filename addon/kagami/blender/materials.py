@@ -1,5 +1,6 @@
 # Procedural materials for the ground-truth person and set: clothes with woven patterns, folds and
-# seeded colour variation (the photometric term needs texture, as real clothing has), skin, hair.
+# seeded colour variation (the photometric term needs texture, as real clothing has), skin, hair;
+# and the dressing's garments in the artist's colours and its hair cards.
 import colorsys
 import random
 

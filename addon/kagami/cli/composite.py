@@ -167,13 +167,9 @@ def render_masks(scene, objs, folder, body=False):
 
 def render_video(scene, output):
     r = scene.render
-    if output.lower().endswith((".mp4", ".mkv", ".mov")):
-        r.image_settings.file_format = "FFMPEG"
-        r.ffmpeg.format = "MPEG4" if output.lower().endswith(".mp4") else (
-            "MATROSKA" if output.lower().endswith(".mkv") else "QUICKTIME")
-        r.ffmpeg.codec = "H264"
-        r.ffmpeg.constant_rate_factor = "HIGH"
-        r.filepath = os.path.abspath(output)
+    container = composite.MOVIE_CONTAINERS.get(os.path.splitext(output)[1].lower())
+    if container is not None:
+        composite.movie_output(r, os.path.abspath(output), container)
         os.makedirs(os.path.dirname(r.filepath) or ".", exist_ok=True)
     else:
         os.makedirs(output, exist_ok=True)
