@@ -25,9 +25,11 @@ for clip in "${clips[@]}"; do
   "$build/kagami-composite" "$d/shot.json" "$d/default.json" --truth "$truth" \
     --also "$d/interpolate.json" --report "$out/$clip.json" 2>&1 | grep --line-buffered "^kagami-composite" >&2
 done
-/usr/bin/python3 - "$out" "${clips[@]}" <<'PY'
+machine="$(lscpu | sed -n 's/^Model name:[[:space:]]*//p' | head -1), $(nproc) cores"
+/usr/bin/python3 - "$out" "$machine" "${clips[@]}" <<'PY'
 import json, os, sys
-out, clips = sys.argv[1], sys.argv[2:]
+out, machine, clips = sys.argv[1], sys.argv[2], sys.argv[3:]
+print(f"Composite benchmark, {machine}: the same dressing on the truth, the default solve and the keyframe spline.\n")
 print("| clip | method | garment IoU (mean) | lowest frame | body in front of the garment left showing | all visible body left showing |")
 print("| --- | --- | ---: | ---: | ---: | ---: |")
 for clip in clips:
