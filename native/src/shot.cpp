@@ -156,6 +156,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.alpha = 1e-3;
     s.anchor = 0;
     s.depth_prior = 0;
+    s.depth_prior_limbs = 0;
     s.pose_prior = 0;
     s.foreground = 0;
     s.tracks = 0;
@@ -279,6 +280,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.depth_prior_trunk = boolean(key, v);
     } else if (key == "depth_prior_root_only") {
       s.depth_prior_root_only = boolean(key, v);
+    } else if (key == "depth_prior_limbs") {
+      s.depth_prior_limbs = positive(key, v, true);
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
@@ -371,6 +374,7 @@ json settings_to_json(const SolverSettings& s) {
           {"pose_prior_spread", s.pose_prior_spread},
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
+          {"depth_prior_limbs", s.depth_prior_limbs},
           {"depth_prior_trunk", s.depth_prior_trunk},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},

@@ -940,6 +940,13 @@ class MotionSolver {
     }
     return leaves >= 2;
   }
+  // True when a link that reaches the floor at the keys (see floor_ends) is l or below it.
+  bool carries_floor_end(int l) const {
+    for (const auto& e : floor_ends())
+      for (int a = e.first; a >= 0; a = model_.links[a].parent)
+        if (a == l) return true;
+    return false;
+  }
   void add_depth_prior(ceres::Problem& problem, int l,
                        std::vector<ceres::ResidualBlockId>& depth_ids) {
     const Link& link = model_.links[l];
@@ -979,6 +986,30 @@ class MotionSolver {
                                          tip_z}),
               nullptr, b));
         }
+      }
+    } else if (s_.depth_prior_limbs > 0 && !root && link.tip.norm() > 1e-6 &&
+               !carries_floor_end(l)) {
+      // The other links but the legs (the arms, neck and head): the far end's camera depth
+      // *relative to the link's joint* stays at the keyframe spline's. A link nearly square to
+      // the viewing ray shows almost the same length in the image whichever way it leans along
+      // the ray, so fitting its image leaves that lean to noise; the parent's own depth is left
+      // free. Not the legs: there the floor and still terms give the depth, and a leg has to
+      // turn in depth above a planted foot.
+      const double w = std::sqrt(s_.depth_prior_limbs);
+      const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
+      for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
+           ++f) {
+        if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+        const int fb = f - begin_;
+        const int k = spline_.segment(f);
+        const Kinematics& kin0 = initial_kin_[fb];
+        const double lean = (Rc * (kin0.tip[l] - kin0.joint[l])).z();
+        const LinkBase base = link_base_at(l, fb);
+        depth_ids.push_back(problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
+                new LinkDepthPriorCost{&link, link.tip, base, segment_at(k, f), w,
+                                       base.translation.z() + lean}),
+            nullptr, link_blocks(l, k)));
       }
     }
   }

@@ -61,6 +61,9 @@ struct SolverSettings {
   double depth_prior = 100.0;       // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_trunk = true;    // ... and the trunk links' (subtrees of 2+ leaves) far ends
   bool depth_prior_root_only = true;  // the depth prior holds only the pelvis (root) link
+  double depth_prior_limbs = 30.0;    // weight per m^2 keeping the other links' far ends at the
+                                      // keyframe spline's camera depth relative to their
+                                      // joints (not the legs); 0 = off
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
