@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -117,6 +118,12 @@ int main(int argc, char** argv) {
       }
       video.set(cv::CAP_PROP_POS_FRAMES, motion.frames.front().frame - shot.first_frame);
     }
+    if (!png_dir.empty()) {
+      std::error_code error;
+      std::filesystem::create_directories(png_dir, error);
+      if (error)
+        throw std::runtime_error(png_dir + ": cannot be created (" + error.message() + ")");
+    }
     const cv::Size size(shot.camera.width, shot.camera.height);
     const bool avi = output.size() > 4 && output.substr(output.size() - 4) == ".avi";
     cv::VideoWriter writer(output + ".part" + (avi ? ".avi" : ".mp4"),
@@ -144,8 +151,8 @@ int main(int argc, char** argv) {
       cv::Mat layer = image.clone();
       for (const auto& [neg_depth, i] : order) {
         (void)neg_depth;
-        cv::fillPoly(layer, std::vector<std::vector<cv::Point>>{polys[i]}, link_colour(links[i].name),
-                     cv::LINE_AA, 4);
+        cv::fillPoly(layer, std::vector<std::vector<cv::Point>>{polys[i]},
+                     link_colour(links[i].name), cv::LINE_AA, 4);
         cv::polylines(layer, std::vector<std::vector<cv::Point>>{polys[i]}, true, {20, 20, 20}, 1,
                       cv::LINE_AA, 4);
       }
@@ -165,7 +172,8 @@ int main(int argc, char** argv) {
       if (!png_dir.empty()) {
         char name[64];
         std::snprintf(name, sizeof name, "/frame_%04d.png", mf.frame);
-        cv::imwrite(png_dir + name, image);
+        if (!cv::imwrite(png_dir + name, image))
+          throw std::runtime_error(png_dir + name + ": cannot be written");
       }
       ++written;
     }
