@@ -993,8 +993,9 @@ class MotionSolver {
       // *relative to the link's joint* stays at the keyframe spline's. A link nearly square to
       // the viewing ray shows almost the same length in the image whichever way it leans along
       // the ray, so fitting its image leaves that lean to noise; the parent's own depth is left
-      // free. Not the legs: there the floor and still terms give the depth, and a leg has to
-      // turn in depth above a planted foot.
+      // free. Not the legs: their lean is what the footage (with the floor and still terms)
+      // does show — a leg turns in depth above a planted foot — and holding it too took `walk2`
+      // from 18.7 to 33 mm (keys every 20).
       const double w = std::sqrt(s_.depth_prior_limbs);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
       for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
