@@ -947,6 +947,14 @@ class MotionSolver {
         if (a == l) return true;
     return false;
   }
+  // The frames strictly between the first and the last key that are not keys themselves.
+  std::vector<int> frames_between_keys() const {
+    std::vector<int> out;
+    for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
+         ++f)
+      if (!std::binary_search(key_frames_.begin(), key_frames_.end(), f)) out.push_back(f);
+    return out;
+  }
   void add_depth_prior(ceres::Problem& problem, int l,
                        std::vector<ceres::ResidualBlockId>& depth_ids) {
     const Link& link = model_.links[l];
@@ -959,9 +967,7 @@ class MotionSolver {
       const double w = std::sqrt(s_.depth_prior);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
       const Eigen::Vector3d tc = camera_.world_to_camera.topRightCorner<3, 1>();
-      for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
-           ++f) {
-        if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+      for (int f : frames_between_keys()) {
         const int fb = f - begin_;
         const int k = spline_.segment(f);
         const auto b = link_blocks(l, k);
@@ -998,9 +1004,7 @@ class MotionSolver {
       // from 18.7 to 33 mm (keys every 20).
       const double w = std::sqrt(s_.depth_prior_limbs);
       const Eigen::Matrix3d Rc = camera_.world_to_camera.topLeftCorner<3, 3>();
-      for (int f = std::max(begin_, key_frames_.front()); f <= std::min(end_, key_frames_.back());
-           ++f) {
-        if (std::binary_search(key_frames_.begin(), key_frames_.end(), f)) continue;
+      for (int f : frames_between_keys()) {
         const int fb = f - begin_;
         const int k = spline_.segment(f);
         const Kinematics& kin0 = initial_kin_[fb];
