@@ -2,11 +2,11 @@
 // PNG in a folder it creates; a folder it cannot create is one message and a non-zero exit.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
+
+#include "test_process.hpp"
 
 namespace fs = std::filesystem;
 
@@ -18,10 +18,7 @@ const std::string kBuild = KAGAMI_BUILD_DIR;
 class OverlayTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("kagami-test-overlay-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
+    dir_ = kagami_test::per_test_dir("kagami-test-overlay-");
     motion_ = (dir_ / "motion.json").string();
     ASSERT_EQ(run(kBuild + "/kagami-solve '" + kTiny + "/shot.json' -o '" + motion_ +
                   "' --interpolate-only"),
@@ -31,13 +28,7 @@ class OverlayTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   int run(const std::string& command) {
-    const std::string err_path = (dir_ / "stderr.txt").string();
-    const int status = std::system((command + " 2> '" + err_path + "'").c_str());
-    std::ifstream in(err_path);
-    std::stringstream s;
-    s << in.rdbuf();
-    err_ = s.str();
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return kagami_test::run_command(command, (dir_ / "stderr.txt").string(), &err_);
   }
   int overlay(const std::string& png_dir) {
     return run(kBuild + "/kagami-overlay '" + kTiny + "/shot.json' '" + motion_ + "' -o '" +

@@ -2,13 +2,12 @@
 // load_shot and from kagami-solve (non-zero exit); a good shot loads with its settings.
 #include <gtest/gtest.h>
 
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include "kagami/motion.hpp"
 #include "kagami/shot.hpp"
+#include "test_process.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -20,10 +19,7 @@ const std::string kTiny = std::string(KAGAMI_SOURCE_DIR) + "/samples/tiny";
 class ShotFileTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("kagami-test-shot-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
+    dir_ = kagami_test::per_test_dir("kagami-test-shot-");
     base_ = kagami::read_json_file(kTiny + "/shot.json");
     base_["footage"] = kTiny + "/footage.mp4";
   }
@@ -50,16 +46,10 @@ class ShotFileTest : public ::testing::Test {
   }
   // Runs kagami-solve; returns its exit status and fills its stderr.
   int run_cli(const std::string& shot, std::string* err) const {
-    const std::string err_path = (dir_ / "stderr.txt").string();
-    const std::string cmd = std::string(KAGAMI_BUILD_DIR) + "/kagami-solve '" + shot + "' -o '" +
-                            (dir_ / "motion.json").string() + "' --interpolate-only 2> '" +
-                            err_path + "'";
-    const int status = std::system(cmd.c_str());
-    std::ifstream in(err_path);
-    std::stringstream s;
-    s << in.rdbuf();
-    *err = s.str();
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    return kagami_test::run_command(std::string(KAGAMI_BUILD_DIR) + "/kagami-solve '" + shot +
+                                        "' -o '" + (dir_ / "motion.json").string() +
+                                        "' --interpolate-only",
+                                    (dir_ / "stderr.txt").string(), err);
   }
   // Both ways: load_shot's message and the CLI's single stderr line hold every `needle`.
   void expect_rejected(const std::string& path, const std::vector<std::string>& needles) {
