@@ -165,6 +165,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.subtree_points = false;
     s.sweeps = 1;
     s.joint_iterations = 0;
+    s.max_iterations = 8;
     s.still = 0;
     s.floor = 0;
     s.pyramid = {1};
@@ -282,6 +283,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.depth_prior_root_only = boolean(key, v);
     } else if (key == "depth_prior_limbs") {
       s.depth_prior_limbs = positive(key, v, true);
+    } else if (key == "track_finest_scale") {
+      s.track_finest_scale = integer(key, v, 0, 4);
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
@@ -344,6 +347,17 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
   }
 }
 
+// Terms only the level-by-level pass fits would silently do nothing without it.
+static void check_level_pass_terms(const SolverSettings& s, const std::string& where) {
+  for (const auto& [key, weight] :
+       {std::pair<const char*, double>{"silhouette", s.silhouette}, {"foreground", s.foreground}}) {
+    if (weight > 0 && s.max_iterations == 0)
+      throw ShotError(where + "." + key +
+                      ": fitted by the level-by-level pass only, which max_iterations 0 turns "
+                      "off (set max_iterations, e.g. 8)");
+  }
+}
+
 json settings_to_json(const SolverSettings& s) {
   return {{"mode", s.mode},
           {"tangents", tangent_name(s.tangents)},
@@ -375,6 +389,7 @@ json settings_to_json(const SolverSettings& s) {
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"depth_prior_limbs", s.depth_prior_limbs},
+          {"track_finest_scale", s.track_finest_scale},
           {"depth_prior_trunk", s.depth_prior_trunk},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},
@@ -540,6 +555,7 @@ Shot shot_from_json(const json& document, const std::string& path) {
   if (document.contains("solver")) shot.solver_block = document.at("solver");
   shot.settings = SolverSettings();
   apply_solver_block(shot.settings, shot.solver_block, w + ": solver");
+  check_level_pass_terms(shot.settings, w + ": solver");
   return shot;
 }
 
@@ -557,6 +573,7 @@ SolverSettings resolve_settings(const Shot& shot, const std::string& mode, const
   if (!extra.is_object()) throw ShotError("settings: must be an object");
   if (!mode.empty()) extra.erase("mode");
   apply_solver_block(s, extra, "settings");
+  check_level_pass_terms(s, shot.path + ": solver");
   return s;
 }
 

@@ -239,17 +239,22 @@ class MotionSolver {
     for (size_t p = 0; p < pyramid_.size(); ++p) {
       for (int sw = 0; sw < s_.sweeps; ++sw) {
         for (const auto& level : levels_) {
-          if (!level.empty()) total_units_ += s_.max_iterations + 1;
+          if (!level.empty() && s_.max_iterations > 0) total_units_ += s_.max_iterations + 1;
         }
       }
     }
     if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
-    // With retrack, its second tracking pass counts as much as the joint refinement.
-    if (retracking()) total_units_ += s_.joint_iterations + 1;
+    // With retrack, its second tracking pass counts as much as the joint refinement, and
+    // without a level-by-level pass so does the first joint refinement it starts from.
+    if (retracking()) total_units_ += (level_pass() ? 1 : 2) * (s_.joint_iterations + 1);
     double retrack_seconds = 0;
     json level_reports = json::array();
     int iterations = 0;
+    // max_iterations 0 (the default): no level-by-level pass; the joint refinement starts from
+    // the keyframe spline, on the finest pyramid level's camera and images.
+    if (!level_pass()) prepare_images(pyramid_.back());
     for (int pyramid : pyramid_) {
+      if (!level_pass()) break;
       prepare_images(pyramid);
       for (int sweep = 0; sweep < s_.sweeps; ++sweep) {
         for (int r = 0; r < static_cast<int>(levels_.size()); ++r) {
@@ -262,9 +267,15 @@ class MotionSolver {
     }
     if (s_.joint_iterations > 0) {
       if (retracking()) {
-        // The tracks again, at full size, their optical flow started from the flow the level
-        // pass's motion predicts (a fast limb the first flow lost is searched for where the
-        // level pass put it); the joint refinement fits these.
+        // The tracks again, at full size, their optical flow started from the flow the motion
+        // so far predicts (a fast limb the first flow lost is searched for where that motion
+        // put it); the joint refinement fits these. The motion so far is the level pass's or,
+        // without one, a first joint refinement's on the first tracks.
+        if (!level_pass()) {
+          json first = solve_joint();
+          iterations += first["iterations"].get<int>();
+          level_reports.push_back(first);
+        }
         compute_views();
         std::vector<Kinematics> predicted(end_ - begin_ + 1);
         for (int i = 0; i <= end_ - begin_; ++i) predicted[i] = views_[i].kin;
@@ -323,6 +334,8 @@ class MotionSolver {
   // The optical flow is computed for the point tracks and the frame-to-frame flow term.
   bool uses_flow() const { return s_.tracks > 0 || s_.flow > 0; }
   bool retracking() const { return s_.retrack && s_.joint_iterations > 0 && uses_flow(); }
+  // The paper's level-by-level pass runs unless max_iterations is 0.
+  bool level_pass() const { return s_.max_iterations > 0; }
 
   void report_progress(const char* stage, int pyramid, int sweep, int level, int iteration,
                        double cost, double fraction) const {
@@ -594,6 +607,7 @@ class MotionSolver {
         // tracks, a third faster.
         dis->setPatchStride(4);
         dis->setGradientDescentIterations(12);
+        dis->setFinestScale(s_.track_finest_scale);
         // Less smoothing than OpenCV's 20 keeps a thin limb's flow apart from what is behind it.
         dis->setVariationalRefinementAlpha(static_cast<float>(s_.track_smoothness));
         for (int i = a; i < b && !stopped.load(); ++i) {

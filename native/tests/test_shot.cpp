@@ -160,6 +160,15 @@ TEST_F(ShotFileTest, BadSolverValue) {
   expect_rejected(write(base_), {"solver.sweeps", "whole number in [1, 20]"});
 }
 
+TEST_F(ShotFileTest, LevelPassTermWithoutTheLevelPass) {
+  base_["solver"] = {{"silhouette", 2e-6}, {"max_iterations", 0}};
+  expect_rejected(write(base_), {"solver.silhouette", "max_iterations"});
+  base_["solver"] = {{"foreground", 1.0}, {"max_iterations", 0}};
+  expect_rejected(write(base_), {"solver.foreground", "max_iterations"});
+  base_["solver"] = {{"silhouette", 2e-6}};  // the default has a level-by-level pass
+  EXPECT_NO_THROW(kagami::load_shot(write(base_)));
+}
+
 TEST_F(ShotFileTest, NotJson) {
   expect_rejected(write_text("{\"format\": \"kagami-shot/1\", "), {"not valid JSON"});
 }

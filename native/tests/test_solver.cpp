@@ -52,7 +52,7 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("tiny: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm, s.solved_mm,
               s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.75 when last measured (keys every 8)
+  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.71 when last measured (keys every 8)
 
   // Every frame is there; keyframes are exactly the artist's.
   ASSERT_EQ(s.solved.frames.size(), 24u);
@@ -84,8 +84,9 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   EXPECT_GT(report["iterations"].get<int>(), 0);
   EXPECT_EQ(report["knot_spacing_frames"].get<int>(), 5);  // "auto" at 30 fps
   EXPECT_EQ(report["track_level"].get<int>(), 0);          // 320 pixels wide
-  ASSERT_FALSE(report["levels"].empty());
-  // The level-by-level pass, then the joint refinement of every link.
+  // The level-by-level pass (one entry per level of the body), then the joint refinement of
+  // every link.
+  ASSERT_EQ(report["levels"].size(), size_t(shot.body.max_level() + 2));
   EXPECT_TRUE(report["levels"].back().value("joint", false));
   EXPECT_GT(report["levels"].back()["residuals"]["tracks"].get<int>(), 0);
   for (const auto& level : report["levels"]) {
@@ -95,6 +96,36 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
     EXPECT_LE(level["final"]["total"].get<double>(),
               level["initial"]["total"].get<double>() + 1e-12);
   }
+}
+
+TEST(Solver, WithoutTheLevelPassTheJointRefinementStartsFromTheKeys) {
+  // max_iterations 0: no level-by-level pass; the joint refinement alone, from the keyframe
+  // spline, still beats it.
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  const kagami::SolverSettings settings =
+      kagami::resolve_settings(shot, "default", nlohmann::json{{"max_iterations", 0}});
+  const kagami::Motion solved = kagami::solve_motion(shot, settings, kagami::SolveOptions());
+  const auto& levels = solved.report["levels"];
+  ASSERT_EQ(levels.size(), 1u);
+  EXPECT_TRUE(levels[0].value("joint", false));
+  EXPECT_LE(levels[0]["final"]["total"].get<double>(),
+            levels[0]["initial"]["total"].get<double>() + 1e-12);
+  kagami::SolveOptions interpolate;
+  interpolate.interpolate_only = true;
+  const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
+  const double mm = mpjpe(shot, truth, solved);
+  std::printf("tiny without the level pass: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
+  EXPECT_LT(mm, 0.8 * baseline);
+  // With retrack, a first joint refinement gives the motion the second tracks start from.
+  const kagami::SolverSettings again = kagami::resolve_settings(
+      shot, "default", nlohmann::json{{"max_iterations", 0}, {"retrack", true}});
+  const kagami::Motion twice = kagami::solve_motion(shot, again, kagami::SolveOptions());
+  ASSERT_EQ(twice.report["levels"].size(), 2u);
+  EXPECT_TRUE(twice.report["levels"][0].value("joint", false));
+  EXPECT_TRUE(twice.report["levels"][1].value("joint", false));
+  EXPECT_GT(twice.report["retrack_seconds"].get<double>(), 0);
+  EXPECT_LT(mpjpe(shot, truth, twice), 0.8 * baseline);
 }
 
 TEST(Solver, FramesPastTheLastKeyAreSolvedToo) {
@@ -154,7 +185,7 @@ TEST(Solver, RetrackTracksAgainBeforeTheJointRefinement) {
   const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
   const double mm = mpjpe(shot, truth, solved);
   std::printf("tiny with retrack: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
-  EXPECT_LT(mm, 0.8 * baseline);  // 0.74 when last measured (0.75 without retrack)
+  EXPECT_LT(mm, 0.8 * baseline);  // 0.68 when last measured (0.71 without retrack)
 }
 
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
@@ -187,7 +218,7 @@ TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("mocap-style body: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm,
               s.solved_mm, s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.61 when last measured (default body: 0.63)
+  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.60 when last measured (default body: 0.67)
   // Hinges stay hinges and fixed links stay fixed in every solved frame.
   for (const auto& f : s.solved.frames) {
     for (int l = 0; l < shot.body.size(); ++l) {

@@ -36,7 +36,7 @@ struct SolverSettings {
   double tracks = 3e-4;            // weight of the point-track term (dense optical flow chained
                                    // from the keyframes); 0 = off
   double track_sigma = 3.0;        // Cauchy scale of track residuals (full-resolution pixels)
-  double track_halflife = 10.0;    // a track's weight is 1 / (1 + steps / track_halflife)
+  double track_halflife = 20.0;    // a track's weight is 1 / (1 + steps / track_halflife)
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
@@ -64,6 +64,7 @@ struct SolverSettings {
   double depth_prior_limbs = 30.0;    // weight per m^2 keeping the other links' far ends at the
                                       // keyframe spline's camera depth relative to their
                                       // joints (not the legs); 0 = off
+  int track_finest_scale = 1;         // DIS finest pyramid scale of the tracks' flow (0: full size)
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
@@ -73,11 +74,11 @@ struct SolverSettings {
                                // -1 ("auto" in the file): 0.15 s of footage, at least 2 frames
                                // (5 at 30 fps, 2 at 15, 9 at 60)
   int sweeps = 1;              // level-by-level passes (visibility recomputed before each)
-  bool retrack = false;        // the level pass on half-size tracks, then full-size tracks
-                               // with their flow started from the level pass's motion's for the
-                               // joint refinement (better on most clips, somewhat slower)
-  int joint_iterations = 10;   // iterations of the joint refinement of all links after the
-                               // level-by-level passes (0 = none)
+  bool retrack = false;        // a first fit (the level pass, or without one a joint
+                               // refinement) on half-size tracks, then full-size tracks with
+                               // their flow started from that motion's for the joint refinement
+  int joint_iterations = 15;   // iterations of the joint refinement of all links after the
+                               // level-by-level passes, if any (0 = none)
   double still = 30.0;         // weight per m^2 keeping a point still in space where its track
                                // stands still in the image (joint refinement); 0 = off
   double still_speed = 0.002;  // track motion scale (m/frame at the point's depth): weight
@@ -93,7 +94,8 @@ struct SolverSettings {
   std::vector<int> pyramid = {2};  // image pyramid levels to fit on, coarse to fine (0 = full)
   int min_pyramid_width = 160;     // coarser pyramid levels than this many pixels wide are not used
   int points_per_link = 32;        // surface sample points per link cylinder
-  int max_iterations = 8;   // Levenberg-Marquardt iterations per level, sweep and pyramid level
+  int max_iterations = 4;   // Levenberg-Marquardt iterations per level, sweep and pyramid level
+                            // of the level-by-level pass (0 = no such pass; the paper: 8)
   double blur = 2.0;        // Gaussian blur (pixels of the pyramid level) before sampling
   double min_facing = 0.3;  // a point is used when its normal faces the camera by this cosine
   int threads = 2;          // Ceres threads
