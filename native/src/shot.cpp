@@ -249,6 +249,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_consistency = positive(key, v, false);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
+    } else if (key == "track_finest_scale") {
+      s.track_finest_scale = integer(key, v, 0, 4);
     } else if (key == "retrack") {
       s.retrack = boolean(key, v);
     } else if (key == "track_max_width") {
@@ -283,8 +285,6 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.depth_prior_root_only = boolean(key, v);
     } else if (key == "depth_prior_limbs") {
       s.depth_prior_limbs = positive(key, v, true);
-    } else if (key == "track_finest_scale") {
-      s.track_finest_scale = integer(key, v, 0, 4);
     } else if (key == "anchor_keys") {
       s.anchor_keys = integer(key, v, 1, 2);
     } else if (key == "carried_points") {
@@ -374,6 +374,7 @@ json settings_to_json(const SolverSettings& s) {
           {"track_halflife", s.track_halflife},
           {"track_consistency", s.track_consistency},
           {"track_pyramid", s.track_pyramid},
+          {"track_finest_scale", s.track_finest_scale},
           {"track_max_width", s.track_max_width},
           {"track_blur", s.track_blur},
           {"track_smoothness", s.track_smoothness},
@@ -389,7 +390,6 @@ json settings_to_json(const SolverSettings& s) {
           {"depth_prior", s.depth_prior},
           {"depth_prior_root_only", s.depth_prior_root_only},
           {"depth_prior_limbs", s.depth_prior_limbs},
-          {"track_finest_scale", s.track_finest_scale},
           {"depth_prior_trunk", s.depth_prior_trunk},
           {"subtree_points", s.subtree_points},
           {"carried_points", s.carried_points},

@@ -250,8 +250,8 @@ class MotionSolver {
     double retrack_seconds = 0;
     json level_reports = json::array();
     int iterations = 0;
-    // max_iterations 0 (the default): no level-by-level pass; the joint refinement starts from
-    // the keyframe spline, on the finest pyramid level's camera and images.
+    // max_iterations 0: no level-by-level pass; the joint refinement starts from the keyframe
+    // spline, on the finest pyramid level's camera and images.
     if (!level_pass()) prepare_images(pyramid_.back());
     for (int pyramid : pyramid_) {
       if (!level_pass()) break;

@@ -40,6 +40,7 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
+  int track_finest_scale = 1;      // finest scale of OpenCV DIS on that level (0 = its full size)
   int track_max_width = 1000;      // ... or the first coarser level at most this many pixels
                                    // wide (HD footage: flow at half size); 0 = no limit
   double track_smoothness = 10.0;  // smoothness weight of the flow's variational refinement
@@ -64,7 +65,6 @@ struct SolverSettings {
   double depth_prior_limbs = 30.0;    // weight per m^2 keeping the other links' far ends at the
                                       // keyframe spline's camera depth relative to their
                                       // joints (not the legs); 0 = off
-  int track_finest_scale = 1;         // DIS finest pyramid scale of the tracks' flow (0: full size)
   int anchor_keys = 2;                // 1: the nearest keyframe anchors a frame; 2: both neighbours
   double tukey_sigma = 0.1;    // Tukey biweight scale on intensity differences (0-1 scale, eq. 15)
   bool subtree_points = true;  // a level's problem also sees its descendants' points (carried
