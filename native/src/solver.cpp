@@ -239,7 +239,7 @@ class MotionSolver {
     for (size_t p = 0; p < pyramid_.size(); ++p) {
       for (int sw = 0; sw < s_.sweeps; ++sw) {
         for (const auto& level : levels_) {
-          if (!level.empty() && s_.max_iterations > 0) total_units_ += s_.max_iterations + 1;
+          if (!level.empty() && level_pass()) total_units_ += s_.max_iterations + 1;
         }
       }
     }
@@ -250,20 +250,22 @@ class MotionSolver {
     double retrack_seconds = 0;
     json level_reports = json::array();
     int iterations = 0;
-    // max_iterations 0: no level-by-level pass; the joint refinement starts from the keyframe
-    // spline, on the finest pyramid level's camera and images.
-    if (!level_pass()) prepare_images(pyramid_.back());
-    for (int pyramid : pyramid_) {
-      if (!level_pass()) break;
-      prepare_images(pyramid);
-      for (int sweep = 0; sweep < s_.sweeps; ++sweep) {
-        for (int r = 0; r < static_cast<int>(levels_.size()); ++r) {
-          if (levels_[r].empty()) continue;
-          json rep = solve_level(pyramid, sweep, r);
-          iterations += rep["iterations"].get<int>();
-          level_reports.push_back(rep);
+    if (level_pass()) {
+      for (int pyramid : pyramid_) {
+        prepare_images(pyramid);
+        for (int sweep = 0; sweep < s_.sweeps; ++sweep) {
+          for (int r = 0; r < static_cast<int>(levels_.size()); ++r) {
+            if (levels_[r].empty()) continue;
+            json rep = solve_level(pyramid, sweep, r);
+            iterations += rep["iterations"].get<int>();
+            level_reports.push_back(rep);
+          }
         }
       }
+    } else {
+      // max_iterations 0: no level-by-level pass; the joint refinement starts from the keyframe
+      // spline, on the finest pyramid level's camera and images.
+      prepare_images(pyramid_.back());
     }
     if (s_.joint_iterations > 0) {
       if (retracking()) {
