@@ -236,12 +236,11 @@ class MotionSolver {
     const double track_seconds = seconds_since(t_tracks);
 
     total_units_ = 0;
-    for (size_t p = 0; p < pyramid_.size(); ++p) {
-      for (int sw = 0; sw < s_.sweeps; ++sw) {
-        for (const auto& level : levels_) {
-          if (!level.empty() && level_pass()) total_units_ += s_.max_iterations + 1;
-        }
-      }
+    if (level_pass()) {
+      int solved_levels = 0;
+      for (const auto& level : levels_) solved_levels += !level.empty();
+      total_units_ +=
+          static_cast<int>(pyramid_.size()) * s_.sweeps * solved_levels * (s_.max_iterations + 1);
     }
     if (s_.joint_iterations > 0) total_units_ += s_.joint_iterations + 1;
     // With retrack, its second tracking pass counts as much as the joint refinement, and
