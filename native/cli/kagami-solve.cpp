@@ -1,4 +1,6 @@
 // kagami-solve: solves a shot file into a motion file (DESIGN.md command-line contract).
+#include <malloc.h>
+
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -31,6 +33,13 @@ void usage(FILE* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // A solve allocates and frees large blocks over and over (image pyramids, optical flows, each
+  // Ceres problem's Jacobian); by default glibc hands them back to the kernel and faults them in
+  // again, page by page. Kept in the process instead: `walk2` keys every 20, median of three,
+  // 5.5 -> 4.9 s, system time 1.1 -> 0.7 s, peak memory 290 -> 340 MB (session 9).
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_TOP_PAD, 64 << 20);
   std::string shot_path, motion_path, mode;
   bool interpolate_only = false, quiet = false;
   nlohmann::json overrides = nlohmann::json::object();

@@ -348,13 +348,19 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
 }
 
 // Terms only the level-by-level pass fits would silently do nothing without it.
-static void check_level_pass_terms(const SolverSettings& s, const std::string& where) {
+// `overrides` (with its name `override_where`) is the block merged over `where`'s: the message
+// names the one the offending key or max_iterations came from.
+static void check_level_pass_terms(const SolverSettings& s, const std::string& where,
+                                   const json& overrides = json::object(),
+                                   const std::string& override_where = "") {
   for (const auto& [key, weight] :
        {std::pair<const char*, double>{"silhouette", s.silhouette}, {"foreground", s.foreground}}) {
-    if (weight > 0 && s.max_iterations == 0)
-      throw ShotError(where + "." + key +
+    if (weight > 0 && s.max_iterations == 0) {
+      const bool overridden = overrides.contains(key) || overrides.contains("max_iterations");
+      throw ShotError((overridden ? override_where : where) + "." + key +
                       ": fitted by the level-by-level pass only, which max_iterations 0 turns "
                       "off (set max_iterations, e.g. 8)");
+    }
   }
 }
 
@@ -573,7 +579,7 @@ SolverSettings resolve_settings(const Shot& shot, const std::string& mode, const
   if (!extra.is_object()) throw ShotError("settings: must be an object");
   if (!mode.empty()) extra.erase("mode");
   apply_solver_block(s, extra, "settings");
-  check_level_pass_terms(s, shot.path + ": solver");
+  check_level_pass_terms(s, shot.path + ": solver", extra, "settings");
   return s;
 }
 

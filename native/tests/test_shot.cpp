@@ -167,6 +167,21 @@ TEST_F(ShotFileTest, LevelPassTermWithoutTheLevelPass) {
   expect_rejected(write(base_), {"solver.foreground", "max_iterations"});
   base_["solver"] = {{"silhouette", 2e-6}};  // the default has a level-by-level pass
   EXPECT_NO_THROW(kagami::load_shot(write(base_)));
+  // Where the override (--set, Python's settings=) brings the conflict, the message names it,
+  // not the file's block.
+  const kagami::Shot shot = kagami::load_shot(write(base_));
+  for (const json& overrides :
+       {json{{"max_iterations", 0}},
+        json{{"silhouette", 0}, {"foreground", 1.0}, {"max_iterations", 0}}}) {
+    try {
+      kagami::resolve_settings(shot, "", overrides);
+      ADD_FAILURE() << "accepted " << overrides.dump();
+    } catch (const kagami::ShotError& e) {
+      const std::string message = e.what();
+      EXPECT_EQ(message.rfind("settings.", 0), 0u) << message;
+      EXPECT_NE(message.find("max_iterations"), std::string::npos) << message;
+    }
+  }
 }
 
 TEST_F(ShotFileTest, NotJson) {
