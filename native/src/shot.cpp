@@ -250,7 +250,16 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
     } else if (key == "track_finest_scale") {
-      s.track_finest_scale = integer(key, v, 0, 4);
+      if (v.is_string() && v.get<std::string>() == "auto") {
+        s.track_finest_scale = -1;
+      } else {
+        if (v.is_string())
+          throw ShotError(where + ".track_finest_scale: must be \"auto\" or a whole number, got " +
+                          v.dump());
+        s.track_finest_scale = integer(key, v, 0, 4);
+      }
+    } else if (key == "track_auto_height") {
+      s.track_auto_height = positive(key, v, true);
     } else if (key == "retrack") {
       s.retrack = boolean(key, v);
     } else if (key == "track_max_width") {
@@ -365,6 +374,7 @@ static void check_level_pass_terms(const SolverSettings& s, const std::string& w
 }
 
 json settings_to_json(const SolverSettings& s) {
+  const json finest = s.track_finest_scale < 0 ? json("auto") : json(s.track_finest_scale);
   return {{"mode", s.mode},
           {"tangents", tangent_name(s.tangents)},
           {"alpha", s.alpha},
@@ -380,7 +390,8 @@ json settings_to_json(const SolverSettings& s) {
           {"track_halflife", s.track_halflife},
           {"track_consistency", s.track_consistency},
           {"track_pyramid", s.track_pyramid},
-          {"track_finest_scale", s.track_finest_scale},
+          {"track_finest_scale", finest},
+          {"track_auto_height", s.track_auto_height},
           {"track_max_width", s.track_max_width},
           {"track_blur", s.track_blur},
           {"track_smoothness", s.track_smoothness},

@@ -314,7 +314,11 @@ class MotionSolver {
                      {"pyramid_levels", pyramid_},
                      {"knot_spacing_frames", knot_spacing_frames(s_, shot_.fps)},
                      {"levels", level_reports}};
-    if (uses_flow()) motion.report["track_level"] = track_level();
+    if (uses_flow()) {
+      motion.report["track_level"] = track_level();
+      // DIS's finest scale for each stretch between keys (and the range's ends), in order.
+      motion.report["track_finest_scales"] = track_finest_scales_;
+    }
     if (retracking()) motion.report["retrack_seconds"] = retrack_seconds;
     return motion;
   }
@@ -563,6 +567,7 @@ class MotionSolver {
     // of the keyframe spline's joints and tips at both frames, widened by a third of its size
     // + 16 px (the spline can be that far off between keys).
     std::vector<cv::Rect> rect(n);
+    std::vector<double> person_height(n, 0.0);  // of the spline's joints and tips, pixels
     {
       const int W = grey[0].cols, H = grey[0].rows;
       for (int i = 0; i + 1 < n; ++i) {
@@ -579,6 +584,7 @@ class MotionSolver {
           }
         }
         if (x1 < x0) continue;
+        person_height[i] = y1 - y0;
         const double m = std::max(x1 - x0, y1 - y0) / 3 + 16;
         const int ax = std::clamp(static_cast<int>(x0 - m), 0, W - 1);
         const int ay = std::clamp(static_cast<int>(y0 - m), 0, H - 1);
@@ -599,8 +605,19 @@ class MotionSolver {
     std::atomic<bool> stopped{false};
     int pairs_done = 0;
     pair_flows_.assign(s_.flow > 0 ? n : 0, PairFlow());
+    track_finest_scales_.clear();
     for (size_t si = 0; si + 1 < stops.size(); ++si) {
       const int a = stops[si] - begin_, b = stops[si + 1] - begin_;
+      // "auto": DIS down to the flow level's full size where the person is short in the image
+      // (far away, or small footage): at half size a limb there is narrower than DIS's 8-pixel
+      // patches, and the search that small costs no more than a near person's at half size.
+      int finest = s_.track_finest_scale;
+      if (finest < 0) {
+        const double tallest = *std::max_element(person_height.begin() + a,
+                                                 person_height.begin() + std::max(a + 1, b));
+        finest = tallest < s_.track_auto_height ? 0 : 1;
+      }
+      track_finest_scales_.push_back(finest);
       auto flows = [&](bool fwd) {
         cv::Ptr<cv::DISOpticalFlow> dis =
             cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
@@ -608,7 +625,7 @@ class MotionSolver {
         // tracks, a third faster.
         dis->setPatchStride(4);
         dis->setGradientDescentIterations(12);
-        dis->setFinestScale(s_.track_finest_scale);
+        dis->setFinestScale(finest);
         // Less smoothing than OpenCV's 20 keeps a thin limb's flow apart from what is behind it.
         dis->setVariationalRefinementAlpha(static_cast<float>(s_.track_smoothness));
         for (int i = a; i < b && !stopped.load(); ++i) {
@@ -1710,10 +1727,11 @@ class MotionSolver {
   std::vector<FrameView> views_;
   std::vector<TorqueScale> torque_scales_;
   std::vector<TorqueModel> torque_models_;
-  std::vector<int> pyramid_;             // the levels fitted, coarse to fine
-  std::vector<Kinematics> initial_kin_;  // the keyframe spline's, for the depth prior
-  Camera track_camera_;                  // the camera of the flow's pyramid level
-  std::vector<int> point_offset_;        // first index of each link's points in tracks_
+  std::vector<int> pyramid_;              // the levels fitted, coarse to fine
+  std::vector<Kinematics> initial_kin_;   // the keyframe spline's, for the depth prior
+  Camera track_camera_;                   // the camera of the flow's pyramid level
+  std::vector<int> track_finest_scales_;  // DIS's finest scale per stretch between stops
+  std::vector<int> point_offset_;         // first index of each link's points in tracks_
   std::vector<std::vector<std::array<TrackTarget, 2>>> tracks_;  // [frame][point][slot]
   // Flow of pair (i, i + 1) (flow > 0): forward and backward, quarter size, in track-level
   // pixels, over the box rect (track-level pixels).

@@ -224,6 +224,16 @@ TEST(SolverSettings, ModesAndOverrides) {
     EXPECT_THROW(kagami::apply_solver_block(k, {{"knot_spacing", bad}}, "solver"),
                  kagami::ShotError)
         << bad;
+  // The tracks' DIS scale: "auto" by default (chosen from the person's height), or a number.
+  EXPECT_EQ(kagami::settings_to_json(d)["track_finest_scale"], "auto");
+  kagami::apply_solver_block(k, {{"track_finest_scale", 0}}, "solver");
+  EXPECT_EQ(kagami::settings_to_json(k)["track_finest_scale"], 0);
+  kagami::apply_solver_block(k, {{"track_finest_scale", "auto"}}, "solver");
+  EXPECT_EQ(k.track_finest_scale, -1);
+  for (const nlohmann::json& bad : {nlohmann::json("fine"), nlohmann::json(-1), nlohmann::json(5)})
+    EXPECT_THROW(kagami::apply_solver_block(k, {{"track_finest_scale", bad}}, "solver"),
+                 kagami::ShotError)
+        << bad;
   // Every key settings_to_json writes is one apply_solver_block accepts.
   kagami::SolverSettings round = kagami::settings_for_mode("default");
   EXPECT_NO_THROW(kagami::apply_solver_block(round, kagami::settings_to_json(paper), "solver"));

@@ -52,7 +52,7 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("tiny: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm, s.solved_mm,
               s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.71 when last measured (keys every 8)
+  EXPECT_LT(s.solved_mm, 0.8 * s.baseline_mm);  // 0.61 when last measured (keys every 8)
 
   // Every frame is there; keyframes are exactly the artist's.
   ASSERT_EQ(s.solved.frames.size(), 24u);
@@ -84,6 +84,10 @@ TEST(Solver, TinyRenderedClipBeatsTheKeyframeSpline) {
   EXPECT_GT(report["iterations"].get<int>(), 0);
   EXPECT_EQ(report["knot_spacing_frames"].get<int>(), 5);  // "auto" at 30 fps
   EXPECT_EQ(report["track_level"].get<int>(), 0);          // 320 pixels wide
+  // "auto": the person is 143-191 px tall, under track_auto_height, so DIS runs down to the
+  // full size between every pair of stops.
+  ASSERT_EQ(report["track_finest_scales"].size(), shot.keyframes.size() - 1);
+  for (const auto& scale : report["track_finest_scales"]) EXPECT_EQ(scale.get<int>(), 0);
   // The level-by-level pass (one entry per level of the body), then the joint refinement of
   // every link.
   ASSERT_EQ(report["levels"].size(), size_t(shot.body.max_level() + 2));
@@ -185,7 +189,7 @@ TEST(Solver, RetrackTracksAgainBeforeTheJointRefinement) {
   const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
   const double mm = mpjpe(shot, truth, solved);
   std::printf("tiny with retrack: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
-  EXPECT_LT(mm, 0.8 * baseline);  // 0.68 when last measured (0.71 without retrack)
+  EXPECT_LT(mm, 0.8 * baseline);  // 0.57 when last measured (0.61 without retrack)
 }
 
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
@@ -200,6 +204,23 @@ TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
               paper.solved_mm);
   EXPECT_LT(paper.solved_mm, 0.95 * paper.baseline_mm);
   fs::remove_all(dir);
+}
+
+TEST(Solver, TrackFinestScaleAutoFollowsThePersonsHeightInTheImage) {
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  // A short schedule: only the tracks' flow is looked at.
+  const nlohmann::json quick = {{"max_iterations", 1}, {"joint_iterations", 0}};
+  auto scales = [&](nlohmann::json overrides) {
+    overrides.update(quick);
+    const kagami::Motion m = kagami::solve_motion(
+        shot, kagami::resolve_settings(shot, "default", overrides), kagami::SolveOptions());
+    std::set<int> out;
+    for (const auto& scale : m.report["track_finest_scales"]) out.insert(scale.get<int>());
+    return out;
+  };
+  EXPECT_EQ(scales(nlohmann::json::object()), std::set<int>{0});      // 143-191 px < 256
+  EXPECT_EQ(scales({{"track_auto_height", 100}}), std::set<int>{1});  // taller than 100 px
+  EXPECT_EQ(scales({{"track_finest_scale", 2}}), std::set<int>{2});   // a number is kept
 }
 
 TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
@@ -218,7 +239,7 @@ TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("mocap-style body: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm,
               s.solved_mm, s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.60 when last measured (default body: 0.67)
+  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.61 when last measured
   // Hinges stay hinges and fixed links stay fixed in every solved frame.
   for (const auto& f : s.solved.frames) {
     for (int l = 0; l < shot.body.size(); ++l) {

@@ -40,7 +40,10 @@ struct SolverSettings {
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
                                    // that ends a track
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
-  int track_finest_scale = 1;      // finest scale of OpenCV DIS on that level (0 = its full size)
+  int track_finest_scale = -1;     // finest scale of OpenCV DIS on that level (0 = its full size);
+                                   // -1 ("auto"): 0 between keys where the person is shorter
+                                   // than track_auto_height, else 1
+  double track_auto_height = 256;  // px of the flow's level
   int track_max_width = 1000;      // ... or the first coarser level at most this many pixels
                                    // wide (HD footage: flow at half size); 0 = no limit
   double track_smoothness = 10.0;  // smoothness weight of the flow's variational refinement
