@@ -197,6 +197,13 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     }
     return x;
   };
+  // "auto" (returned as -1) or a whole number in [lo, hi].
+  auto auto_or_integer = [&](const std::string& key, const json& v, int lo, int hi) {
+    if (v.is_string() && v.get<std::string>() == "auto") return -1;
+    if (v.is_string())
+      throw ShotError(where + "." + key + ": must be \"auto\" or a whole number, got " + v.dump());
+    return integer(key, v, lo, hi);
+  };
   auto boolean = [&](const std::string& key, const json& v) {
     if (!v.is_boolean()) throw ShotError(where + "." + key + ": must be true or false");
     return v.get<bool>();
@@ -223,16 +230,9 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "tukey_sigma") {
       s.tukey_sigma = positive(key, v, false);
     } else if (key == "knot_spacing") {
-      if (v.is_string() && v.get<std::string>() == "auto") {
-        s.knot_spacing = -1;
-      } else {
-        if (v.is_string())
-          throw ShotError(where + ".knot_spacing: must be \"auto\" or a whole number, got " +
-                          v.dump());
-        s.knot_spacing = integer(key, v, 0, 1000);
-        if (s.knot_spacing == 1)
-          throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
-      }
+      s.knot_spacing = auto_or_integer(key, v, 0, 1000);
+      if (s.knot_spacing == 1)
+        throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
     } else if (key == "foreground") {
       s.foreground = positive(key, v, true);
     } else if (key == "foreground_tau") {
@@ -250,14 +250,7 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
     } else if (key == "track_finest_scale") {
-      if (v.is_string() && v.get<std::string>() == "auto") {
-        s.track_finest_scale = -1;
-      } else {
-        if (v.is_string())
-          throw ShotError(where + ".track_finest_scale: must be \"auto\" or a whole number, got " +
-                          v.dump());
-        s.track_finest_scale = integer(key, v, 0, 4);
-      }
+      s.track_finest_scale = auto_or_integer(key, v, 0, 4);
     } else if (key == "track_auto_height") {
       s.track_auto_height = positive(key, v, true);
     } else if (key == "retrack") {
