@@ -613,8 +613,8 @@ class MotionSolver {
       // patches, and the search that small costs no more than a near person's at half size.
       int finest = s_.track_finest_scale;
       if (finest < 0) {
-        const double tallest = *std::max_element(person_height.begin() + a,
-                                                 person_height.begin() + std::max(a + 1, b));
+        const double tallest =
+            *std::max_element(person_height.begin() + a, person_height.begin() + b);
         finest = tallest < s_.track_auto_height ? 0 : 1;
       }
       track_finest_scales_.push_back(finest);
