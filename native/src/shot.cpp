@@ -253,6 +253,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_finest_scale = auto_or_integer(key, v, 0, 4);
     } else if (key == "track_auto_height") {
       s.track_auto_height = positive(key, v, true);
+    } else if (key == "track_key_check") {
+      s.track_key_check = positive(key, v, true);
     } else if (key == "retrack") {
       s.retrack = boolean(key, v);
     } else if (key == "track_max_width") {
@@ -385,6 +387,7 @@ json settings_to_json(const SolverSettings& s) {
           {"track_pyramid", s.track_pyramid},
           {"track_finest_scale", finest},
           {"track_auto_height", s.track_auto_height},
+          {"track_key_check", s.track_key_check},
           {"track_max_width", s.track_max_width},
           {"track_blur", s.track_blur},
           {"track_smoothness", s.track_smoothness},

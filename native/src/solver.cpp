@@ -318,6 +318,7 @@ class MotionSolver {
       motion.report["track_level"] = track_level();
       // DIS's finest scale for each stretch between keys (and the range's ends), in order.
       motion.report["track_finest_scales"] = track_finest_scales_;
+      if (s_.tracks > 0) motion.report["tracks_dropped_at_keys"] = tracks_dropped_at_keys_;
     }
     if (retracking()) motion.report["retrack_seconds"] = retrack_seconds;
     return motion;
@@ -606,6 +607,7 @@ class MotionSolver {
     int pairs_done = 0;
     pair_flows_.assign(s_.flow > 0 ? n : 0, PairFlow());
     track_finest_scales_.clear();
+    tracks_dropped_at_keys_ = 0;
     for (size_t si = 0; si + 1 < stops.size(); ++si) {
       const int a = stops[si] - begin_, b = stops[si + 1] - begin_;
       // "auto": DIS down to the flow level's full size where the person is short in the image
@@ -672,6 +674,10 @@ class MotionSolver {
         follow_tracks(stops[si], stops[si + 1], rect, forward, backward);
       if (from_end && s_.tracks > 0)
         follow_tracks(stops[si + 1], stops[si], rect, forward, backward);
+      if (from_start && from_end && s_.tracks > 0 && s_.track_key_check > 0) {
+        tracks_dropped_at_keys_ += check_tracks_at_key(stops[si], stops[si + 1]);
+        tracks_dropped_at_keys_ += check_tracks_at_key(stops[si + 1], stops[si]);
+      }
       if (s_.flow > 0) {
         // Kept for the frame-to-frame flow term, a quarter of the size each way.
         for (int i = a; i < b; ++i) {
@@ -687,6 +693,43 @@ class MotionSolver {
         if (i > a) backward[i].release();
       }
     }
+  }
+
+  // The tracks from keyframe `key` that reach keyframe `stop` are checked against the artist's
+  // pose there: a track that lands farther than track_key_check times the person's height from
+  // its point's pixel, or on a point the pose hides, followed something else on the way (most
+  // often an occluder that covered the point at the key or passed over it, its edge carrying
+  // the track along) and is dropped, every step of it. Returns how many were dropped.
+  int check_tracks_at_key(int key, int stop) {
+    Kinematics kin;
+    forward_kinematics(model_, spline_.pose(model_, stop), kin);
+    LinkIdBuffer ids;
+    render_link_ids(model_, track_camera_, kin, ids);
+    double y0 = 1e9, y1 = -1e9;
+    for (int l = 0; l < model_.size(); ++l) {
+      for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
+        double u, v, z;
+        if (!track_camera_.project(x, &u, &v, &z)) continue;
+        y0 = std::min(y0, v), y1 = std::max(y1, v);
+      }
+    }
+    const double reach = s_.track_key_check * std::max(0.0, y1 - y0);
+    const int steps = std::abs(stop - key), dir = stop > key ? 1 : -1, slot = dir > 0 ? 0 : 1;
+    int dropped = 0;
+    for (int d = 0; d < model_.size(); ++d) {
+      for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
+        const int pi = point_offset_[d] + i;
+        const TrackTarget& end = tracks_[stop - begin_][pi][slot];
+        if (end.steps != steps) continue;  // ended before the key
+        double u, v, z;
+        const Eigen::Vector3d x = kin.joint[d] + kin.rotation[d] * points_[d][i].rest;
+        if (track_camera_.project(x, &u, &v, &z) && std::hypot(end.u - u, end.v - v) <= reach)
+          continue;
+        ++dropped;
+        for (int f = key + dir; f != stop + dir; f += dir) tracks_[f - begin_][pi][slot].steps = -1;
+      }
+    }
+    return dropped;
   }
 
   // Follows every model point visible at keyframe `key` frame by frame towards `stop` (one
@@ -1731,6 +1774,7 @@ class MotionSolver {
   std::vector<Kinematics> initial_kin_;   // the keyframe spline's, for the depth prior
   Camera track_camera_;                   // the camera of the flow's pyramid level
   std::vector<int> track_finest_scales_;  // DIS's finest scale per stretch between stops
+  int tracks_dropped_at_keys_ = 0;        // by track_key_check, in the last tracking pass
   std::vector<int> point_offset_;         // first index of each link's points in tracks_
   std::vector<std::vector<std::array<TrackTarget, 2>>> tracks_;  // [frame][point][slot]
   // Flow of pair (i, i + 1) (flow > 0): forward and backward, quarter size, in track-level

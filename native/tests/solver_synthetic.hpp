@@ -79,8 +79,8 @@ inline double synthetic_texture(int link, double s, double phi, double length) {
 }
 
 // Renders the posed cylinders (ray against each link's axis, as the solver's model) on a
-// textured static background; an optional occluder is a vertical textured bar at column
-// occluder_u (pixels, < 0: none).
+// textured static background; an optional occluder is a vertical textured bar in front of
+// everything, centred on column occluder_u (pixels, < 0: none).
 inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const Pose& pose,
                                 double occluder_u = -1) {
   Kinematics kin;
@@ -140,7 +140,9 @@ inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const 
     for (int y = 0; y < camera.height; ++y) {
       for (int x = std::max(0, int(occluder_u) - half);
            x < std::min(camera.width, int(occluder_u) + half); ++x) {
-        image.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255 * (0.6 + 0.2 * std::sin(y * 0.3)));
+        // Textured both ways, the texture moving with the bar (as kagami-bench-solve's).
+        const double g = 0.55 + 0.25 * std::sin(0.35 * y) * std::cos(0.5 * (x - occluder_u));
+        image.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255 * g);
       }
     }
   }
@@ -224,7 +226,7 @@ inline std::string write_synthetic_clip(
     const nlohmann::json& solver = {}, const Model& model = default_body(),
     const std::function<Pose(const Model&, int)>& motion =
         [](const Model& m, int f) { return synthetic_pose(m, f); },
-    double azimuth_deg = 50) {
+    double azimuth_deg = 50, const std::function<double(int)>& occluder_u = nullptr) {
   namespace fs = std::filesystem;
   fs::create_directories(dir + "/frames");
   const Camera camera = synthetic_camera(width, height, azimuth_deg);
@@ -238,7 +240,8 @@ inline std::string write_synthetic_clip(
     truth.frames.push_back(mf);
     char name[64];
     std::snprintf(name, sizeof name, "/frames/%04d.png", f);
-    cv::imwrite(dir + name, render_synthetic(model, camera, mf.pose));
+    cv::imwrite(dir + name,
+                render_synthetic(model, camera, mf.pose, occluder_u ? occluder_u(f) : -1.0));
     if ((f - 1) % key_every == 0 || f == frames) {
       nlohmann::json k = pose_to_json(model, mf.pose);
       k["frame"] = f;

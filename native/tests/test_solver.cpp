@@ -189,7 +189,7 @@ TEST(Solver, RetrackTracksAgainBeforeTheJointRefinement) {
   const double baseline = mpjpe(shot, truth, kagami::solve_motion(shot, settings, interpolate));
   const double mm = mpjpe(shot, truth, solved);
   std::printf("tiny with retrack: baseline %.2f mm, solved %.2f mm\n", baseline, mm);
-  EXPECT_LT(mm, 0.8 * baseline);  // 0.57 when last measured (0.61 without retrack)
+  EXPECT_LT(mm, 0.8 * baseline);  // 0.58 when last measured (0.61 without retrack)
 }
 
 TEST(Solver, PaperModeImprovesOnTheKeyframeSplineOfATexturedClip) {
@@ -223,6 +223,33 @@ TEST(Solver, TrackFinestScaleAutoFollowsThePersonsHeightInTheImage) {
   EXPECT_EQ(scales({{"track_finest_scale", 2}}), std::set<int>{2});   // a number is kept
 }
 
+TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
+  // A textured bar sweeps across the body in front of it, over the middle key: the tracks of
+  // the points it covers there follow the bar and reach the next key far from their points.
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-key-check-" + std::to_string(::getpid()));
+  const std::string path = kagami::testing::write_synthetic_clip(
+      dir.string(), 21, 160, 120, 10, {}, kagami::default_body(),
+      [](const kagami::Model& m, int f) { return kagami::testing::synthetic_pose(m, f); }, 50,
+      [](int f) { return 20.0 + 6.0 * (f - 1); });
+  const kagami::Shot shot = kagami::load_shot(path);
+  const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
+  auto solve = [&](double check) {
+    return kagami::solve_motion(
+        shot, kagami::resolve_settings(shot, "default", {{"track_key_check", check}}),
+        kagami::SolveOptions());
+  };
+  const kagami::Motion checked = solve(0.06), unchecked = solve(0);
+  const int dropped = checked.report["tracks_dropped_at_keys"].get<int>();
+  const double with_mm = mpjpe(shot, truth, checked), without_mm = mpjpe(shot, truth, unchecked);
+  std::printf("occluder over a key: %d tracks dropped, %.2f mm (kept: %.2f mm)\n", dropped, with_mm,
+              without_mm);
+  EXPECT_EQ(unchecked.report["tracks_dropped_at_keys"].get<int>(), 0);
+  EXPECT_GT(dropped, 0);
+  EXPECT_LT(with_mm, 0.95 * without_mm);  // 0.86 when last measured
+  fs::remove_all(dir);
+}
+
 TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
   // Nothing in the solver knows the default rig: 22 links with other names, eight levels,
   // hinge knees and elbows, fixed hands and toes, keys every 20 frames.
@@ -239,7 +266,7 @@ TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {
   const Solved s = solve_both(shot, truth, "default");
   std::printf("mocap-style body: baseline %.2f mm, solved %.2f mm in %.2f s\n", s.baseline_mm,
               s.solved_mm, s.solved.report["seconds"].get<double>());
-  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.61 when last measured
+  EXPECT_LT(s.solved_mm, 0.7 * s.baseline_mm);  // 0.57 when last measured
   // Hinges stay hinges and fixed links stay fixed in every solved frame.
   for (const auto& f : s.solved.frames) {
     for (int l = 0; l < shot.body.size(); ++l) {
