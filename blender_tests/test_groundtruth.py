@@ -219,6 +219,26 @@ def test_bvh_errors_name_the_file_and_line():
         raise AssertionError("a bad channel name was accepted")
 
 
+def test_arm_raises_change_the_shoulders_and_lower_back_only():
+    bvh = bvh_io.read_bvh(BVH)
+    before = bvh.motion.copy()
+    make_shot.add_arm_raises(bvh)
+    changed = {(j.name, ch) for j in bvh.joints for k, ch in enumerate(j.channels)
+               if not np.allclose(bvh.motion[:, j.channel_index + k], before[:, j.channel_index + k])}
+    assert changed == {("LeftShoulder", "Zrotation"), ("LeftShoulder", "Xrotation"),
+                       ("RightShoulder", "Xrotation"), ("lowerback", "Xrotation")}, changed
+    # Half a period in (0.85 s), the left arm is raised by the whole 100 degrees.
+    j = bvh.joint("LeftShoulder")
+    k = int(round(0.85 / bvh.frame_time))
+    col = j.channel_index + j.channels.index("Zrotation")
+    assert abs(bvh.motion[k, col] - before[k, col] - 100) < 0.1, bvh.motion[k, col] - before[k, col]
+    # The raised arm is higher in the world than the capture's at that frame.
+    hand = bvh.index["LeftWrist"]
+    raised = bvh.pose(k)[1][hand][2]
+    bvh.motion[:] = before
+    assert raised > bvh.pose(k)[1][hand][2] + 0.2
+
+
 def test_make_shot_rejects_bad_options():
     for argv, words in (
         (["--bvh", "/no/such.bvh", "--out", "/tmp/x"], "no such file"),

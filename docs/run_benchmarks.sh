@@ -26,6 +26,10 @@ clip_specs=(
   "walk_passerby|cmu_131_01.bvh|--frames 100 336 --step 4 --camera-azimuth 120 --camera-height 1.8 --occluder person --clothes suit --seed 21"
   "hop_clutter|cmu_131_03.bvh|--frames 100 336 --step 4 --camera-azimuth 160 --camera-height 1.0 --background clutter --light-change --seed 31"
   "walk_far|cmu_131_02.bvh|--frames 700 936 --step 4 --camera-distance 10 --camera-azimuth 80 --seed 61"
+  # A motion none of the captures has: the arms raised in turn, the trunk bending (--arm-raises),
+  # on a walk seen three-quarters from the front and on a hop seen from behind, long hair over it.
+  "wave|cmu_131_02.bvh|--frames 400 636 --step 4 --arm-raises --camera-azimuth 45 --seed 71"
+  "wave_hop|cmu_131_03.bvh|--frames 560 796 --step 4 --arm-raises --camera-azimuth -110 --camera-height 1.6 --clothes casual2 --hair long01 --seed 72"
 )
 # Other frame rates (step 2: 60 fps, step 8: 15 fps), keyed at the same times as the clips above
 # (every 1/3 and 2/3 s).
@@ -65,7 +69,7 @@ for spec in "${rate_specs[@]}"; do
 done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
-for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far; do
+for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
   python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \

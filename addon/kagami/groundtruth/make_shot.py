@@ -80,6 +80,9 @@ def parse_args(argv):
     p.add_argument("--occluder", choices=["none", "pole", "person"], default="none",
                    help="something crossing in front of the camera during the clip")
     p.add_argument("--light-change", action="store_true", help="the key light dims and warms mid-clip")
+    p.add_argument("--arm-raises", action="store_true",
+                   help="add to the BVH's motion a left arm raised out to the side and the right arm "
+                   "forwards and up, in turn (1.7 s), and a trunk bending to and fro (2.3 s)")
     p.add_argument("--background", choices=["plate", "clutter", "none"], default="plate",
                    help="plate: floor and wall; clutter: plus random objects; none: transparent (alpha)")
     p.add_argument("--body-mesh", choices=["makehuman"], default="makehuman")
@@ -446,11 +449,34 @@ def key_frames(first, last, every):
     return ks
 
 
+def add_arm_raises(bvh):
+    """Adds arm raises and a trunk bend to a CMU-skeleton BVH's motion, in place: a motion none of
+    the shared captures has (their arms hang or swing), from the same performer's steps.
+
+    In BVH frame k (t = k x frame time): the left shoulder's Z rotation + 100 deg x a(t) (the arm
+    out to the side, up to about horizontal) and its X rotation - 30 deg x b(t), the right
+    shoulder's X rotation - 75 deg x b(t) (the arm forwards and up), the lower back's X rotation +
+    12 deg x sin(2 pi t / 2.3 s); a and b rise from 0 to 1 and back every 1.7 s, b 2 rad later."""
+    t = np.arange(bvh.frame_count) * bvh.frame_time
+    a = 0.5 - 0.5 * np.cos(2 * np.pi * t / 1.7)
+    b = 0.5 - 0.5 * np.cos(2 * np.pi * t / 1.7 + 2.0)
+    offsets = [("LeftShoulder", "Zrotation", 100 * a), ("LeftShoulder", "Xrotation", -30 * b),
+               ("RightShoulder", "Xrotation", -75 * b),
+               ("lowerback", "Xrotation", 12 * np.sin(2 * np.pi * t / 2.3))]
+    for name, channel, degrees in offsets:
+        joint = bvh.joint(name)
+        if channel not in joint.channels:
+            raise bvh_io.BvhError(f"{bvh.path}: joint {name!r} has no {channel} channel (--arm-raises)")
+        bvh.motion[:, joint.channel_index + joint.channels.index(channel)] += degrees
+
+
 # --------------------------------------------------------------------------------- main
 def make_shot(args):
     t_start = time.time()
     bvh = bvh_io.read_bvh(args.bvh)
     retarget.check_roles(bvh)
+    if args.arm_raises:
+        add_arm_raises(bvh)
     a, b = args.frames if args.frames else (0, bvh.frame_count - 1)
     if not (0 <= a <= b < bvh.frame_count):
         raise ShotOptionError(f"--frames {a} {b}: must satisfy 0 <= A <= B < {bvh.frame_count} ({args.bvh})")
