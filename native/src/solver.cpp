@@ -697,14 +697,13 @@ class MotionSolver {
 
   // The tracks from keyframe `key` that reach keyframe `stop` are checked against the artist's
   // pose there: a track that lands farther than track_key_check times the person's height from
-  // its point's pixel, or on a point the pose hides, followed something else on the way (most
-  // often an occluder that covered the point at the key or passed over it, its edge carrying
-  // the track along) and is dropped, every step of it. Returns how many were dropped.
+  // its point's pixel followed something else on the way (most often an occluder that covered
+  // the point at the key or passed over it, its edge carrying the track along) and is dropped,
+  // every step of it. Whether the pose hides the point there is not asked: on a small body the
+  // z-buffer gives many points near a joint to the next link. Returns how many were dropped.
   int check_tracks_at_key(int key, int stop) {
     Kinematics kin;
     forward_kinematics(model_, spline_.pose(model_, stop), kin);
-    LinkIdBuffer ids;
-    render_link_ids(model_, track_camera_, kin, ids);
     double y0 = 1e9, y1 = -1e9;
     for (int l = 0; l < model_.size(); ++l) {
       for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {

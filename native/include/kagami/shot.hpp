@@ -45,8 +45,8 @@ struct SolverSettings {
                                    // than track_auto_height, else 1
   double track_auto_height = 256;  // px of the flow's level
   double track_key_check = 0.06;   // a track that reaches the next key farther than this (times
-                                   // the person's height there) from its point's pixel, or
-                                   // whose point is hidden there, is dropped; 0 = off
+                                   // the person's height there) from its point's pixel is
+                                   // dropped; 0 = off
   int track_max_width = 1000;      // ... or the first coarser level at most this many pixels
                                    // wide (HD footage: flow at half size); 0 = no limit
   double track_smoothness = 10.0;  // smoothness weight of the flow's variational refinement
