@@ -549,6 +549,20 @@ class MotionSolver {
     return flow;
   }
 
+  // The box (x0, y0, x1, y1) of a pose's joints and tips in the flow's image (track_camera_),
+  // grown from `box`; empty (x1 < x0) when none is in front of the camera.
+  std::array<double, 4> image_box(const Kinematics& kin,
+                                  std::array<double, 4> box = {1e9, 1e9, -1e9, -1e9}) const {
+    for (int l = 0; l < model_.size(); ++l) {
+      for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
+        double u, v, z;
+        if (!track_camera_.project(x, &u, &v, &z) || z < 1e-3) continue;
+        box = {std::min(box[0], u), std::min(box[1], v), std::max(box[2], u), std::max(box[3], v)};
+      }
+    }
+    return box;
+  }
+
   void compute_tracks(const std::vector<Kinematics>* predicted = nullptr) {
     // With retrack the first tracks (for the level pass) are made at half size, if the flow's
     // level is the full one: the second pass makes the full-size ones.
@@ -572,18 +586,7 @@ class MotionSolver {
     {
       const int W = grey[0].cols, H = grey[0].rows;
       for (int i = 0; i + 1 < n; ++i) {
-        double x0 = 1e9, y0 = 1e9, x1 = -1e9, y1 = -1e9;
-        for (int fi : {i, i + 1}) {
-          const Kinematics& kin = initial_kin_[fi];
-          for (int l = 0; l < model_.size(); ++l) {
-            for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
-              double u, v, z;
-              if (!track_camera_.project(x, &u, &v, &z) || z < 1e-3) continue;
-              x0 = std::min(x0, u), x1 = std::max(x1, u), y0 = std::min(y0, v),
-              y1 = std::max(y1, v);
-            }
-          }
-        }
+        const auto [x0, y0, x1, y1] = image_box(initial_kin_[i + 1], image_box(initial_kin_[i]));
         if (x1 < x0) continue;
         person_height[i] = y1 - y0;
         const double m = std::max(x1 - x0, y1 - y0) / 3 + 16;
@@ -702,17 +705,9 @@ class MotionSolver {
   // every step of it. Whether the pose hides the point there is not asked: on a small body the
   // z-buffer gives many points near a joint to the next link. Returns how many were dropped.
   int check_tracks_at_key(int key, int stop) {
-    Kinematics kin;
-    forward_kinematics(model_, spline_.pose(model_, stop), kin);
-    double y0 = 1e9, y1 = -1e9;
-    for (int l = 0; l < model_.size(); ++l) {
-      for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
-        double u, v, z;
-        if (!track_camera_.project(x, &u, &v, &z)) continue;
-        y0 = std::min(y0, v), y1 = std::max(y1, v);
-      }
-    }
-    const double reach = s_.track_key_check * std::max(0.0, y1 - y0);
+    const Kinematics& kin = initial_kin_[stop - begin_];  // the keyframe's pose: the artist's
+    const std::array<double, 4> box = image_box(kin);
+    const double reach = s_.track_key_check * std::max(0.0, box[3] - box[1]);
     const int steps = std::abs(stop - key), dir = stop > key ? 1 : -1, slot = dir > 0 ? 0 : 1;
     int dropped = 0;
     for (int d = 0; d < model_.size(); ++d) {
