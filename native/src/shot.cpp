@@ -247,6 +247,8 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_halflife = positive(key, v, false);
     } else if (key == "track_consistency") {
       s.track_consistency = positive(key, v, false);
+    } else if (key == "track_consistency_relative") {
+      s.track_consistency_relative = positive(key, v, true);
     } else if (key == "track_pyramid") {
       s.track_pyramid = integer(key, v, 0, 5);
     } else if (key == "track_finest_scale") {
@@ -384,6 +386,7 @@ json settings_to_json(const SolverSettings& s) {
           {"track_sigma", s.track_sigma},
           {"track_halflife", s.track_halflife},
           {"track_consistency", s.track_consistency},
+          {"track_consistency_relative", s.track_consistency_relative},
           {"track_pyramid", s.track_pyramid},
           {"track_finest_scale", finest},
           {"track_auto_height", s.track_auto_height},

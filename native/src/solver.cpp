@@ -318,7 +318,10 @@ class MotionSolver {
       motion.report["track_level"] = track_level();
       // DIS's finest scale for each stretch between keys (and the range's ends), in order.
       motion.report["track_finest_scales"] = track_finest_scales_;
-      if (s_.tracks > 0) motion.report["tracks_dropped_at_keys"] = tracks_dropped_at_keys_;
+      if (s_.tracks > 0) {
+        motion.report["tracks_dropped_at_keys"] = tracks_dropped_at_keys_;
+        motion.report["track_targets"] = track_target_count();
+      }
     }
     if (retracking()) motion.report["retrack_seconds"] = retrack_seconds;
     return motion;
@@ -726,6 +729,15 @@ class MotionSolver {
     return dropped;
   }
 
+  // How many (frame, point, direction) targets the tracks give the solve.
+  long track_target_count() const {
+    long n = 0;
+    for (const auto& frame : tracks_)
+      for (const auto& point : frame)
+        for (const TrackTarget& t : point) n += t.steps > 0;
+    return n;
+  }
+
   // Follows every model point visible at keyframe `key` frame by frame towards `stop` (one
   // step past it is never taken) while the forward and backward flows agree.
   void follow_tracks(int key, int stop, const std::vector<cv::Rect>& rect,
@@ -758,7 +770,12 @@ class MotionSolver {
           const Eigen::Vector2d q = p + flow_at(there, p.x() - o.x(), p.y() - o.y());
           if (!inside(q)) break;
           const Eigen::Vector2d back = q + flow_at(back_flow, q.x() - o.x(), q.y() - o.y());
-          if ((back - p).norm() > s_.track_consistency) break;
+          // A fast step may be off by more than a slow one (DIS's error grows with the
+          // displacement, and a plain limb's flow is set by its edges): the tolerance grows with
+          // the step. A track that still strays is dropped at the next key (track_key_check).
+          if ((back - p).norm() >
+              std::max(s_.track_consistency, s_.track_consistency_relative * (q - p).norm()))
+            break;
           p = q;
           TrackTarget& t = tracks_[fi + dir][point_offset_[d] + i][dir > 0 ? 0 : 1];
           t.u = static_cast<float>(p.x());

@@ -234,9 +234,14 @@ TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
       [](int f) { return 20.0 + 6.0 * (f - 1); });
   const kagami::Shot shot = kagami::load_shot(path);
   const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
+  // The forward-backward tolerance fixed (track_consistency_relative 0), as when the check was
+  // measured: growing with the step it lets tracks ride this bar's sharp, fast edge (6 px a
+  // frame) farther, and the check then gains little here (36.6 against 36.8 mm).
   auto solve = [&](double check) {
     return kagami::solve_motion(
-        shot, kagami::resolve_settings(shot, "default", {{"track_key_check", check}}),
+        shot,
+        kagami::resolve_settings(shot, "default",
+                                 {{"track_key_check", check}, {"track_consistency_relative", 0}}),
         kagami::SolveOptions());
   };
   const kagami::Motion checked = solve(0.06), unchecked = solve(0);
@@ -248,6 +253,25 @@ TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
   EXPECT_GT(dropped, 0);
   EXPECT_LT(with_mm, 0.95 * without_mm);  // 0.86 when last measured
   fs::remove_all(dir);
+}
+
+TEST(Solver, FastStepsKeepTheirTracksOnTheTinyRenderedClip) {
+  // The forward and backward flows of a fast step disagree by more than a slow one's (a plain
+  // limb's flow is set by its edges): with the tolerance growing with the step, more of the
+  // tracks from the keys go on. (The benchmark measures what that does to the error.)
+  const kagami::Shot shot = kagami::load_shot(kTiny + "/shot.json");
+  const kagami::Motion truth = kagami::read_motion(kTiny + "/truth.json", shot.body);
+  auto solve = [&](double relative) {
+    return kagami::solve_motion(
+        shot, kagami::resolve_settings(shot, "default", {{"track_consistency_relative", relative}}),
+        kagami::SolveOptions());
+  };
+  const kagami::Motion grown = solve(0.4), fixed = solve(0);
+  const long grown_targets = grown.report["track_targets"].get<long>(),
+             fixed_targets = fixed.report["track_targets"].get<long>();
+  std::printf("tiny: %ld track targets, %.2f mm (a fixed 0.5 px tolerance: %ld, %.2f mm)\n",
+              grown_targets, mpjpe(shot, truth, grown), fixed_targets, mpjpe(shot, truth, fixed));
+  EXPECT_GT(grown_targets, 1.05 * fixed_targets);  // 1.11 when last measured
 }
 
 TEST(Solver, AMocapStyleBodyWithHingesAndFixedLinksIsSolved) {

@@ -38,7 +38,8 @@ struct SolverSettings {
   double track_sigma = 3.0;        // Cauchy scale of track residuals (full-resolution pixels)
   double track_halflife = 20.0;    // a track's weight is 1 / (1 + steps / track_halflife)
   double track_consistency = 0.5;  // forward-backward flow mismatch (pixels of the flow level)
-                                   // that ends a track
+                                   // that ends a track ...
+  double track_consistency_relative = 0.4;  // ... or this share of the step's length, if more
   int track_pyramid = 0;           // pyramid level the flow is computed on (0 = full resolution)
   int track_finest_scale = -1;     // finest scale of OpenCV DIS on that level (0 = its full size);
                                    // -1 ("auto"): 0 between keys where the person is shorter
