@@ -90,7 +90,8 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     solve_second_pass: BoolProperty(
         name="Second Pass",
         description="Track the points a second time, starting from the motion found so far "
-        "(the solver's retrack setting): better on most clips, somewhat slower",
+        "(the solver's retrack setting): slower; better on some clips and worse on others, "
+        "no better on average since the tracks keep fast limbs (docs/solver.md)",
         default=False,
     )
     dress_garment: EnumProperty(
