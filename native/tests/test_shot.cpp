@@ -234,8 +234,8 @@ TEST(SolverSettings, ModesAndOverrides) {
     EXPECT_THROW(kagami::apply_solver_block(k, {{"track_finest_scale", bad}}, "solver"),
                  kagami::ShotError)
         << bad;
-  EXPECT_THROW(kagami::apply_solver_block(k, {{"track_key_check", -0.1}}, "solver"),
-               kagami::ShotError);
+  for (const char* key : {"track_key_check", "track_consistency_relative"})
+    EXPECT_THROW(kagami::apply_solver_block(k, {{key, -0.1}}, "solver"), kagami::ShotError) << key;
   // Every key settings_to_json writes is one apply_solver_block accepts.
   kagami::SolverSettings round = kagami::settings_for_mode("default");
   EXPECT_NO_THROW(kagami::apply_solver_block(round, kagami::settings_to_json(paper), "solver"));
