@@ -168,6 +168,7 @@ SolverSettings settings_for_mode(const std::string& mode, const std::string& whe
     s.max_iterations = 8;
     s.still = 0;
     s.floor = 0;
+    s.background_pull = 0;
     s.pyramid = {1};
     return s;
   }
@@ -257,6 +258,18 @@ void apply_solver_block(SolverSettings& s, const json& block, const std::string&
       s.track_auto_height = positive(key, v, true);
     } else if (key == "track_key_check") {
       s.track_key_check = positive(key, v, true);
+    } else if (key == "background_pull") {
+      s.background_pull = positive(key, v, true);
+    } else if (key == "background_pull_min") {
+      s.background_pull_min = positive(key, v, true);
+    } else if (key == "background_pull_reach") {
+      s.background_pull_reach = positive(key, v, false);
+    } else if (key == "background_pull_legs") {
+      s.background_pull_legs = boolean(key, v);
+    } else if (key == "background_pull_share") {
+      s.background_pull_share = positive(key, v, false);
+      if (s.background_pull_share > 1)
+        throw ShotError(where + "." + key + ": must be in (0, 1], got " + describe(v));
     } else if (key == "retrack") {
       s.retrack = boolean(key, v);
     } else if (key == "track_max_width") {
@@ -391,6 +404,11 @@ json settings_to_json(const SolverSettings& s) {
           {"track_finest_scale", finest},
           {"track_auto_height", s.track_auto_height},
           {"track_key_check", s.track_key_check},
+          {"background_pull", s.background_pull},
+          {"background_pull_min", s.background_pull_min},
+          {"background_pull_reach", s.background_pull_reach},
+          {"background_pull_legs", s.background_pull_legs},
+          {"background_pull_share", s.background_pull_share},
           {"track_max_width", s.track_max_width},
           {"track_blur", s.track_blur},
           {"track_smoothness", s.track_smoothness},

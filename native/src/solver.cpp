@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 #include <set>
+#include <stdexcept>
 #include <thread>
 
 #include "kagami/chain.hpp"
@@ -228,8 +229,7 @@ class MotionSolver {
     const Clock::time_point t_footage = Clock::now();
     footage_ = read_footage(
         shot_.footage_path, shot_.first_frame, begin_, end_, max_pyramid, opt_.cancel,
-        [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); },
-        s_.silhouette > 0 ? *std::min_element(pyramid_.begin(), pyramid_.end()) : -1);
+        [&](double f) { report_progress("footage", -1, -1, -1, -1, 0, 0.1 * f); }, colour_level());
     const double footage_seconds = seconds_since(t_footage);
     const Clock::time_point t_tracks = Clock::now();
     if (uses_flow()) compute_tracks();
@@ -408,11 +408,12 @@ class MotionSolver {
     return background;
   }
 
-  // Foreground masks for the silhouette term at pyramid level `pyramid`: a pixel is foreground
-  // when its colour differs from the per-pixel median of the range (the background: the camera
-  // does not move) by more than silhouette_tau (Euclidean, 0-1 BGR) after a light blur; an
-  // opening removes specks of noise and compression.
-  void compute_masks(int pyramid) {
+  // Foreground masks at pyramid level `pyramid` (the silhouette term's at its level, the
+  // background pull's): a pixel is foreground when its colour differs from the per-pixel median
+  // of the range (the background: the camera does not move) by more than silhouette_tau
+  // (Euclidean, 0-1 BGR) after a light blur; an opening removes specks of noise and compression.
+  void compute_masks(int pyramid) { masks_ = foreground_masks(pyramid); }
+  std::vector<cv::Mat> foreground_masks(int pyramid) {
     const int n = end_ - begin_ + 1;
     std::vector<cv::Mat> colour(n);
     for (int i = 0; i < n; ++i) {
@@ -428,7 +429,7 @@ class MotionSolver {
     const cv::Mat background = median_background(colour);
     const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
     const float tau2 = static_cast<float>(s_.silhouette_tau * s_.silhouette_tau);
-    masks_.assign(n, cv::Mat());
+    std::vector<cv::Mat> masks(n);
     for (int i = 0; i < n; ++i) {
       check_cancel();
       cv::Mat mask(background.size(), CV_8U);
@@ -441,10 +442,75 @@ class MotionSolver {
           m[x] = d.dot(d) > tau2 ? 255 : 0;
         }
       }
-      cv::morphologyEx(mask, masks_[i], cv::MORPH_OPEN, kernel);
+      cv::morphologyEx(mask, masks[i], cv::MORPH_OPEN, kernel);
     }
+    return masks;
   }
 
+  // Background pull (background_pull > 0): at frame f, a model point whose pixel the footage
+  // shows as background is pulled to the nearest foreground pixel the model leaves uncovered
+  // there (at the pose the joint refinement starts from). The masks are made at half size (full
+  // size for footage under 400 px wide); a pixel that is foreground in more than
+  // background_pull_share of the range is not trusted as background (the median there may be
+  // the person, standing).
+  struct BackgroundPull {
+    Camera camera;
+    std::vector<cv::Mat> foreground;  // per frame, CV_8U 255/0
+    cv::Mat trusted;                  // CV_8U 255 where a background pixel is trusted
+  };
+  BackgroundPull background_pull_masks() {
+    BackgroundPull bp;
+    bp.camera = pyramid_camera(shot_.camera, pull_level());
+    bp.foreground = foreground_masks(pull_level());
+    cv::Mat share = cv::Mat::zeros(bp.foreground[0].size(), CV_32F);
+    for (const cv::Mat& m : bp.foreground) cv::accumulate(m / 255, share);
+    share /= static_cast<double>(bp.foreground.size());
+    bp.trusted = share <= s_.background_pull_share;
+    return bp;
+  }
+  // One frame's pull targets: for every pixel of the masks' level, the nearest foreground pixel
+  // the model leaves uncovered (its link ids at the pose the joint refinement starts from), as
+  // a label, its pixel and the distance to it (pixels of that level).
+  struct PullFrame {
+    cv::Mat label, distance;
+    std::vector<cv::Point> at;  // label -> pixel
+  };
+  PullFrame pull_frame(const BackgroundPull& bp, int fb) {
+    PullFrame pf;
+    LinkIdBuffer ids;
+    render_link_ids(model_, bp.camera, views_[fb].kin, ids);
+    const cv::Mat& fg = bp.foreground[fb];
+    if (ids.width != fg.cols || ids.height != fg.rows)
+      throw std::logic_error("background pull: link ids and masks differ in size");
+    cv::Mat src(fg.size(), CV_8U);  // zero at the targets: uncovered foreground
+    for (int y = 0; y < fg.rows; ++y) {
+      const unsigned char* m = fg.ptr<unsigned char>(y);
+      unsigned char* o = src.ptr<unsigned char>(y);
+      for (int x = 0; x < fg.cols; ++x)
+        o[x] = m[x] && ids.id[static_cast<size_t>(y) * ids.width + x] < 0 ? 0 : 255;
+    }
+    cv::distanceTransform(src, pf.distance, pf.label, cv::DIST_L2, cv::DIST_MASK_5,
+                          cv::DIST_LABEL_PIXEL);
+    pf.at.resize(1);
+    for (int y = 0; y < src.rows; ++y) {
+      const unsigned char* sp = src.ptr<unsigned char>(y);
+      const int* lp = pf.label.ptr<int>(y);
+      for (int x = 0; x < src.cols; ++x) {
+        if (sp[x]) continue;
+        if (lp[x] >= static_cast<int>(pf.at.size())) pf.at.resize(lp[x] + 1);
+        pf.at[lp[x]] = cv::Point(x, y);
+      }
+    }
+    return pf;
+  }
+  int pull_level() const { return shot_.camera.width < 400 ? 0 : 1; }
+  // The finest level colour images are kept at (-1: none): the silhouette's and the pull's.
+  int colour_level() const {
+    int level = -1;
+    if (s_.silhouette > 0) level = *std::min_element(pyramid_.begin(), pyramid_.end());
+    if (s_.background_pull > 0) level = level < 0 ? pull_level() : std::min(level, pull_level());
+    return level;
+  }
   void prepare_images(int pyramid) {
     camera_ = pyramid_camera(shot_.camera, pyramid);
     images_.clear();
@@ -555,11 +621,13 @@ class MotionSolver {
   // The box (x0, y0, x1, y1) of a pose's joints and tips in the flow's image (track_camera_),
   // grown from `box`; empty (x1 < x0) when none is in front of the camera.
   std::array<double, 4> image_box(const Kinematics& kin,
-                                  std::array<double, 4> box = {1e9, 1e9, -1e9, -1e9}) const {
+                                  std::array<double, 4> box = {1e9, 1e9, -1e9, -1e9},
+                                  const Camera* camera = nullptr) const {
+    const Camera& cam = camera ? *camera : track_camera_;
     for (int l = 0; l < model_.size(); ++l) {
       for (const Eigen::Vector3d& x : {kin.joint[l], kin.tip[l]}) {
         double u, v, z;
-        if (!track_camera_.project(x, &u, &v, &z) || z < 1e-3) continue;
+        if (!cam.project(x, &u, &v, &z) || z < 1e-3) continue;
         box = {std::min(box[0], u), std::min(box[1], v), std::max(box[2], u), std::max(box[3], v)};
       }
     }
@@ -1308,7 +1376,7 @@ class MotionSolver {
     compute_views();
     ceres::Problem problem;
     std::vector<ceres::ResidualBlockId> track_ids, flow_ids, anchor_ids, torque_ids, depth_ids,
-        norm_ids, pose_ids, still_ids, floor_ids;
+        norm_ids, pose_ids, still_ids, floor_ids, pull_ids;
     const double point_weight = 1.0 / std::max(1, s_.points_per_link);
     const double to_full = shot_.camera.fx / camera_.fx;
     const int frames = end_ - begin_ + 1;
@@ -1332,16 +1400,53 @@ class MotionSolver {
     const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
     std::vector<char> on_floor(model_.size(), 0);
     for (const auto& end : ends) on_floor[end.first] = 1;
+    BackgroundPull pull;
+    if (s_.background_pull > 0) pull = background_pull_masks();
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
       const int fb = f - begin_;
       const bool key = std::binary_search(key_frames_.begin(), key_frames_.end(), f);
+      // Full-resolution px: background_pull_min and _reach times the person's height.
+      PullFrame pf;
+      double pull_min = 0, pull_reach = 0;
+      if (s_.background_pull > 0 && !key) {
+        const std::array<double, 4> box =
+            image_box(views_[fb].kin, {1e9, 1e9, -1e9, -1e9}, &shot_.camera);
+        const double height = std::max(0.0, box[3] - box[1]);
+        pull_min = s_.background_pull_min * height;
+        pull_reach = s_.background_pull_reach * height;
+        pf = pull_frame(pull, fb);
+      }
       for (int d = 0; d < model_.size(); ++d) {
         // The link's track and flow residuals at this frame, one residual block each.
-        std::vector<ChainPixelItem> track_items, flow_items;
+        std::vector<ChainPixelItem> track_items, flow_items, pull_items;
         for (int i = 0; i < static_cast<int>(points_[d].size()); ++i) {
           const int pi = point_offset_[d] + i;
           const Eigen::Vector3d& point = points_[d][i].rest;
+          // Background pull: a point over trusted background, between pull_min and pull_reach
+          // from the nearest uncovered foreground pixel, is pulled to that pixel (not on the
+          // legs, whose shadows are foreground too, nor on the trunk).
+          if (s_.background_pull > 0 && !key && visible[fb][pi] &&
+              (s_.background_pull_legs ||
+               (model_.links[d].parent >= 0 && !carries_floor_end(d) && !is_trunk(d)))) {
+            const Eigen::Vector2d m =
+                pixel_in(camera_, pull.camera, pixel[fb][pi].x(), pixel[fb][pi].y());
+            const int x = static_cast<int>(std::lround(m.x())),
+                      y = static_cast<int>(std::lround(m.y()));
+            const cv::Mat& fg = pull.foreground[fb];
+            if (x >= 0 && y >= 0 && x < fg.cols && y < fg.rows && !fg.at<unsigned char>(y, x) &&
+                pull.trusted.at<unsigned char>(y, x)) {
+              const double distance =
+                  pf.distance.at<float>(y, x) * shot_.camera.fx / pull.camera.fx;
+              const int label = pf.label.at<int>(y, x);
+              if (distance >= pull_min && distance <= pull_reach && label > 0 &&
+                  label < static_cast<int>(pf.at.size())) {
+                const cv::Point q = pf.at[label];
+                pull_items.push_back({point, pixel_in(pull.camera, camera_, q.x, q.y),
+                                      s_.background_pull * point_weight});
+              }
+            }
+          }
           if (s_.tracks > 0 && !key && !tracks_.empty()) {
             for (const TrackTarget& t : tracks_[fb][pi]) {
               if (t.steps < 0) continue;
@@ -1419,6 +1524,14 @@ class MotionSolver {
                                       std::move(track_items), to_full, s_.track_sigma, cb.sizes),
               nullptr, cb.blocks));
         }
+        if (!pull_items.empty()) {
+          ChainBlocks cb;
+          ChainFrame cf = chain_frame(d, f, cb);
+          pull_ids.push_back(problem.AddResidualBlock(
+              new ChainPixelGroupCost(&model_, &camera_, std::move(cf), nullptr,
+                                      std::move(pull_items), to_full, s_.track_sigma, cb.sizes),
+              nullptr, cb.blocks));
+        }
         if (!flow_items.empty()) {
           ChainBlocks cb;
           ChainFrame fa = chain_frame(d, f, cb);
@@ -1461,13 +1574,16 @@ class MotionSolver {
       add_norms_and_keys(problem, l, norm_ids);
     }
     json rep = {{"joint", true}};
-    const Terms terms = {{"tracks", &track_ids}, {"flow", &flow_ids},   {"anchor", &anchor_ids},
-                         {"still", &still_ids},  {"floor", &floor_ids}, {"torque", &torque_ids},
-                         {"depth", &depth_ids},  {"pose", &pose_ids},   {"norm", &norm_ids}};
+    const Terms terms = {{"tracks", &track_ids},  {"flow", &flow_ids},
+                         {"anchor", &anchor_ids}, {"still", &still_ids},
+                         {"floor", &floor_ids},   {"torque", &torque_ids},
+                         {"depth", &depth_ids},   {"pose", &pose_ids},
+                         {"norm", &norm_ids},     {"background_pull", &pull_ids}};
     rep["residuals"] = residual_counts(problem, terms);
     auto term_costs = [&]() { return costs_of(problem, terms); };
     rep["initial"] = term_costs();
-    if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty()) {
+    if (track_ids.empty() && flow_ids.empty() && still_ids.empty() && anchor_ids.empty() &&
+        pull_ids.empty()) {
       // Nothing from the footage to refine against (image terms off): the priors alone would
       // only pull the motion away from what the level pass fitted.
       rep["final"] = rep["initial"];

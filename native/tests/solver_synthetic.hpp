@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <functional>
 #include <opencv2/imgcodecs.hpp>
+#include <set>
 #include <string>
 
 #include "kagami/body.hpp"
@@ -80,9 +81,10 @@ inline double synthetic_texture(int link, double s, double phi, double length) {
 
 // Renders the posed cylinders (ray against each link's axis, as the solver's model) on a
 // textured static background; an optional occluder is a vertical textured bar in front of
-// everything, centred on column occluder_u (pixels, < 0: none).
+// everything, centred on column occluder_u (pixels, < 0: none). Links named in `plain` are one
+// light grey, like bare skin or a plain sleeve, which gives optical flow little to hold.
 inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const Pose& pose,
-                                double occluder_u = -1) {
+                                double occluder_u = -1, const std::set<std::string>& plain = {}) {
   Kinematics kin;
   forward_kinematics(model, pose, kin);
   cv::Mat image(camera.height, camera.width, CV_8U);
@@ -130,8 +132,8 @@ inline cv::Mat render_synthetic(const Model& model, const Camera& camera, const 
         const Eigen::Vector3d local = kin.rotation[l].transpose() * (pw - kin.joint[l]);
         const double sa = local.dot(axis_rest) / length;
         const double phi = std::atan2(local.dot(e2), local.dot(e1));
-        image.at<uint8_t>(y, x) =
-            cv::saturate_cast<uint8_t>(255 * synthetic_texture(l, sa, phi, length));
+        image.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(
+            255 * (plain.count(link.name) ? 0.8 : synthetic_texture(l, sa, phi, length)));
       }
     }
   }
@@ -226,7 +228,8 @@ inline std::string write_synthetic_clip(
     const nlohmann::json& solver = {}, const Model& model = default_body(),
     const std::function<Pose(const Model&, int)>& motion =
         [](const Model& m, int f) { return synthetic_pose(m, f); },
-    double azimuth_deg = 50, const std::function<double(int)>& occluder_u = nullptr) {
+    double azimuth_deg = 50, const std::function<double(int)>& occluder_u = nullptr,
+    const std::set<std::string>& plain = {}) {
   namespace fs = std::filesystem;
   fs::create_directories(dir + "/frames");
   const Camera camera = synthetic_camera(width, height, azimuth_deg);
@@ -241,7 +244,7 @@ inline std::string write_synthetic_clip(
     char name[64];
     std::snprintf(name, sizeof name, "/frames/%04d.png", f);
     cv::imwrite(dir + name,
-                render_synthetic(model, camera, mf.pose, occluder_u ? occluder_u(f) : -1.0));
+                render_synthetic(model, camera, mf.pose, occluder_u ? occluder_u(f) : -1.0, plain));
     if ((f - 1) % key_every == 0 || f == frames) {
       nlohmann::json k = pose_to_json(model, mf.pose);
       k["frame"] = f;

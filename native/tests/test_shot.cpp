@@ -234,8 +234,16 @@ TEST(SolverSettings, ModesAndOverrides) {
     EXPECT_THROW(kagami::apply_solver_block(k, {{"track_finest_scale", bad}}, "solver"),
                  kagami::ShotError)
         << bad;
-  for (const char* key : {"track_key_check", "track_consistency_relative"})
+  for (const char* key : {"track_key_check", "track_consistency_relative", "background_pull",
+                          "background_pull_min", "background_pull_reach", "background_pull_share"})
     EXPECT_THROW(kagami::apply_solver_block(k, {{key, -0.1}}, "solver"), kagami::ShotError) << key;
+  // The background pull: a share of the range in (0, 1]; on or off on the legs; off in paper mode.
+  EXPECT_THROW(kagami::apply_solver_block(k, {{"background_pull_share", 1.5}}, "solver"),
+               kagami::ShotError);
+  EXPECT_THROW(kagami::apply_solver_block(k, {{"background_pull_legs", 1}}, "solver"),
+               kagami::ShotError);
+  EXPECT_GT(d.background_pull, 0);
+  EXPECT_EQ(paper.background_pull, 0);
   // Every key settings_to_json writes is one apply_solver_block accepts.
   kagami::SolverSettings round = kagami::settings_for_mode("default");
   EXPECT_NO_THROW(kagami::apply_solver_block(round, kagami::settings_to_json(paper), "solver"));

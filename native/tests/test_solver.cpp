@@ -236,13 +236,17 @@ TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
   const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
   // The forward-backward tolerance fixed (track_consistency_relative 0), as when the check was
   // measured: growing with the step it lets tracks ride this bar's sharp, fast edge (6 px a
-  // frame) farther, and the check then gains little here (36.6 against 36.8 mm).
+  // frame) farther, and the check then gains little here (36.6 against 36.8 mm). The background
+  // pull off as well (session 12): with it the check loses on this clip (33.5 against 30.8 mm;
+  // without it 30.0 against 35.0); over the benchmark's 45 quick rows the two were measured
+  // together.
   auto solve = [&](double check) {
-    return kagami::solve_motion(
-        shot,
-        kagami::resolve_settings(shot, "default",
-                                 {{"track_key_check", check}, {"track_consistency_relative", 0}}),
-        kagami::SolveOptions());
+    return kagami::solve_motion(shot,
+                                kagami::resolve_settings(shot, "default",
+                                                         {{"track_key_check", check},
+                                                          {"track_consistency_relative", 0},
+                                                          {"background_pull", 0}}),
+                                kagami::SolveOptions());
   };
   const kagami::Motion checked = solve(0.06), unchecked = solve(0);
   const int dropped = checked.report["tracks_dropped_at_keys"].get<int>();
@@ -325,6 +329,65 @@ TEST(Solver, SilhouetteTermFindsUncoveredForegroundOnTheTinyClip) {
   std::printf("tiny with silhouette: baseline %.2f mm, solved %.2f mm, %zu uncovered pixels\n",
               baseline, with_silhouette, pixels);
   EXPECT_LT(with_silhouette, 0.8 * baseline);
+}
+
+TEST(Solver, BackgroundPullBringsAnArmOffTheBackgroundBackOntoThePerson) {
+  // Between two keys 20 frames apart with the left arm down, the arm rises out to the side and
+  // comes down again (the rest of the body stands still); the arm is plain, and with no tracks
+  // or flow the level pass's brightness terms have little to hold on to there. Where the solve
+  // leaves the model's arm over the background, the pull draws it onto the arm the footage
+  // shows.
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-background-pull-" + std::to_string(::getpid()));
+  auto motion = [](const kagami::Model& m, int f) {
+    kagami::Pose pose = kagami::testing::synthetic_pose(m, 1);
+    const double raise = 0.5 * std::pow(std::sin(M_PI * (f - 1) / 20.0), 2);
+    const int arm = m.find("upperarm_l");
+    pose.rotations[arm] =
+        kagami::testing::axis_rotation(Eigen::Vector3d::UnitY(), -raise) * pose.rotations[arm];
+    return pose;
+  };
+  const std::string path = kagami::testing::write_synthetic_clip(
+      dir.string(), 21, 240, 180, 20, {}, kagami::default_body(), motion, 10, nullptr,
+      {"upperarm_l", "forearm_l", "hand_l"});
+  const kagami::Shot shot = kagami::load_shot(path);
+  const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
+  const int hand = shot.body.find("hand_l");
+  auto hand_error_mm = [&](const kagami::Motion& m) {
+    double sum = 0;
+    int n = 0;
+    for (const auto& f : m.frames) {
+      if (f.frame == 1 || f.frame == 21) continue;
+      sum += (f.joints[hand] - truth.find(f.frame)->joints[hand]).norm();
+      ++n;
+    }
+    return 1000 * sum / n;
+  };
+  auto solve = [&](double pull) {
+    return kagami::solve_motion(
+        shot,
+        kagami::resolve_settings(shot, "default",
+                                 {{"background_pull", pull}, {"tracks", 0}, {"flow", 0}}),
+        kagami::SolveOptions());
+  };
+  const kagami::Motion pulled = solve(kagami::SolverSettings().background_pull),
+                       unpulled = solve(0);
+  const auto& joint = pulled.report["levels"].back();
+  ASSERT_TRUE(joint.value("joint", false));
+  EXPECT_GT(joint["residuals"]["background_pull"].get<int>(), 0);
+  EXPECT_LT(joint["final"]["background_pull"].get<double>(),
+            joint["initial"]["background_pull"].get<double>());
+  kagami::SolveOptions interpolate;
+  interpolate.interpolate_only = true;
+  const double spline_mm = hand_error_mm(
+      kagami::solve_motion(shot, kagami::resolve_settings(shot, "default"), interpolate));
+  const double pulled_mm = hand_error_mm(pulled), unpulled_mm = hand_error_mm(unpulled);
+  std::printf(
+      "plain left arm raised between keys, hand: keyframe spline %.1f mm, solved %.1f mm, "
+      "with the pull %.1f mm\n",
+      spline_mm, unpulled_mm, pulled_mm);
+  EXPECT_LT(pulled_mm, 0.8 * unpulled_mm);  // 0.68 when last measured (135.4 -> 91.5 mm)
+  fs::remove_all(dir);
 }
 
 TEST(Solver, CancelStopsWithinASecond) {

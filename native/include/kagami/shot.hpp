@@ -58,6 +58,14 @@ struct SolverSettings {
   double flow_sigma = 2.0;  // Cauchy scale of flow residuals (full-resolution pixels)
   double silhouette = 0.0;  // weight of the term pulling the model over foreground pixels it
                             // does not cover (foreground: differs from the median background)
+  double background_pull = 3e-4;       // weight of the joint refinement's pull of arm, neck and
+                                       // head points the footage shows as background to the
+                                       // nearest foreground pixel the model leaves uncovered
+  double background_pull_min = 0.05;   // ... when at least this share of the person's image
+  double background_pull_reach = 0.1;  // height from it and at most this
+  bool background_pull_legs = false;   // ... on the legs, root and trunk too
+  double background_pull_share = 0.3;  // a pixel foreground in more of the range is not trusted
+                                       // as background
   double silhouette_tau = 0.1;     // colour distance (0-1 BGR) to the background that is foreground
   double silhouette_sigma = 2.0;   // Cauchy scale of the uncovered distance (pixels of the level)
   double silhouette_reach = 10.0;  // pixels farther than this beyond every capsule are ignored
