@@ -449,8 +449,8 @@ class MotionSolver {
 
   // Background pull (background_pull > 0): at frame f, a model point whose pixel the footage
   // shows as background is pulled to the nearest foreground pixel the model leaves uncovered
-  // there (at the pose the joint refinement starts from). The masks are made at half size (full
-  // size for footage under 400 px wide); a pixel that is foreground in more than
+  // there (at the pose the joint refinement starts from). The masks are made at the first
+  // pyramid level at most 500 px wide (pull_level); a pixel that is foreground in more than
   // background_pull_share of the range is not trusted as background (the median there may be
   // the person, standing).
   struct BackgroundPull {
@@ -503,7 +503,13 @@ class MotionSolver {
     }
     return pf;
   }
-  int pull_level() const { return shot_.camera.width < 400 ? 0 : 1; }
+  // The masks' level: the first at most 500 px wide (640: half size; 1920: a quarter), which
+  // keeps the colour images they are made from small on long HD shots.
+  int pull_level() const {
+    int level = 0;
+    while ((shot_.camera.width >> level) > 500) ++level;
+    return level;
+  }
   // The finest level colour images are kept at (-1: none): the silhouette's and the pull's.
   int colour_level() const {
     int level = -1;
