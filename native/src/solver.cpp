@@ -1522,22 +1522,19 @@ class MotionSolver {
             }
           }
         }
-        if (!track_items.empty()) {
+        // Pixel targets at this frame (the tracks', the background pull's): one block.
+        auto add_targets = [&](std::vector<ChainPixelItem>& items,
+                               std::vector<ceres::ResidualBlockId>& ids) {
+          if (items.empty()) return;
           ChainBlocks cb;
           ChainFrame cf = chain_frame(d, f, cb);
-          track_ids.push_back(problem.AddResidualBlock(
-              new ChainPixelGroupCost(&model_, &camera_, std::move(cf), nullptr,
-                                      std::move(track_items), to_full, s_.track_sigma, cb.sizes),
+          ids.push_back(problem.AddResidualBlock(
+              new ChainPixelGroupCost(&model_, &camera_, std::move(cf), nullptr, std::move(items),
+                                      to_full, s_.track_sigma, cb.sizes),
               nullptr, cb.blocks));
-        }
-        if (!pull_items.empty()) {
-          ChainBlocks cb;
-          ChainFrame cf = chain_frame(d, f, cb);
-          pull_ids.push_back(problem.AddResidualBlock(
-              new ChainPixelGroupCost(&model_, &camera_, std::move(cf), nullptr,
-                                      std::move(pull_items), to_full, s_.track_sigma, cb.sizes),
-              nullptr, cb.blocks));
-        }
+        };
+        add_targets(track_items, track_ids);
+        add_targets(pull_items, pull_ids);
         if (!flow_items.empty()) {
           ChainBlocks cb;
           ChainFrame fa = chain_frame(d, f, cb);
