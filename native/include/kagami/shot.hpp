@@ -56,8 +56,6 @@ struct SolverSettings {
                                    // flow is computed on; 0 = none
   double flow = 3e-4;       // weight of the frame-to-frame optical-flow term (the tracks' flows)
   double flow_sigma = 2.0;  // Cauchy scale of flow residuals (full-resolution pixels)
-  double silhouette = 0.0;  // weight of the term pulling the model over foreground pixels it
-                            // does not cover (foreground: differs from the median background)
   double background_pull = 3e-4;       // weight of the joint refinement's pull of arm, neck and
                                        // head points the footage shows as background to the
                                        // nearest foreground pixel the model leaves uncovered
@@ -66,13 +64,16 @@ struct SolverSettings {
   bool background_pull_legs = false;   // ... on the legs, root and trunk too
   double background_pull_share = 0.3;  // a pixel foreground in more of the range is not trusted
                                        // as background
-  double silhouette_tau = 0.1;     // colour distance (0-1 BGR) to the background that is foreground
-  double silhouette_sigma = 2.0;   // Cauchy scale of the uncovered distance (pixels of the level)
-  double silhouette_reach = 10.0;  // pixels farther than this beyond every capsule are ignored
-  int silhouette_stride = 2;       // every this many pixels of the level, both ways
-  double pose_prior = 1e-4;        // weight keeping each ball joint near the directions its
-                                   // keyframes use: the two its keys use least (e.g. a knee's
-                                   // twist) are held at the keys' mean; 0 = off
+  double silhouette = 0.0;        // weight of the term pulling the model over foreground pixels it
+                                  // does not cover (foreground: differs from the median background)
+  double silhouette_tau = 0.1;    // colour distance (0-1 BGR) to the background that is foreground
+                                  // (the silhouette's and the background pull's masks)
+  double silhouette_sigma = 2.0;  // Cauchy scale of the uncovered distance (pixels of the level)
+  double silhouette_reach = 10.0;   // pixels farther than this beyond every capsule are ignored
+  int silhouette_stride = 2;        // every this many pixels of the level, both ways
+  double pose_prior = 1e-4;         // weight keeping each ball joint near the directions its
+                                    // keyframes use: the two its keys use least (e.g. a knee's
+                                    // twist) are held at the keys' mean; 0 = off
   double pose_prior_spread = 0.05;  // added to the keys' spread there (quaternion vector part)
   double depth_prior = 100.0;       // weight per m^2 keeping camera depths at the keyframe spline's
   bool depth_prior_trunk = true;    // ... and the trunk links' (subtrees of 2+ leaves) far ends
