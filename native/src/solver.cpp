@@ -1407,7 +1407,15 @@ class MotionSolver {
     std::vector<char> on_floor(model_.size(), 0);
     for (const auto& end : ends) on_floor[end.first] = 1;
     BackgroundPull pull;
-    if (s_.background_pull > 0) pull = background_pull_masks();
+    // The links the pull holds: the arms, neck and head (not the legs, whose shadows are
+    // foreground too, nor the root and trunk), or every link with background_pull_legs.
+    std::vector<char> pulled(model_.size(), 0);
+    if (s_.background_pull > 0) {
+      pull = background_pull_masks();
+      for (int l = 0; l < model_.size(); ++l)
+        pulled[l] = s_.background_pull_legs ||
+                    (model_.links[l].parent >= 0 && !carries_floor_end(l) && !is_trunk(l));
+    }
     for (int f = begin_; f <= end_; ++f) {
       check_cancel();
       const int fb = f - begin_;
@@ -1430,11 +1438,8 @@ class MotionSolver {
           const int pi = point_offset_[d] + i;
           const Eigen::Vector3d& point = points_[d][i].rest;
           // Background pull: a point over trusted background, between pull_min and pull_reach
-          // from the nearest uncovered foreground pixel, is pulled to that pixel (not on the
-          // legs, whose shadows are foreground too, nor on the trunk).
-          if (s_.background_pull > 0 && !key && visible[fb][pi] &&
-              (s_.background_pull_legs ||
-               (model_.links[d].parent >= 0 && !carries_floor_end(d) && !is_trunk(d)))) {
+          // from the nearest uncovered foreground pixel, is pulled to that pixel.
+          if (pulled[d] && !key && visible[fb][pi]) {
             const Eigen::Vector2d m =
                 pixel_in(camera_, pull.camera, pixel[fb][pi].x(), pixel[fb][pi].y());
             const int x = static_cast<int>(std::lround(m.x())),
