@@ -354,14 +354,9 @@ TEST(Solver, BackgroundPullBringsAnArmOffTheBackgroundBackOntoThePerson) {
   const kagami::Motion truth = kagami::read_motion(dir.string() + "/truth.json", shot.body);
   const int hand = shot.body.find("hand_l");
   auto hand_error_mm = [&](const kagami::Motion& m) {
-    double sum = 0;
-    int n = 0;
-    for (const auto& f : m.frames) {
-      if (f.frame == 1 || f.frame == 21) continue;
-      sum += (f.joints[hand] - truth.find(f.frame)->joints[hand]).norm();
-      ++n;
-    }
-    return 1000 * sum / n;
+    return kagami::score_motion(shot.body, shot.camera, key_frames(shot), truth, m)
+        .links[hand]
+        .mpjpe_mm;
   };
   auto solve = [&](double pull) {
     return kagami::solve_motion(
