@@ -80,13 +80,16 @@ cv::Mat to_colour_float(const cv::Mat& image, int level) {
   } else {
     cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
   }
-  cv::Mat out;
-  bgr.convertTo(out, CV_32FC3, unit_scale(bgr));
+  // Halved in the image's own depth first: an 8-bit pyrDown is several times cheaper than a
+  // float one, and its rounding (half a grey level) is far below what the masks tell apart.
+  cv::Mat small = bgr;
   for (int l = 0; l < level; ++l) {
     cv::Mat down;
-    cv::pyrDown(out, down);
-    out = down;
+    cv::pyrDown(small, down);
+    small = down;
   }
+  cv::Mat out;
+  small.convertTo(out, CV_32FC3, unit_scale(small));
   return out;
 }
 
