@@ -37,6 +37,13 @@ rate_specs=(
   "walk60|cmu_131_02.bvh|--frames 400 638 --step 2 --camera-azimuth 35 --seed 41|20,40|40"
   "hop15|cmu_131_03.bvh|--frames 700 1172 --step 8 --camera-azimuth -70 --camera-height 1.6 --seed 51|5,10|10"
 )
+# Another camera (session 13): 1280x720, a wide lens (focal 900 px, 70 degrees across), low
+# (0.8 m) and three-quarters from the front, on a walk with the arms raised, suit and ponytail.
+# BVH frames 340-576 of 131_01: between walk_passerby's and the samples' (the last 28 overlap
+# the samples' first, with other arms, camera and clothes).
+camera_specs=(
+  "hd_low|cmu_131_01.bvh|--frames 340 576 --step 4 --width 1280 --height 720 --focal-px 900 --camera-height 0.8 --camera-azimuth -25 --arm-raises --clothes suit --hair ponytail01 --seed 91"
+)
 render_clip() {  # NAME BVH OPTIONS: renders build/clips/NAME unless it is there
   local dir="$clips/$1"
   if [ ! -f "$dir/shot.json" ] || [ ! -f "$dir/truth.json" ]; then
@@ -66,6 +73,14 @@ for spec in "${rate_specs[@]}"; do
   render_clip "$name" "$bvh" "$options"
   "$build/kagami-bench-solve" "$clips/$name" --keys "$keys" --occluder-keys "$occluder_keys" \
     --work "$work" 2>>"$build/bench_solver.log" | tee -a "$build/bench_solver.md"
+done
+
+echo "## Other cameras (kagami-bench-solve)"
+for spec in "${camera_specs[@]}"; do
+  IFS='|' read -r name bvh options <<<"$spec"
+  render_clip "$name" "$bvh" "$options"
+  "$build/kagami-bench-solve" "$clips/$name" --work "$work" 2>>"$build/bench_solver.log" |
+    tee -a "$build/bench_solver.md"
 done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
