@@ -80,7 +80,7 @@ cv::Mat to_colour_float(const cv::Mat& image, int level) {
   } else {
     cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
   }
-  // Halved in the image's own depth first: an 8-bit pyrDown is several times cheaper than a
+  // Halved in the image's own depth first: an 8-bit pyrDown is much cheaper than a
   // float one, and its rounding (half a grey level) is far below what the masks tell apart.
   cv::Mat small = bgr;
   for (int l = 0; l < level; ++l) {
