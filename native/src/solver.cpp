@@ -458,8 +458,11 @@ class MotionSolver {
     std::vector<cv::Mat> foreground;  // per frame, CV_8U 255/0
     cv::Mat trusted;                  // CV_8U 255 where a background pixel is trusted
   };
-  BackgroundPull background_pull_masks() {
-    BackgroundPull bp;
+  // Made once per solve (a retrack runs the joint refinement twice): they depend on the footage
+  // alone.
+  const BackgroundPull& background_pull_masks() {
+    if (!pull_masks_.foreground.empty()) return pull_masks_;
+    BackgroundPull& bp = pull_masks_;
     bp.camera = pyramid_camera(shot_.camera, pull_level());
     bp.foreground = foreground_masks(pull_level());
     cv::Mat share = cv::Mat::zeros(bp.foreground[0].size(), CV_32F);
@@ -468,6 +471,7 @@ class MotionSolver {
     bp.trusted = share <= s_.background_pull_share;
     return bp;
   }
+  BackgroundPull pull_masks_;  // background_pull_masks()'s, once made
   // One frame's pull targets: for every pixel of the masks' level, the nearest foreground pixel
   // the model leaves uncovered (its link ids at the pose the joint refinement starts from), as
   // a label, its pixel and the distance to it (pixels of that level).
@@ -1406,12 +1410,12 @@ class MotionSolver {
     const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
     std::vector<char> on_floor(model_.size(), 0);
     for (const auto& end : ends) on_floor[end.first] = 1;
-    BackgroundPull pull;
+    const BackgroundPull* pull = nullptr;
     // The links the pull holds: the arms, neck and head (not the legs, whose shadows are
     // foreground too, nor the root and trunk), or every link with background_pull_legs.
     std::vector<char> pulled(model_.size(), 0);
     if (s_.background_pull > 0) {
-      pull = background_pull_masks();
+      pull = &background_pull_masks();
       for (int l = 0; l < model_.size(); ++l)
         pulled[l] = s_.background_pull_legs ||
                     (model_.links[l].parent >= 0 && !carries_floor_end(l) && !is_trunk(l));
@@ -1429,7 +1433,7 @@ class MotionSolver {
         const double height = std::max(0.0, box[3] - box[1]);
         pull_min = s_.background_pull_min * height;
         pull_reach = s_.background_pull_reach * height;
-        pf = pull_frame(pull, fb);
+        pf = pull_frame(*pull, fb);
       }
       for (int d = 0; d < model_.size(); ++d) {
         // The link's track and flow residuals at this frame, one residual block each.
@@ -1441,19 +1445,19 @@ class MotionSolver {
           // from the nearest uncovered foreground pixel, is pulled to that pixel.
           if (pulled[d] && !key && visible[fb][pi]) {
             const Eigen::Vector2d m =
-                pixel_in(camera_, pull.camera, pixel[fb][pi].x(), pixel[fb][pi].y());
+                pixel_in(camera_, pull->camera, pixel[fb][pi].x(), pixel[fb][pi].y());
             const int x = static_cast<int>(std::lround(m.x())),
                       y = static_cast<int>(std::lround(m.y()));
-            const cv::Mat& fg = pull.foreground[fb];
+            const cv::Mat& fg = pull->foreground[fb];
             if (x >= 0 && y >= 0 && x < fg.cols && y < fg.rows && !fg.at<unsigned char>(y, x) &&
-                pull.trusted.at<unsigned char>(y, x)) {
+                pull->trusted.at<unsigned char>(y, x)) {
               const double distance =
-                  pf.distance.at<float>(y, x) * shot_.camera.fx / pull.camera.fx;
+                  pf.distance.at<float>(y, x) * shot_.camera.fx / pull->camera.fx;
               const int label = pf.label.at<int>(y, x);
               if (distance >= pull_min && distance <= pull_reach && label > 0 &&
                   label < static_cast<int>(pf.at.size())) {
                 const cv::Point q = pf.at[label];
-                pull_items.push_back({point, pixel_in(pull.camera, camera_, q.x, q.y),
+                pull_items.push_back({point, pixel_in(pull->camera, camera_, q.x, q.y),
                                       s_.background_pull * point_weight});
               }
             }
