@@ -255,9 +255,9 @@ int main(int argc, char** argv) {
       current = r.clip;
       std::printf("\n### %s\n\n", r.clip.c_str());
       std::printf(
-          "| keys | method | MPJPE mm | × baseline | depth mm | 2-D px | jitter mm/f² | s | "
-          "frames/s |\n");
-      std::printf("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+          "| keys | method | MPJPE mm | × baseline | depth mm | body depth mm | 2-D px | "
+          "jitter mm/f² | s | frames/s |\n");
+      std::printf("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
     }
     // The baseline: the same clip and variant solved with --interpolate-only, when it was run.
     std::string ratio = "";
@@ -268,9 +268,10 @@ int main(int argc, char** argv) {
         ratio = text;
       }
     }
-    std::printf("| %s | %s | %.1f | %s | %.1f | %.2f | %.2f | %.2f | %.1f |\n", r.variant.c_str(),
-                r.method.c_str(), r.score.mpjpe_mm, ratio.c_str(), r.score.depth_mm,
-                r.score.error_2d_px, r.score.jitter_mm, r.seconds, r.frames / r.seconds);
+    std::printf("| %s | %s | %.1f | %s | %.1f | %.1f | %.2f | %.2f | %.2f | %.1f |\n",
+                r.variant.c_str(), r.method.c_str(), r.score.mpjpe_mm, ratio.c_str(),
+                r.score.depth_mm, r.score.offset_depth_mm, r.score.error_2d_px, r.score.jitter_mm,
+                r.seconds, r.frames / r.seconds);
   }
   if (!json_out.empty()) kagami::write_json_atomically(json_out, all);
   if (work.empty()) fs::remove_all(root);

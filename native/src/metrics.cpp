@@ -30,7 +30,13 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
     const MotionFrame* sn = solved.find(t.frame + 1);
     const bool has_jitter = tp && tn && sp && sn;
     if (has_jitter) ++score.jitter_frames;
+    Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < n; ++i) offset += s->joints[i] - t.joints[i];
+    offset /= static_cast<double>(n);
+    score.offset_mm += 1000.0 * offset.norm();
+    score.offset_depth_mm += 1000.0 * std::abs(view_axis.dot(offset));
     for (size_t i = 0; i < n; ++i) {
+      score.pose_mm += 1000.0 * (s->joints[i] - t.joints[i] - offset).norm();
       score.links[i].mpjpe_mm += 1000.0 * (s->joints[i] - t.joints[i]).norm();
       score.links[i].depth_mm += 1000.0 * std::abs(view_axis.dot(s->joints[i] - t.joints[i]));
       double us, vs, ut, vt;
@@ -63,6 +69,9 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
     l.jitter_mm = score.jitter_frames ? l.jitter_mm / score.jitter_frames : std::nan("");
   }
   score.mpjpe_mm /= double(score.frames) * n;
+  score.pose_mm /= double(score.frames) * n;
+  score.offset_mm /= score.frames;
+  score.offset_depth_mm /= score.frames;
   score.depth_mm /= double(score.frames) * n;
   score.error_2d_px = total_2d ? score.error_2d_px / total_2d : std::nan("");
   score.jitter_mm =
@@ -83,6 +92,9 @@ nlohmann::json score_to_json(const Score& score) {
           {"error_2d_px", num(score.error_2d_px)},
           {"jitter_mm", num(score.jitter_mm)},
           {"depth_mm", num(score.depth_mm)},
+          {"offset_mm", num(score.offset_mm)},
+          {"offset_depth_mm", num(score.offset_depth_mm)},
+          {"pose_mm", num(score.pose_mm)},
           {"frames", score.frames},
           {"jitter_frames", score.jitter_frames},
           {"links", links}};
@@ -90,7 +102,7 @@ nlohmann::json score_to_json(const Score& score) {
 
 std::string score_table(const Score& score) {
   std::ostringstream out;
-  char line[160];
+  char line[200];
   std::snprintf(line, sizeof line, "%-14s %10s %10s %12s %10s\n", "link", "MPJPE mm", "2-D px",
                 "jitter mm/f2", "depth mm");
   out << line;
@@ -101,6 +113,11 @@ std::string score_table(const Score& score) {
   }
   std::snprintf(line, sizeof line, "%-14s %10.1f %10.2f %12.2f %10.1f\n", "all", score.mpjpe_mm,
                 score.error_2d_px, score.jitter_mm, score.depth_mm);
+  out << line;
+  std::snprintf(line, sizeof line,
+                "whole body: offset %.1f mm (%.1f along the viewing axis); pose, the offset "
+                "taken off: %.1f mm\n",
+                score.offset_mm, score.offset_depth_mm, score.pose_mm);
   out << line;
   std::snprintf(line, sizeof line, "(%d non-keyframe frames scored, jitter on %d)\n", score.frames,
                 score.jitter_frames);

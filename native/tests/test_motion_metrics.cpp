@@ -132,6 +132,14 @@ TEST(Metrics, ZeroAgainstItselfAndExactForAKnownShift) {
   EXPECT_NEAR(d.mpjpe_mm, 30.0, 1e-9);
   EXPECT_NEAR(d.depth_mm, 30.0, 1e-9);
   EXPECT_NEAR(d.links[3].depth_mm, 30.0, 1e-9);
+  // A whole-body shift is all offset, none of it pose; the shift up is across the view.
+  EXPECT_NEAR(d.offset_mm, 30.0, 1e-9);
+  EXPECT_NEAR(d.offset_depth_mm, 30.0, 1e-9);
+  EXPECT_NEAR(d.pose_mm, 0.0, 1e-9);
+  EXPECT_NEAR(s.offset_mm, 20.0, 1e-9);
+  EXPECT_NEAR(s.offset_depth_mm, 0.0, 1e-9);
+  EXPECT_DOUBLE_EQ(self.offset_mm, 0.0);
+  EXPECT_DOUBLE_EQ(self.pose_mm, 0.0);
 
   // One frame 1 cm off: jitter appears on it and its neighbours.
   kagami::Motion bumped = truth;
@@ -139,6 +147,16 @@ TEST(Metrics, ZeroAgainstItselfAndExactForAKnownShift) {
   const kagami::Score b = kagami::score_motion(model, cam, keys, truth, bumped);
   EXPECT_NEAR(b.mpjpe_mm, 10.0 / 17, 1e-9);
   EXPECT_NEAR(b.jitter_mm, (20.0 + 10.0 + 10.0) / 17, 1e-9);
+
+  // One joint 17 cm off on every frame (17 links): the whole body's mean moves 1 cm, the pose
+  // error is the rest — 16 joints 1 cm off the mean, that one 16 cm.
+  kagami::Motion one = truth;
+  for (auto& f : one.frames) f.joints[3].x() += 0.17;
+  const kagami::Score o = kagami::score_motion(model, cam, keys, truth, one);
+  ASSERT_EQ(model.links.size(), 17u);
+  EXPECT_NEAR(o.mpjpe_mm, 10.0, 1e-9);
+  EXPECT_NEAR(o.offset_mm, 10.0, 1e-9);
+  EXPECT_NEAR(o.pose_mm, (16 * 10.0 + 160.0) / 17, 1e-9);
 
   EXPECT_THROW(kagami::score_motion(model, cam, {1, 2}, sample_motion(model, 2), truth),
                kagami::ScoreError);

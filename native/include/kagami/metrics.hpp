@@ -25,7 +25,12 @@ struct Score {
   double jitter_mm = 0;    // mean |a_solved - a_true|, a = p[f+1] - 2 p[f] + p[f-1]
   double depth_mm = 0;     // mean |error along the camera's viewing axis|: the part of the MPJPE
                            // that one camera hardly sees (Kagami's addition)
-  int frames = 0;          // scored (non-keyframe) frames
+  // Where the whole body is against how it is posed (Kagami's addition): a frame's offset is
+  // the mean of its joints' errors, the whole body's misplacement.
+  double offset_mm = 0;        // mean |offset| over scored frames
+  double offset_depth_mm = 0;  // mean |offset along the camera's viewing axis|
+  double pose_mm = 0;          // the MPJPE with each frame's offset taken off: the pose's error
+  int frames = 0;              // scored (non-keyframe) frames
   int jitter_frames = 0;   // scored frames whose two neighbours are in both motions
   std::vector<LinkScore> links;
 };
