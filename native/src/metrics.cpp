@@ -88,16 +88,11 @@ nlohmann::json score_to_json(const Score& score) {
                      {"jitter_mm", num(l.jitter_mm)},
                      {"depth_mm", num(l.depth_mm)}};
   }
-  return {{"mpjpe_mm", num(score.mpjpe_mm)},
-          {"error_2d_px", num(score.error_2d_px)},
-          {"jitter_mm", num(score.jitter_mm)},
-          {"depth_mm", num(score.depth_mm)},
-          {"offset_mm", num(score.offset_mm)},
-          {"offset_depth_mm", num(score.offset_depth_mm)},
-          {"pose_mm", num(score.pose_mm)},
-          {"frames", score.frames},
-          {"jitter_frames", score.jitter_frames},
-          {"links", links}};
+  return {{"mpjpe_mm", num(score.mpjpe_mm)},      {"error_2d_px", num(score.error_2d_px)},
+          {"jitter_mm", num(score.jitter_mm)},    {"depth_mm", num(score.depth_mm)},
+          {"offset_mm", num(score.offset_mm)},    {"offset_depth_mm", num(score.offset_depth_mm)},
+          {"pose_mm", num(score.pose_mm)},        {"frames", score.frames},
+          {"jitter_frames", score.jitter_frames}, {"links", links}};
 }
 
 std::string score_table(const Score& score) {
