@@ -92,6 +92,24 @@ for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_ho
     "interpolate-only=$d/interpolate.json" "paper mode=$d/paper.json" "default=$d/default.json"
 done
 
+# The paper mode's ceiling (docs/solver.md "Modes"): the keyframe spline with its tangents fitted
+# to the truth, on the shots above (the at-a-glance table's "best tangents").
+echo "## Best keyframe tangents (docs/spline_ceiling.py)"
+if python3 -c "import numpy" 2>/dev/null; then
+  pairs=()
+  for d in "$work"/*/k*/; do
+    clip="$(basename "$(dirname "$d")")"
+    case "$(basename "$d")" in *occluder) continue ;; esac
+    truth="$clips/$clip/truth.json"
+    [ "$clip" = walk ] && truth="$here/samples/walk/truth.json"
+    [ -f "$truth" ] && pairs+=("${d%/}/shot.json" "$truth")
+  done
+  PYTHONPATH="$build/addon/kagami" python3 "$here/docs/spline_ceiling.py" "${pairs[@]}" |
+    tee "$build/bench_ceiling.md"
+else
+  echo "skipped: this python3 has no numpy (Debian: python3-numpy)" >&2
+fi
+
 # How well the clothes stay on the person: the same dressing on the true, solved and keyframe-
 # spline motions of each clip's keys-every-20 shot (slow: about 4 minutes a clip).
 echo "## Composite (docs/bench_composite.sh)"
