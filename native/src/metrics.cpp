@@ -36,9 +36,10 @@ Score score_motion(const Model& model, const Camera& camera, const std::set<int>
     score.offset_mm += 1000.0 * offset.norm();
     score.offset_depth_mm += 1000.0 * std::abs(view_axis.dot(offset));
     for (size_t i = 0; i < n; ++i) {
-      score.pose_mm += 1000.0 * (s->joints[i] - t.joints[i] - offset).norm();
-      score.links[i].mpjpe_mm += 1000.0 * (s->joints[i] - t.joints[i]).norm();
-      score.links[i].depth_mm += 1000.0 * std::abs(view_axis.dot(s->joints[i] - t.joints[i]));
+      const Eigen::Vector3d error = s->joints[i] - t.joints[i];
+      score.pose_mm += 1000.0 * (error - offset).norm();
+      score.links[i].mpjpe_mm += 1000.0 * error.norm();
+      score.links[i].depth_mm += 1000.0 * std::abs(view_axis.dot(error));
       double us, vs, ut, vt;
       if (camera.project<double>(s->joints[i], &us, &vs) &&
           camera.project<double>(t.joints[i], &ut, &vt)) {
