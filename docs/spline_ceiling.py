@@ -23,8 +23,8 @@ def hermite_basis(s):
 
 
 def continuous(values):
-    """Quaternion rows flipped onto one hemisphere, frame to frame (rows of other sizes as they are)."""
-    v = np.array(values, float)
+    """Quaternion rows flipped onto one hemisphere, row to row (rows of other sizes as they are)."""
+    v = values.copy()
     if v.shape[1] == 4:
         for i in range(1, len(v)):
             if v[i] @ v[i - 1] < 0:
@@ -34,10 +34,10 @@ def continuous(values):
 
 def tracks_of(frames):
     """{track: rows per frame}: the root position and rotation and every link's rotation."""
-    out = {"root_position": continuous([f["root_position"] for f in frames]),
-           "root_rotation": continuous([f["root_rotation"] for f in frames])}
+    out = {"root_position": np.array([f["root_position"] for f in frames], float),
+           "root_rotation": np.array([f["root_rotation"] for f in frames], float)}
     for link in frames[0]["rotations"]:
-        out[link] = continuous([f["rotations"][link] for f in frames])
+        out[link] = np.array([f["rotations"][link] for f in frames], float)
     return out
 
 
@@ -82,12 +82,12 @@ def mpjpe(shot, truth, kind):
     keys = sorted({k["frame"] for k in shot["keyframes"]})
     key_frames = {k["frame"]: k for k in shot["keyframes"]}
     knots = np.array(keys, float)
-    key_tracks = tracks_of([key_frames[k] for k in keys])
+    key_tracks = {name: continuous(v) for name, v in tracks_of([key_frames[k] for k in keys]).items()}
     truth_tracks = tracks_of([by_frame[f] for f in frames])
     fitted = {}
     for name, values in key_tracks.items():
-        # The truth on the keys' hemisphere.
-        rows = truth_tracks[name].copy()
+        # The truth on the keys' hemisphere, frame by frame.
+        rows = truth_tracks[name]
         if rows.shape[1] == 4:
             for j, f in enumerate(frames):
                 k = min(int(np.searchsorted(knots, f, side="right")) - 1, len(keys) - 1)
