@@ -43,6 +43,10 @@ rate_specs=(
 # the samples' first, with other arms, camera and clothes).
 camera_specs=(
   "hd_low|cmu_131_01.bvh|--frames 340 576 --step 4 --width 1280 --height 720 --focal-px 900 --camera-height 0.8 --camera-azimuth -25 --arm-raises --clothes suit --hair ponytail01 --seed 91"
+  # Session 15: a camera high above, looking down as a security camera does (3.2 m), on a hop; and
+  # one so near (2.2 m) that the head leaves the top of the image, on a walk.
+  "high|cmu_131_03.bvh|--frames 300 536 --step 4 --camera-azimuth 30 --camera-height 3.2 --seed 81"
+  "close|cmu_131_02.bvh|--frames 550 786 --step 4 --camera-azimuth -60 --camera-distance 2.2 --seed 82"
 )
 render_clip() {  # NAME BVH OPTIONS: renders build/clips/NAME unless it is there
   local dir="$clips/$1"
@@ -84,7 +88,7 @@ for spec in "${camera_specs[@]}"; do
 done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
-for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop; do
+for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
   python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
