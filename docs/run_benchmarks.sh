@@ -47,6 +47,10 @@ camera_specs=(
   # one so near (2.2 m) that the head leaves the top of the image, on a walk.
   "high|cmu_131_03.bvh|--frames 300 536 --step 4 --camera-azimuth 30 --camera-height 3.2 --seed 81"
   "close|cmu_131_02.bvh|--frames 550 786 --step 4 --camera-azimuth -60 --camera-distance 2.2 --seed 82"
+  # ... a turn towards the camera that ends kneeling (131_01 frames 150-386: walk_passerby's
+  # 100-336 and 50 frames after them, another camera), and a hop eight seconds long (240 frames).
+  "kneel|cmu_131_01.bvh|--frames 150 386 --step 4 --camera-azimuth 95 --camera-height 1.3 --clothes casual2 --seed 84"
+  "long|cmu_131_03.bvh|--frames 100 1056 --step 4 --camera-azimuth -150 --camera-height 1.5 --clothes suit --seed 83"
 )
 render_clip() {  # NAME BVH OPTIONS: renders build/clips/NAME unless it is there
   local dir="$clips/$1"
@@ -88,7 +92,7 @@ for spec in "${camera_specs[@]}"; do
 done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
-for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close; do
+for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close kneel long; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
   python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
