@@ -167,6 +167,12 @@ def test_2_keys_solve_beats_keys_alone():
     assert solved != artist and solved.name == f"{rig.name}.solved"
     assert fcurves.snapshot(artist) == before, "the artist's action changed"
     assert artist.name in bpy.data.actions and rig["kagami_artist_action"] == artist.name
+    # the solve's tips: links in view between two keys but hidden at both (the solver's messages)
+    from kagami.blender import solve as solve_module
+
+    note = {"keys": [41, 60], "links": ["foot_r"], "frame": 50, "message": "foot_r is in view ..."}
+    assert solve_module.unseen_notes({"report": {"unseen_at_keys": [note, {"keys": [1, 2]}]}}) == [note["message"]]
+    assert solve_module.unseen_notes({"report": {}}) == [] and solve_module.unseen_notes({}) == []
     errors = solved.fcurves.find('["kagami_solve_error"]')
     assert errors is not None and len(errors.keyframe_points) == scene.frame_end - scene.frame_start + 1
     solved_path = os.path.join(OUT, "solved.json")

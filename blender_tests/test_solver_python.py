@@ -90,6 +90,10 @@ def test_job_runs_to_the_end_with_progress():
     with open(motion_path) as f:
         assert json.load(f)["frames"][0]["frame"] == 1
     assert fractions == sorted(fractions), fractions
+    # the links no point track reaches between two keys (the add-on shows the messages)
+    unseen = motion["report"]["unseen_at_keys"]
+    assert isinstance(unseen, list)
+    assert all(isinstance(u["message"], str) and u["keys"][0] < u["frame"] < u["keys"][1] for u in unseen), unseen
 
 
 def test_blocking_solve_reports_progress_and_cancels_from_the_callback():

@@ -22,6 +22,7 @@
 #include "kagami/kinematics.hpp"
 #include "kagami/photometric.hpp"
 #include "kagami/torque.hpp"
+#include "kagami/unseen.hpp"
 
 namespace kagami {
 
@@ -321,6 +322,7 @@ class MotionSolver {
       if (s_.tracks > 0) {
         motion.report["tracks_dropped_at_keys"] = tracks_dropped_at_keys_;
         motion.report["track_targets"] = track_target_count();
+        if (unseen_known_) motion.report["unseen_at_keys"] = unseen_to_json(unseen_);
       }
     }
     if (retracking()) motion.report["retrack_seconds"] = retrack_seconds;
@@ -1407,6 +1409,20 @@ class MotionSolver {
         }
       }
     }
+    // Links in view between two keys but hidden at both: no track reaches them there (the report's
+    // unseen_at_keys).
+    if (s_.tracks > 0) {
+      std::vector<std::string> names;
+      std::vector<std::vector<int>> shown(model_.size(), std::vector<int>(frames, 0));
+      for (int d = 0; d < model_.size(); ++d) {
+        names.push_back(model_.links[d].name);
+        for (int fi = 0; fi < frames; ++fi)
+          for (int i = 0; i < static_cast<int>(points_[d].size()); ++i)
+            shown[d][fi] += visible[fi][point_offset_[d] + i];
+      }
+      unseen_ = unseen_at_keys(names, shown, begin_, key_frames_);
+      unseen_known_ = true;
+    }
     const std::vector<std::pair<int, std::array<double, 2>>> ends = floor_ends();
     std::vector<char> on_floor(model_.size(), 0);
     for (const auto& end : ends) on_floor[end.first] = 1;
@@ -1914,7 +1930,9 @@ class MotionSolver {
   Camera track_camera_;                   // the camera of the flow's pyramid level
   std::vector<int> track_finest_scales_;  // DIS's finest scale per stretch between stops
   int tracks_dropped_at_keys_ = 0;        // by track_key_check, in the last tracking pass
-  std::vector<int> point_offset_;         // first index of each link's points in tracks_
+  std::vector<UnseenAtKeys> unseen_;      // at the last joint refinement's start, if known
+  bool unseen_known_ = false;
+  std::vector<int> point_offset_;  // first index of each link's points in tracks_
   std::vector<std::vector<std::array<TrackTarget, 2>>> tracks_;  // [frame][point][slot]
   // Flow of pair (i, i + 1) (flow > 0): forward and backward, quarter size, in track-level
   // pixels, over the box rect (track-level pixels).

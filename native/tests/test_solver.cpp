@@ -255,6 +255,15 @@ TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
               without_mm);
   EXPECT_EQ(unchecked.report["tracks_dropped_at_keys"].get<int>(), 0);
   EXPECT_GT(dropped, 0);
+  // The links in view between two keys but hidden at both (none need be): a list, each entry
+  // two keys, its links, a frame between them and a message.
+  ASSERT_TRUE(checked.report["unseen_at_keys"].is_array());
+  for (const auto& u : checked.report["unseen_at_keys"]) {
+    EXPECT_LT(u["keys"][0].get<int>(), u["frame"].get<int>());
+    EXPECT_LT(u["frame"].get<int>(), u["keys"][1].get<int>());
+    EXPECT_FALSE(u["links"].empty());
+    EXPECT_NE(u["message"].get<std::string>().find("hidden at both"), std::string::npos);
+  }
   EXPECT_LT(with_mm, 0.95 * without_mm);  // 0.86 when last measured
   fs::remove_all(dir);
 }

@@ -160,6 +160,13 @@ class SolveSession:
             raise SolveError(f"The solve failed: {exc}") from None
 
 
+def unseen_notes(motion):
+    """The solve report's notes on links in view between two keys but hidden at both, which no
+    point track reaches there (the solver's `unseen_at_keys`), one message each."""
+    entries = motion.get("report", {}).get("unseen_at_keys", [])
+    return [e["message"] for e in entries if isinstance(e, dict) and isinstance(e.get("message"), str)]
+
+
 def apply_motion(context, rig, motion, artist_action_name, frame_range, label="solved"):
     """Put the motion on the rig as a new action, keeping the artist's action for comparison.
 

@@ -69,6 +69,10 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
         begin, end = session.frame_range
         self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{session.artist_action_name}')")
+        # Where the footage could not reach a link (in view between two keys, hidden at both):
+        # a key there would help (docs/user-guide.md "Solve").
+        for note in solve_module.unseen_notes(motion):
+            self.report({"INFO"}, f"Tip: {note}")
         return {"FINISHED"}
 
     @staticmethod
