@@ -12,7 +12,7 @@ work="$build/bench_work"
 out="$build/bench_composite"
 mkdir -p "$out"
 clips=("$@")
-[ ${#clips[@]} -gt 0 ] || clips=(walk2 hop walk2_pole walk_passerby hop_clutter walk_far walk)
+[ ${#clips[@]} -gt 0 ] || clips=(walk2 hop walk2_pole walk_passerby hop_clutter walk_far high close kneel walk)
 for clip in "${clips[@]}"; do
   d="$work/$clip/k20"
   truth="$build/clips/$clip/truth.json"
