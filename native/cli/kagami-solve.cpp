@@ -142,7 +142,7 @@ int main(int argc, char** argv) {
     if (!quiet) {
       std::fprintf(stderr, "wrote %s: %zu frames in %.2f s\n", motion_path.c_str(),
                    motion.frames.size(), motion.report.value("seconds", 0.0));
-      // Links no point track reaches between two keys (docs/solver.md "Report").
+      // Links no point track reaches between two keys (docs/solver.md, the report).
       for (const auto& u : motion.report.value("unseen_at_keys", nlohmann::json::array()))
         std::fprintf(stderr, "note: %s\n", u.value("message", "").c_str());
     }

@@ -1,4 +1,4 @@
-// Links the footage shows between two keys but at neither (kagami/unseen.hpp).
+// Links in view between two keys but hidden at both (kagami/unseen.hpp).
 #include "kagami/unseen.hpp"
 
 #include <cstdlib>

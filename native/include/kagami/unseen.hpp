@@ -1,7 +1,7 @@
-// Where a solve is blind: links the footage shows between two keys but at neither of them.
-// Point tracks start only at keys (at the artist's poses), so nothing of the footage reaches such
-// a link there but the frame-to-frame flow at wherever the solve puts it; a key in between gives
-// it the tracks it lacks (docs/solver.md "Report").
+// Where a solve is blind: links in view between two keys (at the solve's pose) but hidden at
+// both (at the artist's poses). Point tracks start only at keys, so nothing of the footage reaches
+// such a link there but the frame-to-frame flow at wherever the solve puts it; a key in between
+// gives it the tracks it lacks (docs/solver.md, "The motion file it writes").
 #pragma once
 
 #include <nlohmann/json.hpp>
