@@ -7,7 +7,7 @@ of two keyframe splines through the shot's keys (knots at the keys only, the key
   best         each segment's two tangents fitted to the truth by least squares, per track
                component (quaternion components, normalised when evaluated) - the best the paper
                mode's free parameters, the handles, could reach, up to that per-component fit.
-Needs numpy and the built native module:
+Needs numpy and the built add-on folder (its native module, and its bpy-free `core`):
   PYTHONPATH=build/addon/kagami python3 docs/spline_ceiling.py SHOT TRUTH [SHOT TRUTH ...]
 """
 import json
@@ -16,6 +16,7 @@ import sys
 import numpy as np
 
 import kagami_native
+from core.shot_io import aligned_quaternions, catmull_rom_track
 
 
 def hermite_basis(s):
@@ -24,12 +25,7 @@ def hermite_basis(s):
 
 def continuous(values):
     """Quaternion rows flipped onto one hemisphere, row to row (rows of other sizes as they are)."""
-    v = values.copy()
-    if v.shape[1] == 4:
-        for i in range(1, len(v)):
-            if v[i] @ v[i - 1] < 0:
-                v[i] = -v[i]
-    return v
+    return np.array(aligned_quaternions(values)) if values.shape[1] == 4 else values
 
 
 def tracks_of(frames):
@@ -50,12 +46,9 @@ def spline(knots, values, tangents, t):
 
 
 def catmull_rom(knots, values):
-    out = []
-    for i in range(len(knots)):
-        a, b = max(0, i - 1), min(len(knots) - 1, i + 1)
-        m = (values[b] - values[a]) / (knots[b] - knots[a])
-        out.append([m, m])
-    return out
+    """Per knot (in, out) tangents of the Catmull-Rom spline, the add-on's (and the solver's)."""
+    track = catmull_rom_track(knots, values)
+    return [[np.array(m_in), np.array(m_out)] for m_in, m_out in zip(track["tangent_in"], track["tangent_out"])]
 
 
 def best_fit(knots, values, frames, truth_rows):
