@@ -36,6 +36,7 @@ find_program(BLENDER_EXECUTABLE blender REQUIRED)
 enable_testing()
 include(GoogleTest)
 add_subdirectory(native)
+add_subdirectory(tools/landmark_model)
 add_subdirectory(addon)
 
 # Every blender_tests/test_*.py runs in a real headless Blender with the add-on installed from
