@@ -1,16 +1,26 @@
 # BlazePose GHUM (MediaPipe, Apache-2.0) for the landmark pass: fetched once from npm by
-# fetch_pose_package.py into build/models/tflite (docs/landmarks.md).
+# fetch_pose_package.py into build/models/tflite, converted to ONNX by tflite2onnx.py into
+# build/models (docs/landmarks.md).
 option(KAGAMI_LANDMARK_MODELS "Fetch the BlazePose models and convert them to ONNX in build/models" ON)
 set(KAGAMI_MODEL_DIR ${CMAKE_BINARY_DIR}/models CACHE INTERNAL "Converted landmark models")
+set(KAGAMI_MODEL_FILES "" CACHE INTERNAL "")
 if(NOT KAGAMI_LANDMARK_MODELS)
   message(WARNING "KAGAMI_LANDMARK_MODELS=OFF: no landmark models in build/models or the add-on; "
     "kagami-landmarks and the solver's landmark term will report them missing")
   return()
 endif()
+execute_process(COMMAND ${Python_EXECUTABLE} -c "import onnx, flatbuffers"
+  RESULT_VARIABLE kagami_model_python OUTPUT_QUIET ERROR_QUIET)
+if(NOT kagami_model_python EQUAL 0)
+  message(FATAL_ERROR "The landmark models need python3-onnx and python3-flatbuffers for "
+    "${Python_EXECUTABLE} (apt-get install python3-onnx python3-flatbuffers), or configure with "
+    "-DKAGAMI_LANDMARK_MODELS=OFF")
+endif()
 
+set(landmark_model_names pose_landmark_lite pose_landmark_full pose_landmark_heavy pose_detection)
 set(pose_tflite_dir ${KAGAMI_MODEL_DIR}/tflite)
 set(pose_tflite "")
-foreach(model pose_landmark_lite pose_landmark_full pose_landmark_heavy pose_detection)
+foreach(model ${landmark_model_names})
   list(APPEND pose_tflite ${pose_tflite_dir}/${model}.tflite)
 endforeach()
 # The tarball stays in build/models/tflite, so this runs once; rerun it only by deleting that.
@@ -18,4 +28,23 @@ add_custom_command(OUTPUT ${pose_tflite}
   COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/fetch_pose_package.py --out ${pose_tflite_dir}
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fetch_pose_package.py
   COMMENT "Fetching @mediapipe/pose (BlazePose models) with npm" VERBATIM)
-add_custom_target(landmark_models ALL DEPENDS ${pose_tflite})
+
+set(converter ${CMAKE_CURRENT_SOURCE_DIR}/tflite2onnx.py ${CMAKE_CURRENT_SOURCE_DIR}/tflite_schema.py)
+set(model_files "")
+foreach(model ${landmark_model_names})
+  set(onnx ${KAGAMI_MODEL_DIR}/${model}.onnx)
+  add_custom_command(OUTPUT ${onnx}
+    COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tflite2onnx.py
+            ${pose_tflite_dir}/${model}.tflite -o ${onnx}
+    DEPENDS ${pose_tflite_dir}/${model}.tflite ${converter}
+    COMMENT "Converting ${model}.tflite to ONNX" VERBATIM)
+  list(APPEND model_files ${onnx})
+endforeach()
+foreach(notice NOTICE.md LICENSE-Apache-2.0.txt)
+  add_custom_command(OUTPUT ${KAGAMI_MODEL_DIR}/${notice}
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${notice} ${KAGAMI_MODEL_DIR}/${notice}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${notice} VERBATIM)
+  list(APPEND model_files ${KAGAMI_MODEL_DIR}/${notice})
+endforeach()
+set(KAGAMI_MODEL_FILES ${model_files} CACHE INTERNAL "The ONNX models and their licence notes")
+add_custom_target(landmark_models ALL DEPENDS ${model_files})
