@@ -20,7 +20,7 @@ set(PYBIND11_FINDPYTHON ON)
 find_package(pybind11 CONFIG REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio video dnn)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
@@ -32,6 +32,9 @@ add_library(kagami_mujoco INTERFACE)
 target_link_libraries(kagami_mujoco INTERFACE ${MUJOCO_LIBRARY})
 target_include_directories(kagami_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
 find_program(BLENDER_EXECUTABLE blender REQUIRED)
+
+# The BlazePose landmark models (tools/landmark_model): fetched from npm and converted at build time.
+option(KAGAMI_LANDMARK_MODELS "Fetch the BlazePose models and convert them to ONNX in build/models" ON)
 
 enable_testing()
 include(GoogleTest)

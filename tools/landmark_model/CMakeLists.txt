@@ -1,12 +1,12 @@
 # BlazePose GHUM (MediaPipe, Apache-2.0) for the landmark pass: fetched once from npm by
 # fetch_pose_package.py into build/models/tflite, converted to ONNX by tflite2onnx.py into
 # build/models (docs/landmarks.md).
-option(KAGAMI_LANDMARK_MODELS "Fetch the BlazePose models and convert them to ONNX in build/models" ON)
 set(KAGAMI_MODEL_DIR ${CMAKE_BINARY_DIR}/models CACHE INTERNAL "Converted landmark models")
 set(KAGAMI_MODEL_FILES "" CACHE INTERNAL "")
 if(NOT KAGAMI_LANDMARK_MODELS)
   message(WARNING "KAGAMI_LANDMARK_MODELS=OFF: no landmark models in build/models or the add-on; "
     "kagami-landmarks and the solver's landmark term will report them missing")
+  target_compile_definitions(kagami_tests PRIVATE KAGAMI_NO_LANDMARK_MODELS)
   return()
 endif()
 execute_process(COMMAND ${Python_EXECUTABLE} -c "import onnx, flatbuffers"
@@ -48,3 +48,4 @@ foreach(notice NOTICE.md LICENSE-Apache-2.0.txt)
 endforeach()
 set(KAGAMI_MODEL_FILES ${model_files} CACHE INTERNAL "The ONNX models and their licence notes")
 add_custom_target(landmark_models ALL DEPENDS ${model_files})
+add_dependencies(kagami_tests landmark_models)

@@ -130,7 +130,8 @@ def write_test_data(out_dir, crop_rgb, m, joints, tfl_full):
            "landmarks": [[round(float(v), 4) for v in row] for row in lm[:33]],
            "pose_score": float(ref["Identity_1"].reshape(-1)[0]),
            "world_landmarks": [[round(float(v), 5) for v in row] for row in ref["Identity_4"].reshape(39, 3)[:33]],
-           "true_joints_in_crop": crop_joints}
+           "true_joints_in_crop": crop_joints,
+           "frame_to_crop": m.tolist()}
     with open(os.path.join(out_dir, "walk_crop.json"), "w") as f:
         json.dump(doc, f, indent=1)
 
