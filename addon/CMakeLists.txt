@@ -37,14 +37,29 @@ else()
     "only where ../shared/assets/makehuman exists beside its source")
 endif()
 
+# The landmark models (tools/landmark_model) with their Apache-2.0 notice, in kagami/models.
+set(KAGAMI_STAGED_MODELS "")
+foreach(model_file ${KAGAMI_ADDON_MODEL_FILES})
+  get_filename_component(name ${model_file} NAME)
+  set(staged ${CMAKE_BINARY_DIR}/addon/kagami/models/${name})
+  add_custom_command(OUTPUT ${staged}
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${model_file} ${staged}
+    DEPENDS ${model_file} VERBATIM)
+  list(APPEND KAGAMI_STAGED_MODELS ${staged})
+endforeach()
+
 set(KAGAMI_ADDON_ZIP ${CMAKE_BINARY_DIR}/kagami-addon.zip CACHE INTERNAL "")
 add_custom_command(OUTPUT ${KAGAMI_ADDON_ZIP}
   COMMAND ${CMAKE_COMMAND} -E rm -f ${KAGAMI_ADDON_ZIP}
   COMMAND ${CMAKE_COMMAND} -E tar cf ${KAGAMI_ADDON_ZIP} --format=zip -- kagami
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR}/addon
-  DEPENDS ${KAGAMI_STAGED_FILES} ${KAGAMI_STAGED_ASSETS} kagami_native $<TARGET_FILE:kagami_native>
+  DEPENDS ${KAGAMI_STAGED_FILES} ${KAGAMI_STAGED_ASSETS} ${KAGAMI_STAGED_MODELS} kagami_native
+          $<TARGET_FILE:kagami_native>
   COMMENT "Zipping the Blender add-on to ${KAGAMI_ADDON_ZIP}" VERBATIM)
 add_custom_target(addon_zip ALL DEPENDS ${KAGAMI_ADDON_ZIP})
+if(TARGET landmark_models)
+  add_dependencies(addon_zip landmark_models)
+endif()
 
 # build/kagami-composite: the command-line composite (headless Blender running the staged add-on).
 configure_file(${CMAKE_SOURCE_DIR}/tools/kagami-composite.in ${CMAKE_BINARY_DIR}/kagami-composite

@@ -3,6 +3,7 @@
 # build/models (docs/landmarks.md).
 set(KAGAMI_MODEL_DIR ${CMAKE_BINARY_DIR}/models CACHE INTERNAL "Converted landmark models")
 set(KAGAMI_MODEL_FILES "" CACHE INTERNAL "")
+set(KAGAMI_ADDON_MODEL_FILES "" CACHE INTERNAL "")
 if(NOT KAGAMI_LANDMARK_MODELS)
   message(WARNING "KAGAMI_LANDMARK_MODELS=OFF: no landmark models in build/models or the add-on; "
     "kagami-landmarks and the solver's landmark term will report them missing")
@@ -47,5 +48,19 @@ foreach(notice NOTICE.md LICENSE-Apache-2.0.txt)
   list(APPEND model_files ${KAGAMI_MODEL_DIR}/${notice})
 endforeach()
 set(KAGAMI_MODEL_FILES ${model_files} CACHE INTERNAL "The ONNX models and their licence notes")
+
+# The models the add-on zip carries (kagami/models), with the licence notes: `full` for the
+# landmark pass, `heavy` for shots seen from behind (far fewer left/right swaps), the detector.
+set(KAGAMI_ADDON_LANDMARK_MODELS "pose_landmark_full;pose_landmark_heavy;pose_detection" CACHE STRING
+  "Landmark models (names from build/models) shipped in the add-on zip")
+set(addon_files ${KAGAMI_MODEL_DIR}/NOTICE.md ${KAGAMI_MODEL_DIR}/LICENSE-Apache-2.0.txt)
+foreach(model ${KAGAMI_ADDON_LANDMARK_MODELS})
+  if(NOT model IN_LIST landmark_model_names)
+    message(FATAL_ERROR "KAGAMI_ADDON_LANDMARK_MODELS: no model named '${model}' "
+      "(the models are ${landmark_model_names})")
+  endif()
+  list(APPEND addon_files ${KAGAMI_MODEL_DIR}/${model}.onnx)
+endforeach()
+set(KAGAMI_ADDON_MODEL_FILES ${addon_files} CACHE INTERNAL "Model files staged into the add-on")
 add_custom_target(landmark_models ALL DEPENDS ${model_files})
 add_dependencies(kagami_tests landmark_models)
