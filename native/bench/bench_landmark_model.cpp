@@ -1,5 +1,6 @@
 // cv::dnn speed of the converted BlazePose models (build/models) per 256x256 crop (224x224 frame
-// for the detector), on the stored walk crop, at one and two threads.
+// for the detector), on the stored walk crop, at one and two threads. "CPU" is the whole
+// process's CPU time (both threads), "Time" the wall clock.
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
@@ -47,9 +48,11 @@ void BM_LandmarkModel(benchmark::State& state, const std::string& model, int thr
 #define KAGAMI_MODEL_BENCH(model)                                               \
   BENCHMARK_CAPTURE(BM_LandmarkModel, model##_1thread, #model, 1)               \
       ->Unit(benchmark::kMillisecond)                                           \
+      ->MeasureProcessCPUTime()                                                 \
       ->UseRealTime();                                                          \
   BENCHMARK_CAPTURE(BM_LandmarkModel, model##_2threads, #model, 2)              \
       ->Unit(benchmark::kMillisecond)                                           \
+      ->MeasureProcessCPUTime()                                                 \
       ->UseRealTime()
 
 KAGAMI_MODEL_BENCH(pose_landmark_lite);
