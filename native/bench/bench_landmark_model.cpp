@@ -18,18 +18,19 @@ const std::vector<cv::String> kDetectorOutputs = {"Identity", "Identity_1"};
 void BM_LandmarkModel(benchmark::State& state, const std::string& model, int threads) {
   const std::string path = std::string(KAGAMI_BUILD_DIR) + "/models/" + model + ".onnx";
   if (!std::filesystem::exists(path)) {
-    state.SkipWithError((path + " is missing: the build's landmark_models target makes it").c_str());
+    state.SkipWithError(
+        (path + " is missing: the build's landmark_models target makes it").c_str());
     return;
   }
   const bool detector = model == "pose_detection";
   const cv::Mat crop =
       cv::imread(std::string(KAGAMI_SOURCE_DIR) + "/native/tests/data/walk_crop.png");
   const int side = detector ? 224 : 256;
-  const cv::Mat blob =
-      detector ? cv::dnn::blobFromImage(crop, 1.0 / 127.5, cv::Size(side, side),
-                                        cv::Scalar(127.5, 127.5, 127.5), true, false)
-               : cv::dnn::blobFromImage(crop, 1.0 / 255.0, cv::Size(side, side), cv::Scalar(),
-                                        true, false);
+  const cv::Mat blob = detector
+                           ? cv::dnn::blobFromImage(crop, 1.0 / 127.5, cv::Size(side, side),
+                                                    cv::Scalar(127.5, 127.5, 127.5), true, false)
+                           : cv::dnn::blobFromImage(crop, 1.0 / 255.0, cv::Size(side, side),
+                                                    cv::Scalar(), true, false);
   const int previous_threads = cv::getNumThreads();
   cv::setNumThreads(threads);
   cv::dnn::Net net = cv::dnn::readNetFromONNX(path);
@@ -45,14 +46,14 @@ void BM_LandmarkModel(benchmark::State& state, const std::string& model, int thr
   cv::setNumThreads(previous_threads);
 }
 
-#define KAGAMI_MODEL_BENCH(model)                                               \
-  BENCHMARK_CAPTURE(BM_LandmarkModel, model##_1thread, #model, 1)               \
-      ->Unit(benchmark::kMillisecond)                                           \
-      ->MeasureProcessCPUTime()                                                 \
-      ->UseRealTime();                                                          \
-  BENCHMARK_CAPTURE(BM_LandmarkModel, model##_2threads, #model, 2)              \
-      ->Unit(benchmark::kMillisecond)                                           \
-      ->MeasureProcessCPUTime()                                                 \
+#define KAGAMI_MODEL_BENCH(model)                                  \
+  BENCHMARK_CAPTURE(BM_LandmarkModel, model##_1thread, #model, 1)  \
+      ->Unit(benchmark::kMillisecond)                              \
+      ->MeasureProcessCPUTime()                                    \
+      ->UseRealTime();                                             \
+  BENCHMARK_CAPTURE(BM_LandmarkModel, model##_2threads, #model, 2) \
+      ->Unit(benchmark::kMillisecond)                              \
+      ->MeasureProcessCPUTime()                                    \
       ->UseRealTime()
 
 KAGAMI_MODEL_BENCH(pose_landmark_lite);

@@ -4,7 +4,8 @@ Not part of the build: it needs a TFLite runtime, installed once into a throwawa
 (docs/landmarks.md), and OpenCV's DNN from Debian's python3-opencv (the same libopencv_dnn the
 C++ code links):
 
-    python3 -m venv --system-site-packages /tmp/tfl && /tmp/tfl/bin/pip install tflite-runtime==2.14.0
+    python3 -m venv --system-site-packages /tmp/tfl
+    /tmp/tfl/bin/pip install tflite-runtime==2.14.0
     /tmp/tfl/bin/python tools/landmark_model/check_conversion.py build/models samples/walk
 
 For every model it prints the largest and mean absolute difference of each output between the
@@ -26,8 +27,20 @@ from tflite_runtime.interpreter import Interpreter
 
 LANDMARK_MODELS = ("pose_landmark_lite", "pose_landmark_full", "pose_landmark_heavy")
 # MediaPipe's landmark index of the joints the rig also has: (landmark, link whose joint it is).
-JOINT_LANDMARKS = {23: "thigh_l", 24: "thigh_r", 25: "shin_l", 26: "shin_r", 27: "foot_l", 28: "foot_r",
-                   11: "upperarm_l", 12: "upperarm_r", 13: "forearm_l", 14: "forearm_r", 15: "hand_l", 16: "hand_r"}
+JOINT_LANDMARKS = {
+    23: "thigh_l",
+    24: "thigh_r",
+    25: "shin_l",
+    26: "shin_r",
+    27: "foot_l",
+    28: "foot_r",
+    11: "upperarm_l",
+    12: "upperarm_r",
+    13: "forearm_l",
+    14: "forearm_r",
+    15: "hand_l",
+    16: "hand_r",
+}
 
 
 def projected_joints(shot, truth_frame):
@@ -48,7 +61,9 @@ def person_crop(frame_bgr, joints, size=256):
     centre = (pts.min(0) + pts.max(0)) / 2
     side = 1.6 * (pts.max(0) - pts.min(0)).max()
     scale = size / side
-    m = np.array([[scale, 0, size / 2 - scale * centre[0]], [0, scale, size / 2 - scale * centre[1]]])
+    m = np.array(
+        [[scale, 0, size / 2 - scale * centre[0]], [0, scale, size / 2 - scale * centre[1]]]
+    )
     crop = cv2.warpAffine(frame_bgr, m, (size, size), flags=cv2.INTER_LINEAR, borderValue=(0, 0, 0))
     return m, cv2.cvtColor(crop, cv2.COLOR_BGR2RGB)
 
@@ -96,8 +111,11 @@ def compare(name, tfl, dnn, inputs):
             diffs.setdefault(k, []).append((d.max(), d.mean(), np.abs(a[k]).max()))
     for k, rows in sorted(diffs.items()):
         rows = np.array(rows)
-        print(f"{name:22s} {k:11s} max|diff| {rows[:, 0].max():.3g}  mean|diff| {rows[:, 1].mean():.3g}"
-              f"  (max|value| {rows[:, 2].max():.3g})")
+        print(
+            f"{name:22s} {k:11s} max|diff| {rows[:, 0].max():.3g}"
+            f"  mean|diff| {rows[:, 1].mean():.3g}"
+            f"  (max|value| {rows[:, 2].max():.3g})"
+        )
 
 
 def speed(path, x, threads, repeats=20):
@@ -125,13 +143,17 @@ def write_test_data(out_dir, crop_rgb, m, joints, tfl_full):
     crop_joints = {l: (m[:, :2] @ joints[l] + m[:, 2]).tolist() for l in JOINT_LANDMARKS.values()}
     os.makedirs(out_dir, exist_ok=True)
     cv2.imwrite(os.path.join(out_dir, "walk_crop.png"), cv2.cvtColor(crop_rgb, cv2.COLOR_RGB2BGR))
-    doc = {"source": "samples/walk/footage.mp4 frame 40 (1-based), a 256x256 crop around the true joints",
-           "reference": "pose_landmark_full.tflite through the TFLite interpreter",
-           "landmarks": [[round(float(v), 4) for v in row] for row in lm[:33]],
-           "pose_score": float(ref["Identity_1"].reshape(-1)[0]),
-           "world_landmarks": [[round(float(v), 5) for v in row] for row in ref["Identity_4"].reshape(39, 3)[:33]],
-           "true_joints_in_crop": crop_joints,
-           "frame_to_crop": m.tolist()}
+    doc = {
+        "source": "samples/walk/footage.mp4 frame 40 (1-based), 256x256 around the true joints",
+        "reference": "pose_landmark_full.tflite through the TFLite interpreter",
+        "landmarks": [[round(float(v), 4) for v in row] for row in lm[:33]],
+        "pose_score": float(ref["Identity_1"].reshape(-1)[0]),
+        "world_landmarks": [
+            [round(float(v), 5) for v in row] for row in ref["Identity_4"].reshape(39, 3)[:33]
+        ],
+        "true_joints_in_crop": crop_joints,
+        "frame_to_crop": m.tolist(),
+    }
     with open(os.path.join(out_dir, "walk_crop.json"), "w") as f:
         json.dump(doc, f, indent=1)
 
@@ -145,7 +167,9 @@ def main():
     parser.add_argument("--write-test-data", metavar="DIR")
     args = parser.parse_args()
     shot = json.load(open(os.path.join(args.sample, "shot.json")))
-    truth = {f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]}
+    truth = {
+        f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]
+    }
     cap = cv2.VideoCapture(os.path.join(args.sample, "footage.mp4"))
     frames = {}
     n = shot["first_frame"]
@@ -167,19 +191,30 @@ def main():
         inputs = boxes if model == "pose_detection" else [c[0] for c in crops]
         compare(model, tfl, DnnModel(onnx_path), inputs)
         times = [speed(onnx_path, inputs[0], t) for t in (1, 2)]
-        print(f"{model:22s} cv::dnn {times[0]:.1f} ms per input at 1 thread, {times[1]:.1f} ms at 2")
+        print(
+            f"{model:22s} cv::dnn {times[0]:.1f} ms per input at 1 thread, {times[1]:.1f} ms at 2"
+        )
         if model != "pose_detection":
             dnn = DnnModel(onnx_path)
-            errs = [landmark_errors(dnn.run(x)["Identity"].reshape(39, 5), m, j) for x, m, j in crops]
+            errs = [
+                landmark_errors(dnn.run(x)["Identity"].reshape(39, 5), m, j) for x, m, j in crops
+            ]
             legs = np.mean([[e[i] for i in (23, 24, 25, 26, 27, 28)] for e in errs])
             arms = np.mean([[e[i] for i in (11, 12, 13, 14, 15, 16)] for e in errs])
-            print(f"{model:22s} mean px in the crop to the true joint: hips/knees/ankles {legs:.1f}, "
-                  f"shoulders/elbows/wrists {arms:.1f}")
+            print(
+                f"{model:22s} mean px in the crop to the true joint: hips/knees/ankles {legs:.1f}, "
+                f"shoulders/elbows/wrists {arms:.1f}"
+            )
     if args.write_test_data:
         i = wanted.index(40)
         m, crop = person_crop(frames[40], crops[i][2])
-        write_test_data(args.write_test_data, crop, m, crops[i][2],
-                        TfliteModel(os.path.join(args.models, "tflite", "pose_landmark_full.tflite")))
+        write_test_data(
+            args.write_test_data,
+            crop,
+            m,
+            crops[i][2],
+            TfliteModel(os.path.join(args.models, "tflite", "pose_landmark_full.tflite")),
+        )
     return 0
 
 

@@ -44,7 +44,9 @@ def densify(tensor):
     for level in levels:
         if level["format"] == "DENSE":
             n = level["dense_size"]
-            coords = np.concatenate([np.repeat(coords, n, axis=0), np.tile(np.arange(n), len(pos))[:, None]], 1)
+            coords = np.concatenate(
+                [np.repeat(coords, n, axis=0), np.tile(np.arange(n), len(pos))[:, None]], 1
+            )
             pos = (pos[:, None] * n + np.arange(n)).ravel()
         else:
             seg, idx = level["segments"], level["indices"]
@@ -53,7 +55,9 @@ def densify(tensor):
             pos = np.arange(counts.sum()) + first
             coords = np.concatenate([np.repeat(coords, counts, axis=0), idx[pos][:, None]], 1)
     if len(pos) != tensor.data.size:
-        raise ConversionError(f"{tensor.name}: sparse index covers {len(pos)} values, buffer has {tensor.data.size}")
+        raise ConversionError(
+            f"{tensor.name}: sparse index covers {len(pos)} values, buffer has {tensor.data.size}"
+        )
     dense = np.zeros(tensor.shape, dtype=tensor.data.dtype)
     axes = np.empty_like(coords)
     axes[:, order] = coords
@@ -96,7 +100,9 @@ class Converter:
         return name
 
     def emit(self, op_type, inputs, outputs, **attrs):
-        self.nodes.append(helper.make_node(op_type, inputs, outputs, name=self.fresh(op_type), **attrs))
+        self.nodes.append(
+            helper.make_node(op_type, inputs, outputs, name=self.fresh(op_type), **attrs)
+        )
 
     def shape(self, index):
         return self.g.tensors[index].shape
@@ -156,10 +162,18 @@ class Converter:
                 shape = [shape[0], shape[3], shape[1], shape[2]]
             return helper.make_tensor_value_info(self.name(index), TensorProto.FLOAT, shape)
 
-        graph = helper.make_graph(self.nodes, "blazepose", [value_info(i) for i in self.g.inputs],
-                                  [value_info(i) for i in self.g.outputs], self.initializers)
-        model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
-                                  producer_name="kagami tflite2onnx")
+        graph = helper.make_graph(
+            self.nodes,
+            "blazepose",
+            [value_info(i) for i in self.g.inputs],
+            [value_info(i) for i in self.g.outputs],
+            self.initializers,
+        )
+        model = helper.make_model(
+            graph,
+            opset_imports=[helper.make_opsetid("", OPSET)],
+            producer_name="kagami tflite2onnx",
+        )
         onnx.checker.check_model(model)
         return model
 
@@ -175,8 +189,10 @@ class Converter:
         h += extra[0] + extra[2]
         w += extra[1] + extra[3]
         if op.options["padding"] == "SAME":
-            (t, b), (l, r) = (same_pads(h, kernel_hw[0], stride[0], dilation[0]),
-                              same_pads(w, kernel_hw[1], stride[1], dilation[1]))
+            (t, b), (l, r) = (
+                same_pads(h, kernel_hw[0], stride[0], dilation[0]),
+                same_pads(w, kernel_hw[1], stride[1], dilation[1]),
+            )
         else:
             t = b = l = r = 0
         return self.name(src), [extra[0] + t, extra[1] + l, extra[2] + b, extra[3] + r]
@@ -186,9 +202,21 @@ class Converter:
         src, pads = self.conv_input(op, weights.shape[2:], o["stride"], o["dilation"])
         inputs = [src, self.initializer(self.name(op.outputs[0]) + "_w", weights)]
         if len(op.inputs) > 2 and op.inputs[2] >= 0:
-            inputs.append(self.initializer(self.name(op.outputs[0]) + "_b", self.consts[op.inputs[2]].astype(np.float32)))
-        self.result(op, "Conv", inputs, kernel_shape=list(weights.shape[2:]), strides=list(o["stride"]),
-                    dilations=list(o["dilation"]), pads=pads, group=group)
+            inputs.append(
+                self.initializer(
+                    self.name(op.outputs[0]) + "_b", self.consts[op.inputs[2]].astype(np.float32)
+                )
+            )
+        self.result(
+            op,
+            "Conv",
+            inputs,
+            kernel_shape=list(weights.shape[2:]),
+            strides=list(o["stride"]),
+            dilations=list(o["dilation"]),
+            pads=pads,
+            group=group,
+        )
 
     def op_conv_2d(self, op):
         w = self.consts[op.inputs[1]]  # [out, kh, kw, in]
@@ -202,25 +230,47 @@ class Converter:
     def op_pad(self, op):
         pads = self.consts[op.inputs[1]].astype(np.int64)
         if pads.shape != (4, 2) or pads[0].any():
-            raise ConversionError("PAD: only padding of a 4-D tensor's height, width and channels is supported")
+            raise ConversionError(
+                "PAD: only padding of a 4-D tensor's height, width and channels is supported"
+            )
         (t, b), (l, r), (c0, c1) = pads[1], pads[2], pads[3]
         users = self.consumers.get(op.outputs[0], [])
-        if (not pads[3].any() and len(users) == 1 and users[0].op in ("CONV_2D", "DEPTHWISE_CONV_2D")
-                and op.outputs[0] not in self.g.outputs):
-            self.padded[op.outputs[0]] = (op.inputs[0], [int(t), int(l), int(b), int(r)])  # in the conv's own pads
+        if (
+            not pads[3].any()
+            and len(users) == 1
+            and users[0].op in ("CONV_2D", "DEPTHWISE_CONV_2D")
+            and op.outputs[0] not in self.g.outputs
+        ):
+            self.padded[op.outputs[0]] = (
+                op.inputs[0],
+                [int(t), int(l), int(b), int(r)],
+            )  # in the conv's own pads
             return
-        self.emit("Pad", [self.name(op.inputs[0])], [self.name(op.outputs[0])], mode="constant",
-                  pads=[0, int(c0), int(t), int(l), 0, int(c1), int(b), int(r)])
+        self.emit(
+            "Pad",
+            [self.name(op.inputs[0])],
+            [self.name(op.outputs[0])],
+            mode="constant",
+            pads=[0, int(c0), int(t), int(l), 0, int(c1), int(b), int(r)],
+        )
 
     def op_max_pool_2d(self, op):
         o = op.options
         _, h, w, _ = self.shape(op.inputs[0])
         if o["padding"] == "SAME":
-            (t, b), (l, r) = same_pads(h, o["filter"][0], o["stride"][0], 1), same_pads(w, o["filter"][1], o["stride"][1], 1)
+            (t, b), (l, r) = same_pads(h, o["filter"][0], o["stride"][0], 1), same_pads(
+                w, o["filter"][1], o["stride"][1], 1
+            )
         else:
             t = b = l = r = 0
-        self.result(op, "MaxPool", [self.name(op.inputs[0])], kernel_shape=list(o["filter"]),
-                    strides=list(o["stride"]), pads=[t, l, b, r])
+        self.result(
+            op,
+            "MaxPool",
+            [self.name(op.inputs[0])],
+            kernel_shape=list(o["filter"]),
+            strides=list(o["stride"]),
+            pads=[t, l, b, r],
+        )
 
     def elementwise_operand(self, index, rank):
         """An operand of ADD/MUL: an activation as is, a constant broadcast in NCHW order."""
@@ -259,7 +309,9 @@ class Converter:
         out_shape = list(self.shape(op.outputs[0]))
         if len(out_shape) == 4:
             raise ConversionError("RESHAPE to a 4-D tensor is not supported")
-        shape = self.initializer(self.name(op.outputs[0]) + "_shape", np.array(out_shape, dtype=np.int64))
+        shape = self.initializer(
+            self.name(op.outputs[0]) + "_shape", np.array(out_shape, dtype=np.int64)
+        )
         self.emit("Reshape", [name, shape], [self.name(op.outputs[0])])
 
     def op_concatenation(self, op):
@@ -271,8 +323,12 @@ class Converter:
 
     def op_depth_to_space(self, op):
         # TFLite's channel order (block row, block column, channel) is ONNX's DCR mode.
-        self.emit("DepthToSpace", [self.name(op.inputs[0])], [self.name(op.outputs[0])],
-                  blocksize=op.options["block_size"])
+        self.emit(
+            "DepthToSpace",
+            [self.name(op.inputs[0])],
+            [self.name(op.outputs[0])],
+            blocksize=op.options["block_size"],
+        )
 
     def op_resize_bilinear(self, op):
         o = op.options
@@ -287,8 +343,14 @@ class Converter:
         self.emit("Pad", [nearest], [padded], mode="edge", pads=[0, 0, 1, 1, 0, 0, 1, 1])
         taps = np.array([0.25, 0.5, 0.25], dtype=np.float32)
         kernel = np.tile(np.outer(taps, taps)[None, None], (c, 1, 1, 1))
-        self.emit("Conv", [padded, self.initializer(base + "_blend", kernel)], [base],
-                  kernel_shape=[3, 3], group=c, pads=[0, 0, 0, 0])
+        self.emit(
+            "Conv",
+            [padded, self.initializer(base + "_blend", kernel)],
+            [base],
+            kernel_shape=[3, 3],
+            group=c,
+            pads=[0, 0, 0, 0],
+        )
 
 
 def convert_file(src, dst):

@@ -15,10 +15,28 @@ from flatbuffers.table import Table
 
 # BuiltinOperator codes of the operators the converter knows (schema.fbs enum BuiltinOperator).
 BUILTIN_NAMES = {
-    0: "ADD", 1: "AVERAGE_POOL_2D", 2: "CONCATENATION", 3: "CONV_2D", 4: "DEPTHWISE_CONV_2D",
-    5: "DEPTH_TO_SPACE", 6: "DEQUANTIZE", 9: "FULLY_CONNECTED", 14: "LOGISTIC",
-    17: "MAX_POOL_2D", 18: "MUL", 19: "RELU", 21: "RELU6", 22: "RESHAPE", 23: "RESIZE_BILINEAR",
-    28: "TANH", 34: "PAD", 39: "TRANSPOSE", 41: "SUB", 54: "PRELU", 55: "MAXIMUM", 57: "MINIMUM",
+    0: "ADD",
+    1: "AVERAGE_POOL_2D",
+    2: "CONCATENATION",
+    3: "CONV_2D",
+    4: "DEPTHWISE_CONV_2D",
+    5: "DEPTH_TO_SPACE",
+    6: "DEQUANTIZE",
+    9: "FULLY_CONNECTED",
+    14: "LOGISTIC",
+    17: "MAX_POOL_2D",
+    18: "MUL",
+    19: "RELU",
+    21: "RELU6",
+    22: "RESHAPE",
+    23: "RESIZE_BILINEAR",
+    28: "TANH",
+    34: "PAD",
+    39: "TRANSPOSE",
+    41: "SUB",
+    54: "PRELU",
+    55: "MAXIMUM",
+    57: "MINIMUM",
     124: "DENSIFY",
 }
 # TensorType enum: element type of a tensor's buffer.
@@ -95,7 +113,10 @@ def read_sparsity(node):
     index_flags = {1: nt.Int32Flags, 2: nt.Uint16Flags, 3: nt.Uint8Flags}
     for d in node.tables(2):
         fmt = d.scalar(0, nt.Int8Flags)
-        entry = {"format": "DENSE" if fmt == 0 else "SPARSE_CSR", "dense_size": d.scalar(1, nt.Int32Flags)}
+        entry = {
+            "format": "DENSE" if fmt == 0 else "SPARSE_CSR",
+            "dense_size": d.scalar(1, nt.Int32Flags),
+        }
         if fmt == 1:
             for name, type_index, value_index in (("segments", 2, 3), ("indices", 4, 5)):
                 kind = d.scalar(type_index, nt.Uint8Flags)
@@ -134,16 +155,27 @@ def _read_options(op, node):
         return {}
     i32, i8, b = nt.Int32Flags, nt.Int8Flags, nt.BoolFlags
     if op == "CONV_2D":
-        return {"padding": PADDINGS[node.scalar(0, i8)], "stride": (node.scalar(2, i32), node.scalar(1, i32)),
-                "activation": ACTIVATIONS[node.scalar(3, i8)],
-                "dilation": (node.scalar(5, i32, 1), node.scalar(4, i32, 1))}
+        return {
+            "padding": PADDINGS[node.scalar(0, i8)],
+            "stride": (node.scalar(2, i32), node.scalar(1, i32)),
+            "activation": ACTIVATIONS[node.scalar(3, i8)],
+            "dilation": (node.scalar(5, i32, 1), node.scalar(4, i32, 1)),
+        }
     if op == "DEPTHWISE_CONV_2D":
-        return {"padding": PADDINGS[node.scalar(0, i8)], "stride": (node.scalar(2, i32), node.scalar(1, i32)),
-                "depth_multiplier": node.scalar(3, i32), "activation": ACTIVATIONS[node.scalar(4, i8)],
-                "dilation": (node.scalar(6, i32, 1), node.scalar(5, i32, 1))}
+        return {
+            "padding": PADDINGS[node.scalar(0, i8)],
+            "stride": (node.scalar(2, i32), node.scalar(1, i32)),
+            "depth_multiplier": node.scalar(3, i32),
+            "activation": ACTIVATIONS[node.scalar(4, i8)],
+            "dilation": (node.scalar(6, i32, 1), node.scalar(5, i32, 1)),
+        }
     if op in ("MAX_POOL_2D", "AVERAGE_POOL_2D"):
-        return {"padding": PADDINGS[node.scalar(0, i8)], "stride": (node.scalar(2, i32), node.scalar(1, i32)),
-                "filter": (node.scalar(4, i32), node.scalar(3, i32)), "activation": ACTIVATIONS[node.scalar(5, i8)]}
+        return {
+            "padding": PADDINGS[node.scalar(0, i8)],
+            "stride": (node.scalar(2, i32), node.scalar(1, i32)),
+            "filter": (node.scalar(4, i32), node.scalar(3, i32)),
+            "activation": ACTIVATIONS[node.scalar(5, i8)],
+        }
     if op in ("ADD", "MUL", "SUB"):
         return {"activation": ACTIVATIONS[node.scalar(0, i8)]}
     if op == "CONCATENATION":
@@ -151,11 +183,17 @@ def _read_options(op, node):
     if op == "RESHAPE":
         return {"new_shape": node.numbers(0, i32).tolist()}
     if op == "RESIZE_BILINEAR":
-        return {"align_corners": bool(node.scalar(2, b)), "half_pixel_centers": bool(node.scalar(3, b))}
+        return {
+            "align_corners": bool(node.scalar(2, b)),
+            "half_pixel_centers": bool(node.scalar(3, b)),
+        }
     if op == "DEPTH_TO_SPACE":
         return {"block_size": node.scalar(0, i32)}
     if op == "FULLY_CONNECTED":
-        return {"activation": ACTIVATIONS[node.scalar(0, i8)], "keep_num_dims": bool(node.scalar(2, b))}
+        return {
+            "activation": ACTIVATIONS[node.scalar(0, i8)],
+            "keep_num_dims": bool(node.scalar(2, b)),
+        }
     return {}
 
 
@@ -184,6 +222,17 @@ def read_model(path):
     for onode in sg.tables(3):
         code = codes[onode.scalar(0, nt.Uint32Flags)]
         op = BUILTIN_NAMES.get(code, f"BUILTIN_{code}")
-        operators.append(Operator(op, onode.numbers(1, nt.Int32Flags).tolist(),
-                                  onode.numbers(2, nt.Int32Flags).tolist(), _read_options(op, onode.table(4))))
-    return Graph(tensors, operators, sg.numbers(1, nt.Int32Flags).tolist(), sg.numbers(2, nt.Int32Flags).tolist())
+        operators.append(
+            Operator(
+                op,
+                onode.numbers(1, nt.Int32Flags).tolist(),
+                onode.numbers(2, nt.Int32Flags).tolist(),
+                _read_options(op, onode.table(4)),
+            )
+        )
+    return Graph(
+        tensors,
+        operators,
+        sg.numbers(1, nt.Int32Flags).tolist(),
+        sg.numbers(2, nt.Int32Flags).tolist(),
+    )
