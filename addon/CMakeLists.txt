@@ -43,7 +43,7 @@ foreach(model_file ${KAGAMI_ADDON_MODEL_FILES})
   get_filename_component(name ${model_file} NAME)
   set(staged ${CMAKE_BINARY_DIR}/addon/kagami/models/${name})
   add_custom_command(OUTPUT ${staged}
-    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${model_file} ${staged}
+    COMMAND ${CMAKE_COMMAND} -E copy ${model_file} ${staged}
     DEPENDS ${model_file} VERBATIM)
   list(APPEND KAGAMI_STAGED_MODELS ${staged})
 endforeach()

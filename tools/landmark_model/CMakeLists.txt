@@ -43,7 +43,7 @@ foreach(model ${landmark_model_names})
 endforeach()
 foreach(notice NOTICE.md LICENSE-Apache-2.0.txt)
   add_custom_command(OUTPUT ${KAGAMI_MODEL_DIR}/${notice}
-    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${notice} ${KAGAMI_MODEL_DIR}/${notice}
+    COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/${notice} ${KAGAMI_MODEL_DIR}/${notice}
     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${notice} VERBATIM)
   list(APPEND model_files ${KAGAMI_MODEL_DIR}/${notice})
 endforeach()
