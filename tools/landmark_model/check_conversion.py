@@ -23,7 +23,6 @@ import time
 
 import cv2
 import numpy as np
-from tflite_runtime.interpreter import Interpreter
 
 LANDMARK_MODELS = ("pose_landmark_lite", "pose_landmark_full", "pose_landmark_heavy")
 # MediaPipe's landmark index of the joints the rig also has: (landmark, link whose joint it is).
@@ -78,6 +77,8 @@ def letterbox(frame_bgr, size=224):
 
 class TfliteModel:
     def __init__(self, path):
+        from tflite_runtime.interpreter import Interpreter  # only this check needs it
+
         self.it = Interpreter(model_path=path, num_threads=2)
         self.it.allocate_tensors()
         self.outputs = {d["name"]: d["index"] for d in self.it.get_output_details()}

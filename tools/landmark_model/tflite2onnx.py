@@ -109,9 +109,7 @@ class Converter:
 
     def activation(self, kind, source, output):
         """The fused activation of an op whose raw result is `source`."""
-        if kind is None:
-            self.emit("Identity", [source], [output])
-        elif kind == "RELU":
+        if kind == "RELU":
             self.emit("Relu", [source], [output])
         elif kind == "RELU6":
             self.emit("Clip", [source], [output], min=0.0, max=6.0)

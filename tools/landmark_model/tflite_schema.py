@@ -5,6 +5,7 @@ index in the schema, so only the fields the pose models use are read. Tensors co
 constant data as numpy arrays; operators with their builtin name and the options they carry.
 """
 
+import struct
 from dataclasses import dataclass, field
 
 import flatbuffers.encode
@@ -203,6 +204,13 @@ def read_model(path):
         buf = bytearray(f.read())
     if buf[4:8] != b"TFL3":
         raise ValueError(f"{path}: not a TensorFlow Lite flatbuffer (no TFL3 identifier)")
+    try:
+        return _read_graph(path, buf)
+    except (struct.error, IndexError) as e:
+        raise ValueError(f"{path}: truncated or malformed flatbuffer ({e})") from None
+
+
+def _read_graph(path, buf):
     model = _Node(buf, flatbuffers.encode.Get(flatbuffers.packer.uoffset, buf, 0))
     codes = []
     for oc in model.tables(1):
