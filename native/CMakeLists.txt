@@ -1,6 +1,11 @@
 # The C++ core (no Python, no Blender), its CLI tools, its Python module, tests and benchmarks.
-file(GLOB KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+file(GLOB KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/src/landmarks/*.cpp)
 add_library(kagami_core STATIC ${KAGAMI_CORE_SOURCES})
+# Where the landmark pass looks for its networks unless told otherwise ($KAGAMI_MODELS, --models).
+set(KAGAMI_MODELS_DIR "${CMAKE_BINARY_DIR}/models" CACHE PATH "Folder of the landmark models")
+set_property(SOURCE ${CMAKE_CURRENT_SOURCE_DIR}/src/landmarks/pass.cpp APPEND PROPERTY
+             COMPILE_DEFINITIONS KAGAMI_MODELS_DIR="${KAGAMI_MODELS_DIR}")
 target_include_directories(kagami_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(kagami_core PUBLIC Eigen3::Eigen Ceres::ceres nlohmann_json::nlohmann_json
                                          ${OpenCV_LIBS})

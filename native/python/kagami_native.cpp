@@ -11,4 +11,5 @@ PYBIND11_MODULE(kagami_native, m) {
   m.def("version", &kagami::version, "Version string of the native core.");
   kagami::python::bind_body(m);
   kagami::python::bind_solver(m);
+  kagami::python::bind_landmarks(m);
 }

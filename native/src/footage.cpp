@@ -235,4 +235,61 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
   return footage;
 }
 
+std::vector<std::string> sequence_files(const std::string& pattern, int first_frame,
+                                        int frame_begin, int frame_end) {
+  const int start = sequence_start(pattern, first_frame);
+  if (start < 0) throw FootageError(pattern + ": no image of the sequence exists");
+  std::vector<std::string> files;
+  for (int frame = frame_begin; frame <= frame_end; ++frame) {
+    files.push_back(sequence_file(pattern, start + (frame - first_frame)));
+    if (!file_exists(files.back())) {
+      throw FootageError(pattern + ": frame " + std::to_string(frame) + " ('" + files.back() +
+                         "') does not exist");
+    }
+  }
+  return files;
+}
+
+void for_each_footage_image(const std::string& path, int first_frame, int frame_begin,
+                            int frame_end, const std::atomic<bool>* cancel,
+                            const std::function<void(int, const cv::Mat&)>& each) {
+  auto check_cancel = [&] {
+    if (cancel && cancel->load()) throw Cancelled();
+  };
+  auto hand_over = [&](int frame, const cv::Mat& image) {
+    if (image.empty()) {
+      throw FootageError(path + ": frame " + std::to_string(frame) + " could not be decoded");
+    }
+    each(frame, image);
+  };
+  if (is_image_sequence(path)) {
+    const std::vector<std::string> files =
+        sequence_files(path, first_frame, frame_begin, frame_end);
+    for (int frame = frame_begin; frame <= frame_end; ++frame) {
+      check_cancel();
+      hand_over(frame, cv::imread(files[frame - frame_begin], cv::IMREAD_UNCHANGED));
+    }
+    return;
+  }
+  cv::VideoCapture capture = open_video(path);
+  if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
+  for (int index = 0; index < frame_begin - first_frame; ++index) {
+    check_cancel();
+    if (!capture.grab()) {
+      throw FootageError(path + ": the video ends after " + std::to_string(index) +
+                         " images, before frame " + std::to_string(frame_begin));
+    }
+  }
+  cv::Mat image;
+  for (int frame = frame_begin; frame <= frame_end; ++frame) {
+    check_cancel();
+    if (!capture.read(image)) {
+      throw FootageError(path + ": the video ends after " +
+                         std::to_string(frame - first_frame) + " images, before frame " +
+                         std::to_string(frame));
+    }
+    hand_over(frame, image);
+  }
+}
+
 }  // namespace kagami

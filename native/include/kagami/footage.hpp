@@ -58,4 +58,16 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
                      int max_level, const std::atomic<bool>* cancel = nullptr,
                      const std::function<void(double)>& progress = {}, int colour_level = -1);
 
+// The image files of the shot frames [frame_begin, frame_end] of an image-sequence pattern
+// (footage image 0 is shot frame first_frame); FootageError when one does not exist.
+std::vector<std::string> sequence_files(const std::string& pattern, int first_frame,
+                                        int frame_begin, int frame_end);
+
+// Decodes the shot frames [frame_begin, frame_end] one at a time, in order, and hands each to
+// `each(frame, image)` as decoded (8-bit BGR for most footage), keeping none: for passes that
+// need full-size colour but not the whole range at once. Checks `cancel` between images.
+void for_each_footage_image(const std::string& path, int first_frame, int frame_begin,
+                            int frame_end, const std::atomic<bool>* cancel,
+                            const std::function<void(int, const cv::Mat&)>& each);
+
 }  // namespace kagami
