@@ -1,11 +1,14 @@
 // kagami-landmarks-bench: the landmark pass on rendered clips against their truth: per clip and
 // per joint the 2-D error (px) of the landmarks that have a counterpart in the body, the
 // left/right swaps, and the pass's speed (frames/s, whole pass). A benchmark: it asserts nothing.
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <string>
 #include <vector>
@@ -30,9 +33,24 @@ struct ClipResult {
   std::string name;
   int frames = 0, person_frames = 0, detector_frames = 0, swapped_frames = 0;
   double fps = 0, mean_score = 0;
+  double cpu_ms = 0;  // process CPU time per frame (all threads), the whole pass
+  std::string load;   // the machine's load average over the last minute, at the end
   std::map<std::string, std::vector<double>> errors;  // column -> per point and frame
   std::vector<double> all;
 };
+
+double cpu_seconds() {
+  struct rusage u;
+  ::getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string one;
+  in >> one;
+  return one;
+}
 
 double mean(const std::vector<double>& v) {
   double s = 0;
@@ -85,12 +103,16 @@ ClipResult bench_clip(const std::string& dir, const kagami::LandmarkOptions& opt
   const kagami::Motion truth =
       kagami::motion_from_json(shot.body, kagami::read_json_file(dir + "/truth.json"),
                                dir + "/truth.json");
+  const double cpu_start = cpu_seconds();
   const kagami::Landmarks lm = kagami::run_landmarks(shot, options);
+  const double cpu = cpu_seconds() - cpu_start;
   const std::vector<kagami::LandmarkJoint> joints = kagami::landmark_joints(shot.body);
   ClipResult r;
   r.name = std::filesystem::path(dir).filename().string();
   r.frames = static_cast<int>(lm.frames.size());
   r.fps = lm.report["frames_per_second"].get<double>();
+  r.cpu_ms = 1000 * cpu / r.frames;
+  r.load = load_average();
   r.mean_score = lm.report["mean_score"].get<double>();
   r.detector_frames = lm.report["sources"]["detector"].get<int>();
   for (const kagami::LandmarkFrame& f : lm.frames) {
@@ -111,9 +133,9 @@ void print_table(const std::vector<ClipResult>& results, const kagami::LandmarkO
               options.threads > 0 ? std::to_string(options.threads).c_str() : "OpenCV's");
   std::printf("| clip | frames | person | detector | mean score | swapped |");
   for (const Column& c : kColumns) std::printf(" %s |", c.name);
-  std::printf(" mean px | median px | frames/s |\n|---|---|---|---|---|---|");
+  std::printf(" mean px | median px | frames/s | CPU ms/frame | load |\n|---|---|---|---|---|---|");
   for (size_t i = 0; i < std::size(kColumns); ++i) std::printf("---|");
-  std::printf("---|---|---|\n");
+  std::printf("---|---|---|---|---|\n");
   for (const ClipResult& r : results) {
     std::printf("| %s | %d | %d | %d | %.3f | %d |", r.name.c_str(), r.frames, r.person_frames,
                 r.detector_frames, r.mean_score, r.swapped_frames);
@@ -121,7 +143,8 @@ void print_table(const std::vector<ClipResult>& results, const kagami::LandmarkO
       const auto e = r.errors.find(c.name);
       std::printf(" %.1f |", e == r.errors.end() ? NAN : mean(e->second));
     }
-    std::printf(" %.1f | %.1f | %.1f |\n", mean(r.all), median(r.all), r.fps);
+    std::printf(" %.1f | %.1f | %.1f | %.0f | %s |\n", mean(r.all), median(r.all), r.fps, r.cpu_ms,
+                r.load.c_str());
   }
 }
 

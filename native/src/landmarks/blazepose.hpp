@@ -37,8 +37,12 @@ bool crop_from_pose(const Shot& shot, const Pose& pose, Crop* crop);
 
 // The 8-bit BGR image as a network's input: RGB, (pixel - mean) * scale, NCHW or NHWC.
 cv::Mat input_blob(const cv::Mat& bgr, double scale, double mean, bool nhwc);
-// Reads an ONNX network for OpenCV's own CPU backend; LandmarksError naming the file otherwise.
-cv::dnn::Net read_onnx(const std::string& path);
+// Reads an ONNX network for OpenCV's own CPU backend, cut down to the outputs of these numbers
+// of values; LandmarksError naming the file otherwise.
+cv::dnn::Net read_onnx(const std::string& path, const std::vector<size_t>& sizes);
+// The ONNX model (its file's bytes) with only the graph outputs of these numbers of values and
+// the nodes they need; unchanged when it does not hold one output of each size.
+std::string prune_onnx(const std::string& model, const std::vector<size_t>& sizes);
 // Finds which of a network's outputs are which by their sizes (converters name them freely)
 // and whether its input is NCHW or NHWC by trying a blank image; once, at load.
 void identify_outputs(cv::dnn::Net& net, int input, const std::vector<size_t>& sizes,

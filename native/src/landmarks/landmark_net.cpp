@@ -1,6 +1,8 @@
 // The BlazePose GHUM landmark network on cv::dnn: a rotated 256x256 crop in, 39 points (image,
 // depth, visibility, presence), the pose-present score and world points out.
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <opencv2/imgproc.hpp>
 
 #include "blazepose.hpp"
@@ -55,9 +57,13 @@ void identify_outputs(cv::dnn::Net& net, int input, const std::vector<size_t>& s
   }
 }
 
-cv::dnn::Net read_onnx(const std::string& path) {
+cv::dnn::Net read_onnx(const std::string& path, const std::vector<size_t>& sizes) {
+  std::ifstream in(path, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (!in && !in.eof()) throw LandmarksError(path + ": the model file cannot be read");
+  const std::string model = prune_onnx(bytes, sizes);
   try {
-    cv::dnn::Net net = cv::dnn::readNetFromONNX(path);
+    cv::dnn::Net net = cv::dnn::readNetFromONNX(model.data(), model.size());
     if (net.empty()) throw LandmarksError(path + ": OpenCV read no network from it");
     net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
     net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
@@ -67,9 +73,13 @@ cv::dnn::Net read_onnx(const std::string& path) {
   }
 }
 
-LandmarkNet::LandmarkNet(const std::string& onnx_path) : net_(read_onnx(onnx_path)) {
-  identify_outputs(net_, kLandmarkInput, {kNetworkPoints * 5, 1, kNetworkPoints * 3}, onnx_path,
-                   &outputs_, &nhwc_);
+namespace {
+const std::vector<size_t> kLandmarkOutputs = {kNetworkPoints * 5, 1, kNetworkPoints * 3};
+}  // namespace
+
+LandmarkNet::LandmarkNet(const std::string& onnx_path)
+    : net_(read_onnx(onnx_path, kLandmarkOutputs)) {
+  identify_outputs(net_, kLandmarkInput, kLandmarkOutputs, onnx_path, &outputs_, &nhwc_);
 }
 
 NetworkResult LandmarkNet::run(const cv::Mat& image, const Crop& crop) {

@@ -81,7 +81,7 @@ std::vector<Eigen::Vector2d> pose_detector_anchors() {
 }
 
 PoseDetector::PoseDetector(const std::string& onnx_path)
-    : net_(read_onnx(onnx_path)), anchors_(pose_detector_anchors()) {
+    : net_(read_onnx(onnx_path, {2254 * kBoxValues, 2254})), anchors_(pose_detector_anchors()) {
   identify_outputs(net_, kDetectorInput, {anchors_.size() * kBoxValues, anchors_.size()},
                    onnx_path, &outputs_, &nhwc_);
 }
