@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 
 #include "../src/landmarks/blazepose.hpp"
@@ -160,4 +161,17 @@ TEST(LandmarkPass, CancelStopsThePassAndNothingIsWritten) {
   };
   EXPECT_THROW(kagami::run_landmarks(shot, options), kagami::Cancelled);
   fs::remove_all(dir);
+}
+
+TEST(LandmarkPass, NetworksAreCutToTheOutputsThePassReads) {
+  const kagami::LandmarkModels models = kagami::find_landmark_models("", "lite");
+  std::ifstream in(models.landmark, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string pruned = kagami::blazepose::prune_onnx(bytes, {195, 1, 117});
+  EXPECT_LT(pruned.size(), bytes.size());
+  cv::dnn::Net net = cv::dnn::readNetFromONNX(pruned.data(), pruned.size());
+  EXPECT_EQ(net.getUnconnectedOutLayersNames().size(), 3u);
+  // What is not such a graph is left as it is.
+  EXPECT_EQ(kagami::blazepose::prune_onnx("not a model", {195}), "not a model");
+  EXPECT_EQ(kagami::blazepose::prune_onnx(bytes, {195, 2}), bytes);
 }
