@@ -100,9 +100,8 @@ void score_frame(const kagami::LandmarkFrame& f, const std::map<int, Eigen::Vect
 
 ClipResult bench_clip(const std::string& dir, const kagami::LandmarkOptions& options) {
   const kagami::Shot shot = kagami::load_shot(dir + "/shot.json");
-  const kagami::Motion truth =
-      kagami::motion_from_json(shot.body, kagami::read_json_file(dir + "/truth.json"),
-                               dir + "/truth.json");
+  const kagami::Motion truth = kagami::motion_from_json(
+      shot.body, kagami::read_json_file(dir + "/truth.json"), dir + "/truth.json");
   const double cpu_start = cpu_seconds();
   const kagami::Landmarks lm = kagami::run_landmarks(shot, options);
   const double cpu = cpu_seconds() - cpu_start;

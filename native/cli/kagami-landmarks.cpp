@@ -20,16 +20,17 @@ std::atomic<bool> interrupted{false};
 void on_signal(int) { interrupted = true; }
 
 void usage(FILE* out) {
-  std::fprintf(out,
-               "usage: kagami-landmarks SHOT -o LANDMARKS [--model lite|full|heavy] [--models DIR]\n"
-               "                        [--threads N] [--quiet]\n"
-               "Runs every frame of the shot's range through BlazePose's landmark network and\n"
-               "writes a kagami-landmarks/1 file.\n"
-               "  --model    the landmark network (default full)\n"
-               "  --models   folder of the .onnx models (default $KAGAMI_MODELS, else %s)\n"
-               "  --threads  frames run at once (default: OpenCV's thread count)\n"
-               "Progress goes to stderr, the summary to stdout.\n",
-               kagami::default_models_dir().c_str());
+  std::fprintf(
+      out,
+      "usage: kagami-landmarks SHOT -o LANDMARKS [--model lite|full|heavy] [--models DIR]\n"
+      "                        [--threads N] [--quiet]\n"
+      "Runs every frame of the shot's range through BlazePose's landmark network and\n"
+      "writes a kagami-landmarks/1 file.\n"
+      "  --model    the landmark network (default full)\n"
+      "  --models   folder of the .onnx models (default $KAGAMI_MODELS, else %s)\n"
+      "  --threads  frames run at once (default: OpenCV's thread count)\n"
+      "Progress goes to stderr, the summary to stdout.\n",
+      kagami::default_models_dir().c_str());
 }
 
 // "3, 7-9, 12": frame numbers as runs.
@@ -127,12 +128,12 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "note: no person found on frames %s (score 0, no landmarks)\n",
                    frame_runs(none).c_str());
     }
-    std::printf("wrote %s: %zu frames, mean score %.3f, detector run on %d frames, "
-                "no person on %zu, %.1f frames/s (%s, %d threads)\n",
-                out_path.c_str(), landmarks.frames.size(), r["mean_score"].get<double>(),
-                r["detector_runs"].get<int>(), none.size(),
-                r["frames_per_second"].get<double>(), options.variant.c_str(),
-                r["threads"].get<int>());
+    std::printf(
+        "wrote %s: %zu frames, mean score %.3f, detector run on %d frames, "
+        "no person on %zu, %.1f frames/s (%s, %d threads)\n",
+        out_path.c_str(), landmarks.frames.size(), r["mean_score"].get<double>(),
+        r["detector_runs"].get<int>(), none.size(), r["frames_per_second"].get<double>(),
+        options.variant.c_str(), r["threads"].get<int>());
     return 0;
   } catch (const kagami::Cancelled&) {
     std::fprintf(stderr, "kagami-landmarks: cancelled; %s not written\n", out_path.c_str());

@@ -4,7 +4,7 @@
 #include <pybind11/pybind11.h>
 
 namespace kagami::python {
-void bind_body(pybind11::module_& m);    // bind_body.cpp: body, poses, kinematics, dynamics
-void bind_solver(pybind11::module_& m);  // bind_solver.cpp: shots, solving, motion files
+void bind_body(pybind11::module_& m);       // bind_body.cpp: body, poses, kinematics, dynamics
+void bind_solver(pybind11::module_& m);     // bind_solver.cpp: shots, solving, motion files
 void bind_landmarks(pybind11::module_& m);  // bind_landmarks.cpp: the landmark pass and file
 }  // namespace kagami::python

@@ -284,9 +284,8 @@ void for_each_footage_image(const std::string& path, int first_frame, int frame_
   for (int frame = frame_begin; frame <= frame_end; ++frame) {
     check_cancel();
     if (!capture.read(image)) {
-      throw FootageError(path + ": the video ends after " +
-                         std::to_string(frame - first_frame) + " images, before frame " +
-                         std::to_string(frame));
+      throw FootageError(path + ": the video ends after " + std::to_string(frame - first_frame) +
+                         " images, before frame " + std::to_string(frame));
     }
     hand_over(frame, image);
   }

@@ -35,12 +35,10 @@ Eigen::Vector2d projected(const kagami::Shot& shot, const Eigen::Vector3d& p) {
 kagami::Shot person_then_blank(const fs::path& dir) {
   fs::create_directories(dir / "frames");
   const kagami::Shot tiny = kagami::load_shot(kTiny + "shot.json");
-  kagami::for_each_footage_image(tiny.footage_path, tiny.first_frame, 1, 3, nullptr,
-                                 [&](int frame, const cv::Mat& image) {
-                                   cv::imwrite(kagami::sequence_file(
-                                                   (dir / "frames/%04d.png").string(), frame),
-                                               image);
-                                 });
+  kagami::for_each_footage_image(
+      tiny.footage_path, tiny.first_frame, 1, 3, nullptr, [&](int frame, const cv::Mat& image) {
+        cv::imwrite(kagami::sequence_file((dir / "frames/%04d.png").string(), frame), image);
+      });
   const cv::Mat black(tiny.camera.height, tiny.camera.width, CV_8UC3, cv::Scalar::all(0));
   for (int frame = 4; frame <= 6; ++frame) {
     cv::imwrite(kagami::sequence_file((dir / "frames/%04d.png").string(), frame), black);
@@ -140,10 +138,10 @@ TEST(LandmarkPass, FramesWithoutAPersonGetNoLandmarks) {
   EXPECT_EQ(read.frames[0].points.size(), 33u);
   // The command line reports them and goes on.
   std::string err;
-  const int status = kagami_test::run_command(std::string(KAGAMI_BUILD_DIR) +
-                                                  "/kagami-landmarks " + shot.path + " -o " +
-                                                  (dir / "cli.json").string() + " --quiet --threads 1",
-                                              (dir / "stderr.txt").string(), &err);
+  const int status =
+      kagami_test::run_command(std::string(KAGAMI_BUILD_DIR) + "/kagami-landmarks " + shot.path +
+                                   " -o " + (dir / "cli.json").string() + " --quiet --threads 1",
+                               (dir / "stderr.txt").string(), &err);
   EXPECT_EQ(status, 0);
   EXPECT_EQ(err, "note: no person found on frames 4-6 (score 0, no landmarks)\n");
   fs::remove_all(dir);

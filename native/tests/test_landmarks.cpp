@@ -160,7 +160,9 @@ TEST_F(LandmarksFile, ReaderGivesOneClearErrorPerProblem) {
   EXPECT_EQ(error([](nlohmann::json& d) { d["format"] = "kagami-landmarks/2"; }),
             "lm.json: format: \"kagami-landmarks/2\" is not \"kagami-landmarks/1\" (another "
             "version?)");
-  EXPECT_EQ(error([](nlohmann::json& d) { d["frames"][0]["points"][5] = {1, 2, 3, 4}; }),
+  EXPECT_EQ(error([](nlohmann::json& d) {
+              d["frames"][0]["points"][5] = {1, 2, 3, 4};
+            }),
             "lm.json: frames[0].points[5]: must be an array of 5 numbers, got [1,2,3,4]");
   EXPECT_EQ(error([](nlohmann::json& d) { d["frames"].erase(3); }),
             "lm.json: frames: must hold one entry per frame of the range (24)");
@@ -228,10 +230,10 @@ TEST(LandmarkModels, MissingModelNamesTheBuildStep) {
   // The command line says the same in one line, exits 1 and writes nothing.
   std::string err;
   const std::string out = (dir / "lm.json").string();
-  const int status = kagami_test::run_command(
-      std::string(KAGAMI_BUILD_DIR) + "/kagami-landmarks " + kTiny + "shot.json -o " + out +
-          " --models " + dir.string() + " --quiet",
-      (dir / "stderr.txt").string(), &err);
+  const int status =
+      kagami_test::run_command(std::string(KAGAMI_BUILD_DIR) + "/kagami-landmarks " + kTiny +
+                                   "shot.json -o " + out + " --models " + dir.string() + " --quiet",
+                               (dir / "stderr.txt").string(), &err);
   EXPECT_EQ(status, 1);
   EXPECT_EQ(err, message + "\n");
   EXPECT_FALSE(fs::exists(out));

@@ -56,22 +56,22 @@ struct LandmarkFrame {
 
 // What a landmarks file was made from, to tell whether it still fits a shot.
 struct FootageIdentity {
-  std::string path;             // the footage as the shot resolves it, absolute
-  std::int64_t bytes = 0;       // file size; an image sequence: the range's images together
-  std::int64_t mtime_ns = 0;    // modification time (ns since 1970); a sequence: the newest
-  int width = 0, height = 0;    // frame size, pixels
+  std::string path;           // the footage as the shot resolves it, absolute
+  std::int64_t bytes = 0;     // file size; an image sequence: the range's images together
+  std::int64_t mtime_ns = 0;  // modification time (ns since 1970); a sequence: the newest
+  int width = 0, height = 0;  // frame size, pixels
 };
 struct ModelIdentity {
-  std::string file;            // file name, without folder ("pose_landmark_full.onnx")
+  std::string file;  // file name, without folder ("pose_landmark_full.onnx")
   std::int64_t bytes = 0;
-  std::string sha256;          // first 16 hex digits of the file's SHA-256
+  std::string sha256;  // first 16 hex digits of the file's SHA-256
 };
 
 struct Landmarks {
   FootageIdentity footage;
   int frame_begin = 0, frame_end = -1;  // the shot's range, inclusive
   ModelIdentity model, detector;
-  std::vector<LandmarkFrame> frames;  // one per frame of the range, in order
+  std::vector<LandmarkFrame> frames;                 // one per frame of the range, in order
   nlohmann::json report = nlohmann::json::object();  // seconds, frames/s, mean score, sources
   const LandmarkFrame* find(int frame) const;        // nullptr outside the range
 };

@@ -52,8 +52,8 @@ std::vector<std::vector<double>> rows(const json& j, size_t n, size_t width,
   for (size_t i = 0; i < n; ++i) {
     const std::string f = field + "[" + std::to_string(i) + "]";
     if (!j[i].is_array() || j[i].size() != width) {
-      fail(where, f, "must be an array of " + std::to_string(width) + " numbers, got " +
-                         j[i].dump());
+      fail(where, f,
+           "must be an array of " + std::to_string(width) + " numbers, got " + j[i].dump());
     }
     for (size_t k = 0; k < width; ++k) out[i][k] = number(j[i][k], where, f);
   }
@@ -77,9 +77,8 @@ ModelIdentity model_from_json(const json& j, const std::string& where, const std
 }
 
 json frame_json(const LandmarkFrame& f) {
-  json j = {{"frame", f.frame},
-            {"score", rounded(f.score, 1e4)},
-            {"source", crop_source_name(f.source)}};
+  json j = {
+      {"frame", f.frame}, {"score", rounded(f.score, 1e4)}, {"source", crop_source_name(f.source)}};
   if (f.points.empty()) return j;
   j["crop"] = {{"centre", {rounded(f.crop.centre.x(), 1e3), rounded(f.crop.centre.y(), 1e3)}},
                {"size", rounded(f.crop.size, 1e3)},
@@ -148,7 +147,8 @@ FootageIdentity footage_from_json(const json& j, const std::string& where) {
   id.path = path.get<std::string>();
   id.bytes = integer(member(j, "bytes", where, "footage"), where, "footage.bytes");
   id.mtime_ns = integer(member(j, "mtime_ns", where, "footage"), where, "footage.mtime_ns");
-  id.width = static_cast<int>(integer(member(j, "width", where, "footage"), where, "footage.width"));
+  id.width =
+      static_cast<int>(integer(member(j, "width", where, "footage"), where, "footage.width"));
   id.height =
       static_cast<int>(integer(member(j, "height", where, "footage"), where, "footage.height"));
   return id;
@@ -217,8 +217,8 @@ Landmarks landmarks_from_json(const json& doc, const std::string& where) {
   const json& frames = member(doc, "frames", where, "document");
   const size_t count = static_cast<size_t>(l.frame_end - l.frame_begin + 1);
   if (!frames.is_array() || frames.size() != count) {
-    fail(where, "frames", "must hold one entry per frame of the range (" + std::to_string(count) +
-                              ")");
+    fail(where, "frames",
+         "must hold one entry per frame of the range (" + std::to_string(count) + ")");
   }
   for (size_t i = 0; i < count; ++i) {
     const std::string field = "frames[" + std::to_string(i) + "]";
@@ -289,8 +289,8 @@ std::vector<std::string> landmarks_staleness(const Landmarks& l, const Shot& sho
   std::vector<std::string> problems;
   const FootageIdentity now = footage_identity(shot);
   if (l.footage.path != now.path) {
-    problems.push_back(where + ": made from the footage '" + l.footage.path +
-                       "', the shot's is '" + now.path + "'");
+    problems.push_back(where + ": made from the footage '" + l.footage.path + "', the shot's is '" +
+                       now.path + "'");
   } else if (l.footage.bytes != now.bytes || l.footage.mtime_ns != now.mtime_ns) {
     problems.push_back(where + ": the footage '" + now.path + "' changed since (then " +
                        describe(l.footage) + ", now " + describe(now) + ")");

@@ -42,9 +42,9 @@ void identify_outputs(cv::dnn::Net& net, int input, const std::vector<size_t>& s
       results.clear();
     }
   }
-  if (results.empty()) throw LandmarksError(path + ": the network does not take a " +
-                                            std::to_string(input) + "x" + std::to_string(input) +
-                                            " RGB image (not a BlazePose model?)");
+  if (results.empty())
+    throw LandmarksError(path + ": the network does not take a " + std::to_string(input) + "x" +
+                         std::to_string(input) + " RGB image (not a BlazePose model?)");
   outputs->clear();
   for (const size_t size : sizes) {
     size_t k = 0;
@@ -85,8 +85,8 @@ LandmarkNet::LandmarkNet(const std::string& onnx_path)
 NetworkResult LandmarkNet::run(const cv::Mat& image, const Crop& crop) {
   cv::Mat input;
   cv::warpAffine(image, input, crop_affine(crop, kLandmarkInput),
-                 cv::Size(kLandmarkInput, kLandmarkInput),
-                 cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+                 cv::Size(kLandmarkInput, kLandmarkInput), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                 cv::BORDER_CONSTANT, cv::Scalar::all(0));
   net_.setInput(input_blob(input, 1.0 / 255, 0.0, nhwc_));
   std::vector<cv::Mat> out;
   net_.forward(out, outputs_);

@@ -17,7 +17,7 @@ namespace {
 // length-delimited field, else the value's own bytes), plus the whole field's span.
 struct Field {
   int number = 0, wire = 0;
-  size_t begin = 0, end = 0;           // the payload
+  size_t begin = 0, end = 0;  // the payload
   size_t field_begin = 0, field_end = 0;
 };
 

@@ -62,11 +62,11 @@ struct Pass {
   const LandmarkOptions& options;
   std::vector<std::unique_ptr<LandmarkNet>> nets;  // one per worker thread
   std::unique_ptr<PoseDetector> detector;
-  std::vector<bool> keyed;                 // per frame index: crop from the keys exists
-  std::vector<Crop> keyed_crop;            // ... and is this
-  std::vector<NetworkResult> results;      // per frame index: accepted network output
-  std::vector<LandmarkFrame> frames;       // per frame index
-  int key_first = 0;                       // frame index of the first key
+  std::vector<bool> keyed;             // per frame index: crop from the keys exists
+  std::vector<Crop> keyed_crop;        // ... and is this
+  std::vector<NetworkResult> results;  // per frame index: accepted network output
+  std::vector<LandmarkFrame> frames;   // per frame index
+  int key_first = 0;                   // frame index of the first key
   int done = 0, network_runs = 0, detector_runs = 0;
 
   int count() const { return shot.frame_end - shot.frame_begin + 1; }
@@ -295,16 +295,16 @@ Landmarks run_landmarks(const Shot& shot, const LandmarkOptions& options) {
 
   std::vector<cv::Mat> chunk, early(std::max(pass.key_first, 0));
   int chunk_begin = 0;
-  for_each_footage_image(shot.footage_path, shot.first_frame, shot.frame_begin, shot.frame_end,
-                         options.cancel, [&](int frame, const cv::Mat& image) {
-                           chunk.push_back(to_bgr8(image));
-                           if (static_cast<int>(chunk.size()) == kChunk ||
-                               frame == shot.frame_end) {
-                             run_chunk(pass, chunk_begin, chunk, early);
-                             chunk_begin += static_cast<int>(chunk.size());
-                             chunk.clear();
-                           }
-                         });
+  for_each_footage_image(
+      shot.footage_path, shot.first_frame, shot.frame_begin, shot.frame_end, options.cancel,
+      [&](int frame, const cv::Mat& image) {
+        chunk.push_back(to_bgr8(image));
+        if (static_cast<int>(chunk.size()) == kChunk || frame == shot.frame_end) {
+          run_chunk(pass, chunk_begin, chunk, early);
+          chunk_begin += static_cast<int>(chunk.size());
+          chunk.clear();
+        }
+      });
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   result.report = pass_report(pass, seconds, workers);

@@ -72,7 +72,8 @@ std::vector<Eigen::Vector2d> pose_detector_anchors() {
     const int cells = (kDetectorInput + strides[layer] - 1) / strides[layer];
     for (int y = 0; y < cells; ++y) {
       for (int x = 0; x < cells; ++x) {
-        for (int k = 0; k < per_cell; ++k) anchors.emplace_back((x + 0.5) / cells, (y + 0.5) / cells);
+        for (int k = 0; k < per_cell; ++k)
+          anchors.emplace_back((x + 0.5) / cells, (y + 0.5) / cells);
       }
     }
     layer = last;
@@ -82,8 +83,8 @@ std::vector<Eigen::Vector2d> pose_detector_anchors() {
 
 PoseDetector::PoseDetector(const std::string& onnx_path)
     : net_(read_onnx(onnx_path, {2254 * kBoxValues, 2254})), anchors_(pose_detector_anchors()) {
-  identify_outputs(net_, kDetectorInput, {anchors_.size() * kBoxValues, anchors_.size()},
-                   onnx_path, &outputs_, &nhwc_);
+  identify_outputs(net_, kDetectorInput, {anchors_.size() * kBoxValues, anchors_.size()}, onnx_path,
+                   &outputs_, &nhwc_);
 }
 
 std::vector<Detection> PoseDetector::detect(const cv::Mat& image, double min_score) {
@@ -95,8 +96,8 @@ std::vector<Detection> PoseDetector::detect(const cv::Mat& image, double min_sco
   const cv::Matx23d to_input(scale, 0, pad_x + 0.5 * scale - 0.5, 0, scale,
                              pad_y + 0.5 * scale - 0.5);
   cv::Mat input;
-  cv::warpAffine(image, input, to_input, cv::Size(kDetectorInput, kDetectorInput),
-                 cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  cv::warpAffine(image, input, to_input, cv::Size(kDetectorInput, kDetectorInput), cv::INTER_LINEAR,
+                 cv::BORDER_CONSTANT, cv::Scalar::all(0));
   net_.setInput(input_blob(input, 1.0 / 127.5, 127.5, nhwc_));
   std::vector<cv::Mat> out;
   net_.forward(out, outputs_);
