@@ -88,6 +88,44 @@ TEST(LandmarkPass, TinyLandmarksLieOnTheProjectedJoints) {
   EXPECT_EQ(lm.report["sources"]["keys"], 24);
 }
 
+// Mean 2-D distance (px) of the mapped landmarks to the projected true joints over the frames.
+double mean_error(const kagami::Shot& shot, const kagami::Motion& truth,
+                  const kagami::Landmarks& lm) {
+  const std::vector<kagami::LandmarkJoint> joints = kagami::landmark_joints(shot.body);
+  double sum = 0;
+  int n = 0;
+  for (const kagami::LandmarkFrame& f : lm.frames) {
+    if (f.points.empty()) continue;
+    kagami::Kinematics kin;
+    kagami::forward_kinematics(shot.body, truth.find(f.frame)->pose, kin);
+    for (const kagami::LandmarkJoint& j : joints) {
+      const Eigen::Vector2d t = projected(shot, j.tip ? kin.tip[j.link] : kin.joint[j.link]);
+      sum += (f.points[j.landmark].image.head<2>() - t).norm();
+      ++n;
+    }
+  }
+  return sum / n;
+}
+
+TEST(LandmarkPass, KeysOffThePersonAreFollowedToIt) {
+  // The tiny sample's first nine frames keyed 0.6 m to the side of where the person is (a
+  // quarter of the crop): the network's own crops lead back to the person.
+  nlohmann::json doc = kagami::read_json_file(kTiny + "shot.json");
+  doc["footage"] = kTiny + "footage.mp4";
+  doc["frames"] = {1, 9};
+  doc["keyframes"] = {doc["keyframes"][0], doc["keyframes"][1]};
+  for (auto& key : doc["keyframes"])
+    key["root_position"][0] = key["root_position"][0].get<double>() + 0.6;
+  const kagami::Shot shot = kagami::shot_from_json(doc, kTiny + "off.json");
+  kagami::LandmarkOptions options;
+  options.threads = 1;
+  const kagami::Landmarks lm = kagami::run_landmarks(shot, options);
+  EXPECT_GT(lm.report["refined_keyed_frames"].get<int>(), 0);
+  // Measured 5.2 px; on the whole clip so keyed 5.8, and 10.9 when the keyed crops were
+  // taken as they were (their worst frames 20-24 px).
+  EXPECT_LT(mean_error(shot, tiny_truth(shot), lm), 8.0);
+}
+
 TEST(LandmarkPass, DetectorFindsThePerson) {
   const kagami::Shot shot = kagami::load_shot(kTiny + "shot.json");
   const kagami::Motion truth = tiny_truth(shot);

@@ -55,6 +55,46 @@ bool usable(const Crop& crop, const cv::Mat& image) {
   return crop.size >= kMinCropSize && crop.size < 8.0 * std::max(image.cols, image.rows);
 }
 
+// The crop a network output asks for next: from its hip centre and extent points.
+Crop own_crop(const NetworkResult& r) {
+  return crop_from_points(r.points[kHipCentre].image.head<2>(),
+                          r.points[kExtentPoint].image.head<2>());
+}
+
+// Two crops of the same person: centres within 8 % of the side, sizes within 15 %. On the
+// samples a keyed crop and the network's own crop from it never differ by more than 5 % and
+// 12 %; keys 0.6 m off on the tiny sample put them 9-15 % apart.
+bool crops_agree(const Crop& a, const Crop& b) {
+  return (a.centre - b.centre).norm() < 0.08 * a.size && b.size < 1.15 * a.size &&
+         a.size < 1.15 * b.size;
+}
+
+// The most network runs for one keyed frame: the keyed crop, then the network's own crop from
+// its answer while the two disagree.
+constexpr int kMaxKeyedRuns = 3;
+
+// A keyed crop through the network. Where the keys are off (the spline between keys, or a key
+// posed loosely) the network answers inside the crop but draws its landmarks towards the crop's
+// middle, 3-4 times farther from the joints than from a crop on the person (tiny, keys 0.6 m
+// off: 20 against 5 px), and its own crop moves part of the way to the person: followed until
+// it agrees with the crop it came from.
+struct KeyedRun {
+  NetworkResult result;
+  Crop crop;
+  int runs = 0;
+};
+KeyedRun run_keyed_crop(LandmarkNet& net, const cv::Mat& image, const Crop& keyed) {
+  KeyedRun k;
+  k.crop = keyed;
+  for (;;) {
+    k.result = net.run(image, k.crop);
+    ++k.runs;
+    const Crop own = own_crop(k.result);
+    if (k.runs == kMaxKeyedRuns || crops_agree(k.crop, own) || !usable(own, image)) return k;
+    k.crop = own;
+  }
+}
+
 // What the pass holds from start to end.
 struct Pass {
   Pass(const Shot& s, const LandmarkOptions& o) : shot(s), options(o) {}
@@ -68,6 +108,7 @@ struct Pass {
   std::vector<LandmarkFrame> frames;   // per frame index
   int key_first = 0;                   // frame index of the first key
   int done = 0, network_runs = 0, detector_runs = 0;
+  int refined = 0;  // keyed frames run again from the network's own crop
 
   int count() const { return shot.frame_end - shot.frame_begin + 1; }
 
@@ -135,7 +176,7 @@ void run_keyed(Pass& pass, int begin, const std::vector<cv::Mat>& images) {
   for (int k = 0; k < static_cast<int>(images.size()); ++k) {
     if (pass.keyed[begin + k] && usable(pass.keyed_crop[begin + k], images[k])) jobs.push_back(k);
   }
-  std::vector<NetworkResult> out(jobs.size());
+  std::vector<KeyedRun> out(jobs.size());
   std::atomic<size_t> next{0};
   std::exception_ptr error;
   std::mutex error_mutex;
@@ -144,7 +185,7 @@ void run_keyed(Pass& pass, int begin, const std::vector<cv::Mat>& images) {
     for (size_t j; (j = next++) < jobs.size();) {
       if (pass.options.cancel && pass.options.cancel->load()) return;
       try {
-        out[j] = net.run(images[jobs[j]], pass.keyed_crop[begin + jobs[j]]);
+        out[j] = run_keyed_crop(net, images[jobs[j]], pass.keyed_crop[begin + jobs[j]]);
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
         if (!error) error = std::current_exception();
@@ -160,10 +201,11 @@ void run_keyed(Pass& pass, int begin, const std::vector<cv::Mat>& images) {
   }
   if (error) std::rethrow_exception(error);
   pass.check_cancel();
-  pass.network_runs += static_cast<int>(jobs.size());
   for (size_t j = 0; j < jobs.size(); ++j) {
     const int i = begin + jobs[j];
-    pass.accept(i, out[j], pass.keyed_crop[i], CropSource::Keys);
+    pass.network_runs += out[j].runs;
+    pass.refined += out[j].runs > 1;
+    pass.accept(i, out[j].result, out[j].crop, CropSource::Keys);
   }
 }
 
@@ -185,9 +227,7 @@ const Detection* pick_detection(const std::vector<Detection>& found, const Crop*
 void track(Pass& pass, int i, int from, const cv::Mat& image) {
   LandmarkNet& net = *pass.nets.front();
   if (from >= 0 && !pass.frames[from].points.empty()) {
-    const std::vector<Landmark>& p = pass.results[from].points;
-    const Crop crop =
-        crop_from_points(p[kHipCentre].image.head<2>(), p[kExtentPoint].image.head<2>());
+    const Crop crop = own_crop(pass.results[from]);
     if (usable(crop, image)) {
       ++pass.network_runs;
       if (pass.accept(i, net.run(image, crop), crop, CropSource::Previous)) return;
@@ -248,6 +288,7 @@ nlohmann::json pass_report(const Pass& pass, double seconds, int workers) {
           {"no_person_frames", no_person},
           {"network_runs", pass.network_runs},
           {"detector_runs", pass.detector_runs},
+          {"refined_keyed_frames", pass.refined},
           {"threads", workers},
           {"variant", pass.options.variant}};
 }
