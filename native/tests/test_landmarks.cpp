@@ -3,6 +3,7 @@
 // person, cancellation and the missing-model message.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -236,6 +237,32 @@ TEST(LandmarkModels, MissingModelNamesTheBuildStep) {
                                (dir / "stderr.txt").string(), &err);
   EXPECT_EQ(status, 1);
   EXPECT_EQ(err, message + "\n");
+  EXPECT_FALSE(fs::exists(out));
+  fs::remove_all(dir);
+}
+
+TEST(LandmarkCommandLine, BadShotAndUnreadableFootageGetOneLine) {
+  const fs::path dir = kagami_test::per_test_dir("kagami-landmark-cli-");
+  nlohmann::json doc = kagami::read_json_file(kTiny + "shot.json");
+  doc["footage"] = "notes.txt";
+  write_file(dir / "notes.txt", "not a video");
+  write_file(dir / "unreadable.json", doc.dump());
+  doc["footage"] = kTiny + "footage.mp4";
+  doc["keyframes"][1]["frame"] = 99;
+  write_file(dir / "bad.json", doc.dump());
+  const std::string out = (dir / "lm.json").string();
+  auto run = [&](const std::string& shot, std::string* err) {
+    return kagami_test::run_command(std::string(KAGAMI_BUILD_DIR) + "/kagami-landmarks " +
+                                        (dir / shot).string() + " -o " + out + " --quiet",
+                                    (dir / "stderr.txt").string(), err);
+  };
+  std::string err;
+  EXPECT_EQ(run("unreadable.json", &err), 1);
+  EXPECT_EQ(err, (dir / "unreadable.json").string() + ": footage: '" +
+                     (dir / "notes.txt").string() + "' is not a video OpenCV can read\n");
+  EXPECT_EQ(run("bad.json", &err), 1);
+  EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+  EXPECT_NE(err.find("keyframes"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out));
   fs::remove_all(dir);
 }
