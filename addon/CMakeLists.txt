@@ -1,5 +1,6 @@
 # Stages the add-on package with its native module in build/addon/kagami and zips it
-# (build/kagami-addon.zip) for Preferences > Add-ons > Install.
+# (build/kagami-addon.zip) for Preferences > Add-ons > Install. The zip lists its files, so a file
+# left in the staging folder by an older build (one since removed from the source) is not shipped.
 file(GLOB_RECURSE KAGAMI_ADDON_FILES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.py ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.json
   ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.md ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.txt)
@@ -11,9 +12,8 @@ foreach(addon_file ${KAGAMI_ADDON_FILES})
     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${addon_file} ${staged}
     DEPENDS ${addon_file} VERBATIM)
   list(APPEND KAGAMI_STAGED_FILES ${staged})
+  list(APPEND KAGAMI_ZIP_ENTRIES ${rel})
 endforeach()
-
-
 
 # The CC0 MakeHuman body, garments and hair cards the dressing uses ship inside the add-on
 # (kagami/assets/makehuman, with their licence notes), copied from ../shared at build time.
@@ -31,6 +31,7 @@ if(EXISTS ${KAGAMI_ASSET_SOURCE}/base.obj)
       COMMAND ${CMAKE_COMMAND} -E copy_if_different ${asset_file} ${staged}
       DEPENDS ${asset_file} VERBATIM)
     list(APPEND KAGAMI_STAGED_ASSETS ${staged})
+    list(APPEND KAGAMI_ZIP_ENTRIES kagami/assets/makehuman/${rel})
   endforeach()
 else()
   message(WARNING "MakeHuman assets not found at ${KAGAMI_ASSET_SOURCE}: the add-on will dress "
@@ -40,7 +41,8 @@ endif()
 set(KAGAMI_ADDON_ZIP ${CMAKE_BINARY_DIR}/kagami-addon.zip CACHE INTERNAL "")
 add_custom_command(OUTPUT ${KAGAMI_ADDON_ZIP}
   COMMAND ${CMAKE_COMMAND} -E rm -f ${KAGAMI_ADDON_ZIP}
-  COMMAND ${CMAKE_COMMAND} -E tar cf ${KAGAMI_ADDON_ZIP} --format=zip -- kagami
+  COMMAND ${CMAKE_COMMAND} -E tar cf ${KAGAMI_ADDON_ZIP} --format=zip --
+          ${KAGAMI_ZIP_ENTRIES} kagami/$<TARGET_FILE_NAME:kagami_native>
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR}/addon
   DEPENDS ${KAGAMI_STAGED_FILES} ${KAGAMI_STAGED_ASSETS} kagami_native $<TARGET_FILE:kagami_native>
   COMMENT "Zipping the Blender add-on to ${KAGAMI_ADDON_ZIP}" VERBATIM)

@@ -241,7 +241,10 @@ def test_4_failures_are_one_message():
 
 
 def test_5_command_line_composite_and_comparison():
-    tool = os.path.join(harness.BUILD_DIR, "addon", "kagami", "cli", "composite.py")
+    # The truth scoring is the benchmark's (tools/, outside the zip), on the staged package; the
+    # bad-input checks go through the user's command, build/kagami-composite.
+    tool = os.path.join(harness.SOURCE_DIR, "tools", "score_composite.py")
+    env = dict(os.environ, PYTHONPATH=os.path.join(harness.BUILD_DIR, "addon"))
     video = os.path.join(OUT, "composite.mp4")
     report = os.path.join(OUT, "report.json")
     masks = os.path.join(OUT, "masks.npz")
@@ -253,7 +256,7 @@ def test_5_command_line_composite_and_comparison():
            "--"]
     out = subprocess.run(cmd + [SHOT, interp, "-o", video, "--frames", "1", "6", "--samples", "2", "--masks", masks,
                                 "--truth", TRUTH, "--report", report, "--garment", "casual", "--hair", "none"],
-                         capture_output=True, text=True, timeout=600)
+                         capture_output=True, text=True, timeout=600, env=env)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert os.path.getsize(video) > 1000
     with open(report, encoding="utf-8") as f:
@@ -266,6 +269,7 @@ def test_5_command_line_composite_and_comparison():
     assert 0.0 < r["occluding_body_kept"] <= 1.0 and 0.5 < r["visible_body_kept"] <= 1.0, r
     m = np.load(masks)
     assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
+    cmd = [os.path.join(harness.BUILD_DIR, "kagami-composite")]
     bad = subprocess.run(cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2

@@ -7,29 +7,24 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import types
 
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 
-ADDON_SRC = os.path.join(harness.SOURCE_DIR, "addon", "kagami")
-if "kagami" not in sys.modules:
-    # The modules under test, from the source tree, without the add-on's register machinery.
-    _pkg = types.ModuleType("kagami")
-    _pkg.__path__ = [ADDON_SRC]
-    sys.modules["kagami"] = _pkg
-
+# The modules under test come from the staged package and tools/, both on PYTHONPATH (set by
+# ctest), without the add-on's register machinery.
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Euler, Matrix, Vector  # noqa: E402
 
+import make_shot  # noqa: E402
+from kagami import native  # noqa: E402
 from kagami.blender import camera as camera_glue  # noqa: E402
 from kagami.blender import rig as rig_glue  # noqa: E402
 from kagami.core import bvh as bvh_io  # noqa: E402
-from kagami.core import pose_math, retarget  # noqa: E402
 from kagami.core import makehuman  # noqa: E402
-from kagami.groundtruth import make_shot  # noqa: E402
+from kagami.core import pose_math, retarget  # noqa: E402
 
 BVH = os.path.join(harness.SHARED_DIR, "data", "bvh", "cmu_131_01.bvh")
 ASSETS = os.path.join(harness.SHARED_DIR, "assets", "makehuman")
@@ -85,16 +80,8 @@ def test_forward_kinematics_follows_the_contract_by_hand():
     assert np.allclose(fk["tips"]["b"], [1, 1, 4])
 
 
-def test_native_forward_kinematics_agrees_when_available():
-    for d in (os.path.join(harness.BUILD_DIR, "addon", "kagami"),):
-        if d not in sys.path:
-            sys.path.append(d)
-    try:
-        import kagami_native
-        native_fk = kagami_native.forward_kinematics
-    except (ImportError, AttributeError):
-        print("  (kagami_native.forward_kinematics not built; skipped)")
-        return
+def test_native_forward_kinematics_agrees():
+    native_fk = native.require("forward_kinematics").forward_kinematics
     body = make_shot.contract_body(mh_body(), None)
     rng = np.random.default_rng(5)
     pose = random_pose(body, rng)

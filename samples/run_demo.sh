@@ -23,8 +23,10 @@ echo "== 3/5 score against the rendered truth (kagami-eval; MPJPE over non-keyfr
 echo "== 4/5 video of the solved body over the footage (kagami-overlay)"
 "$build/kagami-overlay" "$shot" "$out/solved.json" --truth "$truth" -o "$out/overlay.mp4"
 echo "== 5/5 dress the solved person (suit, short hair; Blender cloth) and composite over the footage"
-echo "   (kagami-composite; then the same dressing on the true motion and on the baseline, compared)"
-time "$build/kagami-composite" "$shot" "$out/solved.json" -o "$out/composite.mp4" \
+echo "   (as kagami-composite; then the same dressing on the true motion and on the baseline, compared:"
+echo "   tools/score_composite.py)"
+time bash "$here/tools/run_in_blender.sh" "$build" "$here/tools/score_composite.py" \
+  "$shot" "$out/solved.json" -o "$out/composite.mp4" \
   --garment suit --hair short02 --truth "$truth" --also "$out/baseline.json" \
   --report "$out/composite.json" 2>&1 | grep --line-buffered "^kagami-composite"
 cat <<EOM

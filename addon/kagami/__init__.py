@@ -9,15 +9,22 @@ bl_info = {
     "category": "Animation",
 }
 
-import bpy  # noqa: E402
+# Blender's modules load on register(), so that `import kagami` works in any Python: the bpy-free
+# kagami.core is then usable by scripts and tests with the package's parent folder on PYTHONPATH.
 
-from . import native, operators, panels, properties  # noqa: E402
 
-classes = properties.classes + operators.classes + panels.classes
+def _classes():
+    from . import operators, panels, properties
+
+    return properties.classes + operators.classes + panels.classes
 
 
 def register():
-    for cls in classes:
+    import bpy
+
+    from . import native, panels, properties
+
+    for cls in _classes():
         bpy.utils.register_class(cls)
     properties.register_properties()
     panels.register_menus()
@@ -26,8 +33,12 @@ def register():
 
 
 def unregister():
+    import bpy
+
+    from . import native, panels, properties
+
     panels.unregister_menus()
     properties.unregister_properties()
-    for cls in reversed(classes):
+    for cls in reversed(_classes()):
         bpy.utils.unregister_class(cls)
     native.reset()

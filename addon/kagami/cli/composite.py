@@ -1,16 +1,11 @@
 # kagami-composite: a shot and a motion in, the dressed composite out, in headless Blender, through
 # the add-on's own operators (footage, camera, body, motion, dress and bake, composite).
-"""Dress the person of a shot in a motion and composite over the footage. Run in headless Blender:
+"""Dress the person of a shot in a motion and composite over the footage. Run in headless Blender
+with the folder holding the kagami package on PYTHONPATH (build/kagami-composite does both):
 
-    blender -b --factory-startup -noaudio --python addon/kagami/cli/composite.py -- \\
+    PYTHONPATH=build/addon blender -b --factory-startup -noaudio --python build/addon/kagami/cli/composite.py -- \\
         SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--samples 32]
-        [--masks masks.npz] [--truth TRUTH_MOTION [--also OTHER_MOTION ...]] [--report report.json]
-        [--frames A B]
-
-With --truth, the same dressing is also simulated on the true motion and compared with the
-motion's frame by frame (DESIGN.md "Composite"): garment-mask IoU and the share of the body parts
-truly in front of the garment that the composite leaves showing the footage. --also scores more
-motions the same way (e.g. the keyframe spline, kagami-solve --interpolate-only).
+        [--masks masks.npz] [--report report.json] [--frames A B]
 """
 import argparse
 import json
@@ -19,19 +14,14 @@ import sys
 import tempfile
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-PACKAGE_PARENT = os.path.dirname(os.path.dirname(HERE))  # the folder holding kagami/
-if PACKAGE_PARENT not in sys.path:
-    sys.path.insert(0, PACKAGE_PARENT)
+import bpy
+import numpy as np
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-
-import kagami  # noqa: E402
-from kagami.blender import composite, dress  # noqa: E402
-from kagami.blender import solve as solve_glue  # noqa: E402
-from kagami.core import dress as dress_core  # noqa: E402
-from kagami.core import shot_io  # noqa: E402
+import kagami
+from kagami.blender import composite, dress
+from kagami.blender import solve as solve_glue
+from kagami.core import dress as dress_core
+from kagami.core import shot_io
 
 
 class CompositeOptionError(ValueError):
@@ -48,7 +38,7 @@ def _colour(text):
     return c
 
 
-def parse_args(argv):
+def make_parser():
     p = argparse.ArgumentParser(prog="kagami-composite", description=__doc__.splitlines()[0])
     p.add_argument("shot", help="kagami-shot/1 file (footage, camera, body)")
     p.add_argument("motion", help="kagami-motion/1 file to dress (e.g. from kagami-solve)")
@@ -63,19 +53,22 @@ def parse_args(argv):
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
-    p.add_argument("--truth", help="true motion: compare the dressing on it with the motion's")
-    p.add_argument("--also", nargs="+", default=[], metavar="MOTION",
-                   help="with --truth: more motions to dress and compare (no video)")
-    p.add_argument("--report", help="write the comparison (JSON)")
+    p.add_argument("--report", help="write what was made (JSON)")
     p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
-    a = p.parse_args(argv)
-    if not a.output and not a.masks and not a.truth:
-        raise CompositeOptionError("nothing to do: give -o, --masks or --truth")
-    if a.also and not a.truth:
-        raise CompositeOptionError("--also compares with the truth: give --truth too")
+    return p
+
+
+def check_args(a):
     if a.samples < 1:
         raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
     return a
+
+
+def parse_args(argv):
+    a = make_parser().parse_args(argv)
+    if not a.output and not a.masks:
+        raise CompositeOptionError("nothing to do: give -o or --masks")
+    return check_args(a)
 
 
 def _ok(result, what):
@@ -132,14 +125,11 @@ def dress_motion(args, motion_path, label):
     return objs
 
 
-def render_masks(scene, objs, folder, body=False):
+def render_masks(scene, objs, folder):
     """Per frame: the garment as the composite shows it (V) and its whole silhouette with the
-    body taken away (S); S and not V is where the body is in front of it. With `body`, also the
-    body's own silhouette (B; B and not V is all of the body that shows)."""
+    body taken away (S); S and not V is where the body is in front of it."""
     skin = objs["skin"]
-    clothes = [o for role, o in objs.items() if role in ("garment", "hair")]
-    visible, silhouette, whole = [], [], []
-    plain = bpy.data.materials.new("kagami mask")
+    visible, silhouette = [], []
     for f in range(scene.frame_start, scene.frame_end + 1):
         scene.frame_set(f)
         visible.append(composite.render_mask(scene, os.path.join(folder, f"v{f:05d}.png")))
@@ -148,21 +138,7 @@ def render_masks(scene, objs, folder, body=False):
             silhouette.append(composite.render_mask(scene, os.path.join(folder, f"s{f:05d}.png")))
         finally:
             skin.hide_render = False
-        if body:
-            held = list(skin.data.materials)
-            for o in clothes:
-                o.hide_render = True
-            try:
-                for i in range(len(held)):
-                    skin.data.materials[i] = plain
-                whole.append(composite.render_mask(scene, os.path.join(folder, f"b{f:05d}.png")))
-            finally:
-                for i, m in enumerate(held):
-                    skin.data.materials[i] = m
-                for o in clothes:
-                    o.hide_render = False
-    bpy.data.materials.remove(plain)
-    return np.array(visible), np.array(silhouette), np.array(whole) if body else None
+    return np.array(visible), np.array(silhouette)
 
 
 def render_video(scene, output):
@@ -185,19 +161,6 @@ def render_video(scene, output):
           flush=True)
 
 
-def compare(visible, true_visible, true_silhouette, true_body):
-    """DESIGN.md's composite measures of a dressing's garment masks against the truth's."""
-    front = true_silhouette & ~true_visible  # the body truly in front of the garment
-    shows = true_body & ~true_visible  # all of the body that truly shows
-    ious = [dress_core.mask_iou(a, b) for a, b in zip(visible, true_visible)]
-    return {"garment_iou_mean": float(np.mean(ious)), "garment_iou_min": float(np.min(ious)),
-            "garment_iou_per_frame": [round(x, 4) for x in ious],
-            "occluding_body_pixels": int(np.count_nonzero(front)),
-            "occluding_body_kept": float(dress_core.occlusion_kept(front, visible)),
-            "visible_body_pixels": int(np.count_nonzero(shows)),
-            "visible_body_kept": float(dress_core.occlusion_kept(shows, visible))}
-
-
 def read_shot(path):
     try:
         with open(path, encoding="utf-8") as f:
@@ -215,16 +178,9 @@ def read_shot(path):
     return shot
 
 
-def _say(motion, r):
-    print(f"kagami-composite: {os.path.basename(motion)}: garment-mask IoU against the truth's dressing "
-          f"{r['garment_iou_mean']:.3f} (lowest frame {r['garment_iou_min']:.3f}); body parts in front of "
-          f"the garment left showing {100 * r['occluding_body_kept']:.1f} % of {r['occluding_body_pixels']} px "
-          f"(all of the body that shows: {100 * r['visible_body_kept']:.1f} %)",
-          flush=True)
-
-
-def run(args):
-    t_start = time.time()
+def prepare(args):
+    """The scene with the shot, the motion dressed and baked, the composite set up; returns
+    (scene, the dressing's objects, the report so far)."""
     shot = read_shot(args.shot)
     kagami.register()
     scene = build_scene(args, args.shot, shot)
@@ -232,25 +188,15 @@ def run(args):
     composite.setup(bpy.context, samples=args.samples)
     report = {"shot": os.path.abspath(args.shot), "motion": os.path.abspath(args.motion),
               "garment": args.garment, "hair": args.hair, "frames": [scene.frame_start, scene.frame_end]}
-    if args.output:
-        render_video(scene, args.output)
-    if args.masks or args.truth:
-        with tempfile.TemporaryDirectory(prefix="kagami-masks-") as tmp:
-            visible, silhouette, _ = render_masks(scene, objs, tmp)
-            if args.masks:
-                np.savez_compressed(args.masks, visible=visible, silhouette=silhouette,
-                                    frames=np.arange(scene.frame_start, scene.frame_end + 1))
-            if args.truth:
-                true_objs = dress_motion(args, args.truth, "truth")
-                t_visible, t_silhouette, t_body = render_masks(scene, true_objs, tmp, body=True)
-                report.update(compare(visible, t_visible, t_silhouette, t_body))
-                _say(args.motion, report)
-                report["also"] = {}
-                for other in args.also:
-                    objs = dress_motion(args, other, os.path.basename(other))
-                    o_visible, _, _ = render_masks(scene, objs, tmp)
-                    report["also"][os.path.abspath(other)] = r = compare(o_visible, t_visible, t_silhouette, t_body)
-                    _say(other, r)
+    return scene, objs, report
+
+
+def save_masks(path, scene, visible, silhouette):
+    np.savez_compressed(path, visible=visible, silhouette=silhouette,
+                        frames=np.arange(scene.frame_start, scene.frame_end + 1))
+
+
+def write_report(args, report, t_start):
     report["seconds"] = time.time() - t_start
     if args.report:
         with open(args.report, "w", encoding="utf-8") as f:
@@ -259,11 +205,24 @@ def run(args):
     return report
 
 
-def main(argv=None):
+def run(args):
+    t_start = time.time()
+    scene, objs, report = prepare(args)
+    if args.output:
+        render_video(scene, args.output)
+    if args.masks:
+        with tempfile.TemporaryDirectory(prefix="kagami-masks-") as tmp:
+            save_masks(args.masks, scene, *render_masks(scene, objs, tmp))
+    return write_report(args, report, t_start)
+
+
+def main(argv=None, parse=parse_args, execute=run):
+    """Parse and run, every error one line `kagami-composite: error: ...` and exit code 2;
+    `parse` and `execute` let a script that adds options share it."""
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     try:
-        run(parse_args(argv))
+        execute(parse(argv))
     except (CompositeOptionError, shot_io.FormatError, dress_core.DressError, composite.CompositeError,
             FileNotFoundError, OSError) as e:
         print(f"kagami-composite: error: {e}", file=sys.stderr, flush=True)

@@ -1,6 +1,6 @@
 # Dressing without Blender: the smooth MakeHuman body reshaped onto a shot's body (the same segment
 # dimensions as the solver's cylinders, METHOD.md §5.1), pin weights that keep a garment or hair
-# cards on it, and the composite's measures (garment-mask IoU, occluding body parts left showing).
+# cards on it.
 import numpy as np
 
 from . import pose_math, retarget
@@ -170,24 +170,3 @@ def pin_weights(vertices, skin, near=PIN_NEAR, far=PIN_FAR):
     d = nearest_distance(vertices, skin)
     return np.clip((far - d) / (far - near), 0.0, 1.0)
 
-
-def _as_masks(a, b):
-    a, b = np.asarray(a, bool), np.asarray(b, bool)
-    if a.shape != b.shape:
-        raise ValueError(f"masks of different sizes: {a.shape} and {b.shape}")
-    return a, b
-
-
-def mask_iou(a, b):
-    """Intersection over union of two boolean masks (1.0 when both are empty)."""
-    a, b = _as_masks(a, b)
-    union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
-
-
-def occlusion_kept(true_body_front, garment):
-    """Share of the pixels where the true body is in front (its parts the garment must not cover)
-    that the composite's garment leaves showing the footage (1.0 when there are none)."""
-    front, g = _as_masks(true_body_front, garment)
-    n = np.count_nonzero(front)
-    return 1.0 if n == 0 else np.count_nonzero(front & ~g) / n

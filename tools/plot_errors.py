@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Per-frame MPJPE of motion files against the truth, as an SVG line plot (standard library only).
 
-    python3 docs/plot_errors.py --shot SHOT --truth TRUTH --out PLOT.svg LABEL=MOTION [LABEL=MOTION ...]
+    python3 tools/plot_errors.py --shot SHOT --truth TRUTH --out PLOT.svg LABEL=MOTION [LABEL=MOTION ...]
 
 Joints are read from each kagami-motion/1 file's "joints"; keyframes (from the shot) are marked
 as ticks; the title is --title (default: the shot's folder).

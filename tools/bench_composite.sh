@@ -3,7 +3,7 @@
 # solver benchmark (build/bench_work), the same dressing (suit, short hair, Blender cloth) on the
 # true motion, the default solve and the keyframe spline; garment-mask IoU against the truth's
 # dressing and the share of body parts truly in front of the garment left showing the footage.
-# Usage: bash docs/bench_composite.sh BUILD [CLIP ...]  (default: the solver benchmark's clips)
+# Usage: bash tools/bench_composite.sh BUILD [CLIP ...]  (default: the solver benchmark's clips)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${1:-$here/build}"
@@ -18,11 +18,12 @@ for clip in "${clips[@]}"; do
   truth="$build/clips/$clip/truth.json"
   [ "$clip" = walk ] && truth="$here/samples/walk/truth.json"
   if [ ! -f "$d/default.json" ] || [ ! -f "$truth" ]; then
-    echo "bench_composite: $clip: no solver benchmark output in $d (run docs/run_benchmarks.sh first)" >&2
+    echo "bench_composite: $clip: no solver benchmark output in $d (run tools/run_benchmarks.sh first)" >&2
     continue
   fi
   echo "bench_composite: $clip" >&2
-  "$build/kagami-composite" "$d/shot.json" "$d/default.json" --truth "$truth" \
+  bash "$here/tools/run_in_blender.sh" "$build" "$here/tools/score_composite.py" \
+    "$d/shot.json" "$d/default.json" --truth "$truth" \
     --also "$d/interpolate.json" --report "$out/$clip.json" 2>&1 | grep --line-buffered "^kagami-composite" >&2
 done
 machine="$(lscpu | sed -n 's/^Model name:[[:space:]]*//p' | head -1), $(nproc) cores"

@@ -1,7 +1,7 @@
 # Drives Blender with a window (under Xvfb) through the artist's workflow on a sample shot: the
 # real modal Solve with its timer, Esc to cancel, Undo; optionally saves a screenshot per step.
 # Run: xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup -noaudio
-#      --enable-event-simulate --python gui_session.py -- --out DIR [--screenshots] [--sample DIR]
+#      --enable-event-simulate --python gui_walkthrough.py -- --out DIR [--screenshots] [--sample DIR]
 import argparse
 import json
 import os
@@ -258,7 +258,7 @@ def step_graph_shot():
     return 0.5
 
 
-DRESS_FRAMES = 30  # the session dresses the first second of the sample (a short test)
+DRESS_FRAMES = 30  # the walkthrough dresses the first second of the sample (a short test)
 
 
 def _dressing():

@@ -7,16 +7,16 @@ of two keyframe splines through the shot's keys (knots at the keys only, the key
   best         each segment's two tangents fitted to the truth by least squares, per track
                component (quaternion components, normalised when evaluated) - the best the paper
                mode's free parameters, the handles, could reach, up to that per-component fit.
-Needs numpy and the built add-on folder (its native module, and its bpy-free `core`):
-  PYTHONPATH=build/addon/kagami python3 docs/spline_ceiling.py SHOT TRUTH [SHOT TRUTH ...]
+Needs numpy and the staged add-on package (its native module and its bpy-free core):
+  PYTHONPATH=build/addon /usr/bin/python3 tools/spline_ceiling.py SHOT TRUTH [SHOT TRUTH ...]
 """
 import json
 import sys
 
 import numpy as np
 
-import kagami_native
-from core.shot_io import aligned_quaternions, catmull_rom_track
+from kagami import kagami_native
+from kagami.core.shot_io import aligned_quaternions, catmull_rom_track
 
 
 def hermite_basis(s):

@@ -1,8 +1,9 @@
 # Ground-truth footage: retargets a BVH onto the skinned, clothed MakeHuman body, renders it with
 # Cycles on the CPU and writes footage.mp4, shot.json (kagami-shot/1) and truth.json (kagami-motion/1).
-"""Make a ground-truth shot from a BVH file. Run inside headless Blender:
+"""Make a ground-truth shot from a BVH file. Run inside headless Blender, with the folder holding
+the kagami package (build/addon, where the build stages it with its native module) on PYTHONPATH:
 
-    blender -b --factory-startup -noaudio --python addon/kagami/groundtruth/make_shot.py -- \\
+    PYTHONPATH=build/addon blender -b --factory-startup -noaudio --python tools/make_shot.py -- \\
         --bvh ../shared/data/bvh/cmu_131_01.bvh --out /tmp/walk --frames 560 916 --step 4
 
 Frame mapping: BVH frames are the MOTION rows counted from 0; footage frame f (numbered from
@@ -17,32 +18,21 @@ import shutil
 import subprocess
 import sys
 import time
-import types
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ADDON_DIR = os.path.dirname(HERE)  # addon/kagami
-PROJECT_DIR = os.path.dirname(os.path.dirname(ADDON_DIR))
+import bpy
+import numpy as np
+from mathutils import Vector
 
-if "kagami" not in sys.modules:
-    # Load kagami's bpy-free core and Blender glue as a bare package: the add-on's __init__ (panels,
-    # operators, native module) is not needed to make footage.
-    _pkg = types.ModuleType("kagami")
-    _pkg.__path__ = [ADDON_DIR]
-    sys.modules["kagami"] = _pkg
-
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-from mathutils import Vector  # noqa: E402
-
-from kagami.blender import camera as camera_glue  # noqa: E402
-from kagami.blender import composite  # noqa: E402
-from kagami.blender import rig as rig_glue  # noqa: E402
-from kagami.core import bvh as bvh_io  # noqa: E402
-from kagami.core import pose_math, retarget  # noqa: E402
-from kagami.blender import materials  # noqa: E402
-from kagami.blender.mesh import skinned_mesh  # noqa: E402
-from kagami.core import dress as dress_core  # noqa: E402
-from kagami.core import makehuman  # noqa: E402
+from kagami import native
+from kagami.blender import camera as camera_glue
+from kagami.blender import composite
+from kagami.blender import materials
+from kagami.blender import rig as rig_glue
+from kagami.blender.mesh import skinned_mesh
+from kagami.core import bvh as bvh_io
+from kagami.core import dress as dress_core
+from kagami.core import makehuman
+from kagami.core import pose_math, retarget
 
 TRUTH_TOLERANCE_M = 1e-4  # posed rig vs contract FK
 HAIRS = list(dress_core.HAIRS)  # --hair: <assets>/hair/<name>.mhclo (CC0)
@@ -391,18 +381,13 @@ def fit_camera(args, points, target):
 # --------------------------------------------------------------------------------- masses
 def native_masses(body, mass):
     """Per-link masses from kagami_native.default_body(height, mass) by link name, or None."""
-    candidates = [os.environ.get("KAGAMI_BUILD_DIR", ""), os.path.join(PROJECT_DIR, "build")]
-    for c in candidates:
-        d = os.path.join(c, "addon", "kagami") if c else ""
-        if d and os.path.isdir(d) and d not in sys.path:
-            sys.path.append(d)
     try:
-        import kagami_native  # noqa: F401
+        kagami_native = native.require("default_body")
         _, joints, tips = pose_math.world_frames(body, pose_math.identity_pose(body, body["rest_root_position"]))
         height = float(max(tips[:, 2].max(), joints[:, 2].max()))
         ref = kagami_native.default_body(height, mass)
-    except (ImportError, AttributeError, ValueError) as e:
-        print(f"make_shot: link masses omitted (native module unavailable: {e})", flush=True)
+    except (native.NativeMissing, ValueError) as e:
+        print(f"make_shot: link masses omitted ({e})", flush=True)
         return None
     masses = {l["name"]: l.get("mass") for l in ref["links"]}
     if any(masses.get(n) is None for n in retarget.LINKS_17):
@@ -585,7 +570,7 @@ def make_shot(args):
         "fps": fps,
         "frames": truth_frames,
         "report": {
-            "generator": "kagami groundtruth/make_shot.py",
+            "generator": "kagami tools/make_shot.py",
             "bvh": os.path.basename(args.bvh),
             "bvh_frames": {"first": a, "last": bvh_frames[-1], "step": args.step,
                            "mapping": "bvh_frame = first + (frame - first_frame) * step"},

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every benchmark and prints its figures: inverse dynamics against MuJoCo (kagami_bench) and
 # the motion solver on rendered clips with known truth (kagami-bench-solve). Clips that are not in
-# build/clips yet are rendered first with the ground-truth tool (slow: minutes per clip).
+# build/clips yet are rendered first with the ground-truth tool (slow: minutes per clip). Then the
+# plots, the keyframe spline's ceiling and the composite benchmark (tools/bench_composite.sh).
 # Called by `bash .ci/kagami bench`; the argument is the build folder.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -37,13 +38,13 @@ rate_specs=(
   "walk60|cmu_131_02.bvh|--frames 400 638 --step 2 --camera-azimuth 35 --seed 41|20,40|40"
   "hop15|cmu_131_03.bvh|--frames 700 1172 --step 8 --camera-azimuth -70 --camera-height 1.6 --seed 51|5,10|10"
 )
-# Another camera (session 13): 1280x720, a wide lens (focal 900 px, 70 degrees across), low
-# (0.8 m) and three-quarters from the front, on a walk with the arms raised, suit and ponytail.
+# Other cameras: 1280x720, a wide lens (focal 900 px, 70 degrees across), low (0.8 m) and
+# three-quarters from the front, on a walk with the arms raised, suit and ponytail.
 # BVH frames 340-576 of 131_01: between walk_passerby's and the samples' (the last 28 overlap
 # the samples' first, with other arms, camera and clothes).
 camera_specs=(
   "hd_low|cmu_131_01.bvh|--frames 340 576 --step 4 --width 1280 --height 720 --focal-px 900 --camera-height 0.8 --camera-azimuth -25 --arm-raises --clothes suit --hair ponytail01 --seed 91"
-  # Session 15: a camera high above, looking down as a security camera does (3.2 m), on a hop; and
+  # A camera high above, looking down as a security camera does (3.2 m), on a hop; and
   # one so near (2.2 m) that the head leaves the top of the image, on a walk.
   "high|cmu_131_03.bvh|--frames 300 536 --step 4 --camera-azimuth 30 --camera-height 3.2 --seed 81"
   "close|cmu_131_02.bvh|--frames 550 786 --step 4 --camera-azimuth -60 --camera-distance 2.2 --seed 82"
@@ -57,8 +58,7 @@ render_clip() {  # NAME BVH OPTIONS: renders build/clips/NAME unless it is there
   if [ ! -f "$dir/shot.json" ] || [ ! -f "$dir/truth.json" ]; then
     echo "rendering clip $1 ($2 $3)" >&2
     # shellcheck disable=SC2086
-    nice -n 10 blender -b --factory-startup -noaudio \
-      --python "$here/addon/kagami/groundtruth/make_shot.py" -- \
+    nice -n 10 bash "$here/tools/run_in_blender.sh" "$build" "$here/tools/make_shot.py" \
       --bvh "$shared/data/bvh/$2" --out "$dir" --samples 10 --key-every 10 $3 >&2
   fi
 }
@@ -95,14 +95,14 @@ done
 for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close kneel long; do
   d="$work/$clip/k20"
   [ -f "$d/default.json" ] || continue
-  python3 "$here/docs/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
+  python3 "$here/tools/plot_errors.py" --shot "$d/shot.json" --truth "$clips/$clip/truth.json" \
     --title "$clip, keys every 20" --out "$here/docs/img/bench_${clip}_k20.svg" \
     "interpolate-only=$d/interpolate.json" "paper mode=$d/paper.json" "default=$d/default.json"
 done
 
 # The paper mode's ceiling (docs/solver.md "Modes"): the keyframe spline with its tangents fitted
 # to the truth, on the shots above (the at-a-glance table's "best tangents").
-echo "## Best keyframe tangents (docs/spline_ceiling.py)"
+echo "## Best keyframe tangents (tools/spline_ceiling.py)"
 if python3 -c "import numpy" 2>/dev/null; then
   pairs=()
   for d in "$work"/*/k*/; do
@@ -112,7 +112,7 @@ if python3 -c "import numpy" 2>/dev/null; then
     [ "$clip" = walk ] && truth="$here/samples/walk/truth.json"
     [ -f "$truth" ] && pairs+=("${d%/}/shot.json" "$truth")
   done
-  PYTHONPATH="$build/addon/kagami" python3 "$here/docs/spline_ceiling.py" "${pairs[@]}" |
+  PYTHONPATH="$build/addon" /usr/bin/python3 "$here/tools/spline_ceiling.py" "${pairs[@]}" |
     tee "$build/bench_ceiling.md"
 else
   echo "skipped: this python3 has no numpy (Debian: python3-numpy)" >&2
@@ -120,5 +120,5 @@ fi
 
 # How well the clothes stay on the person: the same dressing on the true, solved and keyframe-
 # spline motions of each clip's keys-every-20 shot (slow: about 4 minutes a clip).
-echo "## Composite (docs/bench_composite.sh)"
-bash "$here/docs/bench_composite.sh" "$build" 2>>"$build/bench_composite.log" | tee "$build/bench_composite.md"
+echo "## Composite (tools/bench_composite.sh)"
+bash "$here/tools/bench_composite.sh" "$build" 2>>"$build/bench_composite.log" | tee "$build/bench_composite.md"

@@ -1,1 +1,0 @@
-# Ground-truth footage generator: BVH -> rendered shot, keyframes and true motion.
