@@ -55,3 +55,10 @@ endforeach()
 set_property(TEST blender.test_groundtruth APPEND PROPERTY ENVIRONMENT
   "PYTHONPATH=${CMAKE_BINARY_DIR}/addon:${CMAKE_SOURCE_DIR}/tools")
 
+# The bpy-free add-on code (kagami.core) under the system Python, which Blender also runs; the
+# staged package's parent on PYTHONPATH, as for every script that imports kagami outside Blender.
+add_test(NAME python.pytest
+  COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
+set_tests_properties(python.pytest PROPERTIES
+  TIMEOUT 300
+  ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/addon;KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_ADDON_ZIP=${KAGAMI_ADDON_ZIP}")
