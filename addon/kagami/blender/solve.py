@@ -117,7 +117,7 @@ def build_shot(context, shot_path, frame_range=None):
     return shot, rig, action
 
 
-class SolveSession:
+class SolveRun:
     """One solve: shot written to a private folder, the native job running in its own thread."""
 
     def __init__(self, context, interpolate_only=False):

@@ -32,21 +32,21 @@ class KAGAMI_OT_solve(bpy.types.Operator):
     # them exercise the same cancel path as Esc at a chosen point of the progress.
     cancel_at_fraction: FloatProperty(options={"HIDDEN", "SKIP_SAVE"}, default=-1.0)
 
-    _session = None
+    _run = None
     _timer = None
 
     # -- shared by the modal and the blocking path ----------------------------------------------
     def _start(self, context):
         try:
-            return solve_module.SolveSession(context, interpolate_only=self.interpolate_only)
+            return solve_module.SolveRun(context, interpolate_only=self.interpolate_only)
         except (native.NativeMissing, SolveError) as exc:
             self.report({"ERROR"}, str(exc))
             return None
 
-    def _finish(self, context, session):
+    def _finish(self, context, run):
         """Apply a finished job's motion in one step; returns the operator's result."""
-        session.close()
-        state = session.state
+        run.close()
+        state = run.state
         self._outcome({"cancelled": "cancelled", "failed": "failed"}.get(state["state"], "failed"))
         if state["state"] == "cancelled":
             self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
@@ -54,21 +54,21 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         if state["state"] == "failed":
             self.report({"ERROR"}, f"The solve failed: {state.get('message') or 'no reason given'}")
             return {"CANCELLED"}
-        rig = bpy.data.objects.get(session.rig_name)
+        rig = bpy.data.objects.get(run.rig_name)
         if rig is None:
-            self.report({"ERROR"}, f"The rig '{session.rig_name}' was deleted during the solve")
+            self.report({"ERROR"}, f"The rig '{run.rig_name}' was deleted during the solve")
             return {"CANCELLED"}
         try:
-            motion = session.result()
-            action = solve_module.apply_motion(context, rig, motion, session.artist_action_name, session.frame_range)
+            motion = run.result()
+            action = solve_module.apply_motion(context, rig, motion, run.artist_action_name, run.frame_range)
         except SolveError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self._outcome("applied")
         seconds = motion.get("report", {}).get("seconds")
         took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
-        begin, end = session.frame_range
-        self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{session.artist_action_name}')")
+        begin, end = run.frame_range
+        self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')")
         # Where the footage could not reach a link (in view between two keys, hidden at both):
         # a key there would help (docs/user-guide.md "Solve").
         for note in solve_module.unseen_notes(motion):
@@ -82,29 +82,29 @@ class KAGAMI_OT_solve(bpy.types.Operator):
 
     # -- blocking path (scripts, background mode) -----------------------------------------------
     def execute(self, context):
-        session = self._start(context)
-        if session is None:
+        run = self._start(context)
+        if run is None:
             return {"CANCELLED"}
         while True:
-            state = session.poll()
+            state = run.poll()
             if state["state"] != "running":
                 break
             if 0.0 <= self.cancel_at_fraction <= state.get("fraction", 0.0):
-                session.cancel()
+                run.cancel()
                 self.cancel_at_fraction = -1.0
             time.sleep(0.02)
-        return self._finish(context, session)
+        return self._finish(context, run)
 
     # -- modal path (the artist's click) --------------------------------------------------------
     def invoke(self, context, event):
         if context.window is None:
             return self.execute(context)
-        session = self._start(context)
-        if session is None:
+        run = self._start(context)
+        if run is None:
             return {"CANCELLED"}
         global running
         running += 1
-        self._session = session
+        self._run = run
         modal.begin(self, context, POLL_SECONDS)
         self._status(context, "starting")
         return {"RUNNING_MODAL"}
@@ -122,19 +122,19 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         self._status(context, None)
 
     def modal(self, context, event):
-        session = self._session
+        run = self._run
         if event.type == "ESC" and event.value == "PRESS":
-            session.cancel()
-            while session.poll()["state"] == "running":  # the job stops between iterations
+            run.cancel()
+            while run.poll()["state"] == "running":  # the job stops between iterations
                 time.sleep(0.01)
-            session.close()
+            run.close()
             self._cleanup(context)
             self._outcome("cancelled")
             self.report({"WARNING"}, "Solve cancelled; the scene is unchanged")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        state = session.poll()
+        state = run.poll()
         if state["state"] == "running":
             fraction = float(state.get("fraction", 0.0))
             context.window_manager.progress_update(int(round(100 * fraction)))
@@ -146,12 +146,12 @@ class KAGAMI_OT_solve(bpy.types.Operator):
                         area.tag_redraw()
             return {"RUNNING_MODAL"}
         self._cleanup(context)
-        return self._finish(context, session)
+        return self._finish(context, run)
 
     def cancel(self, context):  # Blender closing the window mid-solve
-        if self._session is not None:
-            self._session.cancel()
-            self._session.close()
+        if self._run is not None:
+            self._run.cancel()
+            self._run.close()
         self._cleanup(context)
 
 
