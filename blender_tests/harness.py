@@ -1,5 +1,9 @@
-# Shared harness for tests that run inside a real headless Blender: installs the add-on from the
-# build's zip into a private user-scripts folder, enables it as a user would, runs test_* functions.
+# Shared harness for tests that run inside a real headless Blender (Debian's blender, or the bpy
+# module through bpy_runner.py): installs the add-on from the build's zip into a private folder,
+# enables it as a user would, runs test_* functions.
+import importlib
+import importlib.abc
+import importlib.util
 import os
 import sys
 import tempfile
@@ -14,26 +18,104 @@ ADDON_ZIP = os.environ.get("KAGAMI_ADDON_ZIP") or os.path.join(BUILD_DIR, "kagam
 SHARED_DIR = os.environ.get("KAGAMI_SHARED_DIR", os.path.join(os.path.dirname(SOURCE_DIR), "shared"))
 
 
+# Blender 4.2+ installs the zip as an extension (its blender_manifest.toml), whose package is
+# bl_ext.<repository>.kagami; 3.4-4.1 as a legacy add-on named kagami. ADDON_MODULE is the name
+# Blender enables; tests import the add-on's modules as kagami.* either way (see _KagamiAlias).
+AS_EXTENSION = bpy.app.version >= (4, 2, 0)
+TEST_REPOSITORY = "kagami_tests"
+ADDON_MODULE = f"bl_ext.{TEST_REPOSITORY}.kagami" if AS_EXTENSION else "kagami"
+INSTALLED = {}
+
+
+def _user_scripts_folder(scripts):
+    """Point Blender's user scripts at `scripts`; returns the addon_install target naming it
+    (3.6 replaced the one script_directory by a list of named script_directories)."""
+    filepaths = bpy.context.preferences.filepaths
+    if hasattr(filepaths, "script_directory"):
+        filepaths.script_directory = scripts
+        return "PREFS"
+    entry = filepaths.script_directories.new()
+    entry.directory = scripts
+    return entry.name
+
+
 def install_addon():
-    """Install the zip into a throw-away user scripts folder and return its path."""
+    """Install the zip into a throw-away folder, as an artist installs it from disk, and return
+    the folder holding the installed package."""
     if not os.path.isfile(ADDON_ZIP):
         raise RuntimeError(f"add-on zip not found: {ADDON_ZIP} (build the 'addon_zip' target)")
     scripts = tempfile.mkdtemp(prefix="kagami-user-scripts-")
-    addons = os.path.join(scripts, "addons")
-    os.makedirs(addons)
-    bpy.context.preferences.filepaths.script_directory = scripts
-    if addons not in addon_utils.paths():
-        sys.path.insert(0, addons)
-    result = bpy.ops.preferences.addon_install(filepath=ADDON_ZIP, target="PREFS")
-    if result != {"FINISHED"}:
-        raise RuntimeError(f"addon_install returned {result}")
-    return scripts
+    if AS_EXTENSION:
+        repos = bpy.context.preferences.extensions.repos
+        if TEST_REPOSITORY not in [r.module for r in repos]:
+            repos.new(name=TEST_REPOSITORY, module=TEST_REPOSITORY, custom_directory=scripts, source="USER")
+        repo = next(r for r in repos if r.module == TEST_REPOSITORY)
+        repo.use_custom_directory, repo.custom_directory = True, scripts
+        result = bpy.ops.extensions.package_install_files(filepath=ADDON_ZIP, repo=TEST_REPOSITORY,
+                                                          enable_on_install=False)
+        installed = os.path.join(scripts, "kagami")
+    else:
+        addons = os.path.join(scripts, "addons")
+        os.makedirs(addons)
+        target = _user_scripts_folder(scripts)
+        if addons not in addon_utils.paths():
+            sys.path.insert(0, addons)
+        result = bpy.ops.preferences.addon_install(filepath=ADDON_ZIP, target=target)
+        installed = os.path.join(addons, "kagami")
+    if result != {"FINISHED"} or not os.path.isfile(os.path.join(installed, "__init__.py")):
+        raise RuntimeError(f"installing {ADDON_ZIP} returned {result}, nothing at {installed}")
+    INSTALLED["package"] = installed
+    return installed
 
 
 def enable_addon():
-    bpy.ops.preferences.addon_enable(module="kagami")
-    if "kagami" not in bpy.context.preferences.addons:
-        raise RuntimeError("the kagami add-on did not enable")
+    bpy.ops.preferences.addon_enable(module=ADDON_MODULE)
+    if ADDON_MODULE not in bpy.context.preferences.addons:
+        raise RuntimeError(f"the add-on {ADDON_MODULE} did not enable")
+
+
+def disable_addon():
+    bpy.ops.preferences.addon_disable(module=ADDON_MODULE)
+
+
+def enabled():
+    return ADDON_MODULE in bpy.context.preferences.addons
+
+
+def forget_addon_modules():
+    """Drop the add-on's modules (and their kagami.* aliases) so the next enable imports afresh."""
+    for name in [m for m in sys.modules if m.split(".")[0] == "kagami" or m == ADDON_MODULE
+                 or m.startswith(ADDON_MODULE + ".")]:
+        del sys.modules[name]
+
+
+class _KagamiAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """`import kagami.x` gives the installed add-on's own module ADDON_MODULE.x (one copy)."""
+
+    def find_spec(self, fullname, path, target=None):
+        if ADDON_MODULE == "kagami" or fullname.split(".")[0] != "kagami":
+            return None
+        top = sys.modules.get("kagami")
+        if top is not None and top.__name__ != ADDON_MODULE:  # a test's own kagami package
+            return None
+        return importlib.util.spec_from_loader(fullname, self)
+
+    def create_module(self, spec):
+        return importlib.import_module(ADDON_MODULE + spec.name[len("kagami"):])
+
+    def exec_module(self, module):
+        pass
+
+
+sys.meta_path.insert(0, _KagamiAlias())
+
+
+def blender_command():
+    """The command that starts another headless Blender like this one: Blender's binary, or
+    bpy_runner.py under this Python when this is the bpy module (whose binary_path is empty)."""
+    if bpy.app.binary_path:
+        return [bpy.app.binary_path]
+    return [sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), "bpy_runner.py")]
 
 
 def empty_scene():

@@ -16,7 +16,7 @@ MODES = ("QUATERNION", "XYZ", "ZXY", "YZX", "AXIS_ANGLE")
 
 def _setup():
     harness.empty_scene()
-    if "kagami" not in bpy.context.preferences.addons:
+    if not harness.enabled():
         harness.install_addon()
         harness.enable_addon()
     bpy.ops.kagami.create_body(height=1.8, mass=75.0)
@@ -139,6 +139,7 @@ def _spline_motion(rig, rng):
 
 
 def test_spline_becomes_exact_bezier_curves_and_keys_stay_untouched():
+    from kagami.blender import compat
     rig = _setup()
     from kagami.blender import fcurves
     from kagami.blender import rig as rig_module
@@ -157,7 +158,7 @@ def test_spline_becomes_exact_bezier_curves_and_keys_stay_untouched():
     assert all(pb.rotation_mode == "QUATERNION" for pb in rig.pose.bones)
     # keys sit on the spline's knots; handles a third of the spacing out along the tangents
     root = rig_module.body_of(rig)["links"][0]["name"]
-    fc = solved.fcurves.find(f'pose.bones["{root}"].rotation_quaternion', index=0)
+    fc = compat.find_fcurve(solved, f'pose.bones["{root}"].rotation_quaternion', 0)
     assert [kp.co[0] for kp in fc.keyframe_points] == motion["spline"]["root_position"]["knots"]
     assert all(kp.interpolation == "BEZIER" and kp.handle_left_type == "FREE" for kp in fc.keyframe_points)
     kp = fc.keyframe_points[1]

@@ -28,12 +28,12 @@ def _menu_hooks():
     names = []
     for menu in ("VIEW3D_MT_object", "VIEW3D_MT_pose", "TOPBAR_MT_file_import", "TOPBAR_MT_file_export"):
         draw_funcs = getattr(bpy.types, menu).draw._draw_funcs if hasattr(getattr(bpy.types, menu).draw, "_draw_funcs") else []
-        names += [f"{menu}:{f.__module__}.{f.__name__}" for f in draw_funcs if f.__module__.startswith("kagami")]
+        names += [f"{menu}:{f.__module__}.{f.__name__}" for f in draw_funcs if f.__module__.startswith(harness.ADDON_MODULE)]
     return names
 
 
 def _assert_enabled():
-    assert "kagami" in bpy.context.preferences.addons
+    assert harness.enabled()
     assert len(_menu_hooks()) == 4, _menu_hooks()
     assert hasattr(bpy.types, "KAGAMI_MT_main")
     for name in PANELS:
@@ -52,7 +52,7 @@ def _assert_enabled():
 
 
 def _assert_clean(before):
-    assert "kagami" not in bpy.context.preferences.addons
+    assert not harness.enabled()
     assert _kagami_types() == before, f"left over after disable: {set(_kagami_types()) - set(before)}"
     assert not hasattr(bpy.types.Scene, "kagami"), "Scene.kagami left over"
     assert not hasattr(bpy.types.Bone, "kagami_radius"), "Bone.kagami_radius left over"
@@ -63,11 +63,11 @@ def _assert_clean(before):
 def test_1_install_enable_disable_enable():
     harness.empty_scene()
     before = _kagami_types()
-    STATE["scripts"] = harness.install_addon()
+    STATE["package"] = harness.install_addon()
     harness.enable_addon()
     _assert_enabled()
     assert bpy.ops.kagami.create_body() == {"FINISHED"}
-    bpy.ops.preferences.addon_disable(module="kagami")
+    harness.disable_addon()
     _assert_clean(before)
     harness.enable_addon()
     _assert_enabled()
@@ -75,18 +75,17 @@ def test_1_install_enable_disable_enable():
     assert bpy.ops.kagami.create_body() == {"FINISHED"}
     rig = bpy.context.active_object
     assert rig.type == "ARMATURE" and len(rig.data.bones) == 17
-    bpy.ops.preferences.addon_disable(module="kagami")
+    harness.disable_addon()
     _assert_clean(before)
 
 
 def test_2_enables_without_native_module():
-    addon_dir = os.path.join(STATE["scripts"], "addons", "kagami")
+    addon_dir = STATE["package"]
     libraries = glob.glob(os.path.join(addon_dir, "kagami_native*.so"))
     assert libraries, f"no native module in the installed add-on {addon_dir}"
     for lib in libraries:
         os.rename(lib, lib + ".hidden")
-    for name in [m for m in sys.modules if m == "kagami" or m.startswith("kagami.")]:
-        del sys.modules[name]
+    harness.forget_addon_modules()
     try:
         harness.empty_scene()
         harness.enable_addon()
@@ -94,12 +93,11 @@ def test_2_enables_without_native_module():
         message = harness.error_message(lambda: bpy.ops.kagami.create_body())
         assert "Kagami's native module is missing or failed to load:" in message, message
         assert "Traceback" not in message
-        bpy.ops.preferences.addon_disable(module="kagami")
+        harness.disable_addon()
     finally:
         for lib in libraries:
             os.rename(lib + ".hidden", lib)
-        for name in [m for m in sys.modules if m == "kagami" or m.startswith("kagami.")]:
-            del sys.modules[name]
+        harness.forget_addon_modules()
     addon_utils.modules_refresh()
 
 

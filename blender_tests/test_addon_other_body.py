@@ -78,8 +78,9 @@ def _shot(folder):
 
 
 def _fcurve_snapshot(action):
+    from kagami.blender import compat
     return {(fc.data_path, fc.array_index): [tuple(k.co) + tuple(k.handle_left) + tuple(k.handle_right)
-                                             for k in fc.keyframe_points] for fc in action.fcurves}
+                                             for k in fc.keyframe_points] for fc in compat.fcurves(action)}
 
 
 def test_a_mocap_style_body_is_rigged_keyed_and_solved():

@@ -148,6 +148,7 @@ def test_1b_image_sequence_footage():
 
 
 def test_2_keys_solve_beats_keys_alone():
+    from kagami.blender import compat
     from kagami.blender import fcurves
 
     shot, rig = _prepare_scene()
@@ -173,7 +174,7 @@ def test_2_keys_solve_beats_keys_alone():
     note = {"keys": [41, 60], "links": ["foot_r"], "frame": 50, "message": "foot_r is in view ..."}
     assert solve_module.unseen_notes({"report": {"unseen_at_keys": [note, {"keys": [1, 2]}]}}) == [note["message"]]
     assert solve_module.unseen_notes({"report": {}}) == [] and solve_module.unseen_notes({}) == []
-    errors = solved.fcurves.find('["kagami_solve_error"]')
+    errors = compat.find_fcurve(solved, '["kagami_solve_error"]')
     assert errors is not None and len(errors.keyframe_points) == scene.frame_end - scene.frame_start + 1
     solved_path = os.path.join(OUT, "solved.json")
     assert bpy.ops.kagami.export_motion(filepath=solved_path, which="SOLVED") == {"FINISHED"}
@@ -200,7 +201,7 @@ def test_2_keys_solve_beats_keys_alone():
     root_location = f'pose.bones["{rig.pose.bones[0].name}"].location'
 
     def outside_keys(action):
-        curve = action.fcurves.find(root_location, index=0)
+        curve = compat.find_fcurve(action, root_location)
         return [(tuple(k.co), tuple(k.handle_left), tuple(k.handle_right)) for k in curve.keyframe_points
                 if k.co[0] < begin or k.co[0] > end]
 
@@ -211,7 +212,7 @@ def test_2_keys_solve_beats_keys_alone():
     assert bpy.ops.kagami.solve() == {"FINISHED"}
     sub = rig.animation_data.action
     assert outside_keys(sub) == kept
-    inside = [k.co[0] for k in sub.fcurves.find(root_location, index=0).keyframe_points if begin <= k.co[0] <= end]
+    inside = [k.co[0] for k in compat.find_fcurve(sub, root_location).keyframe_points if begin <= k.co[0] <= end]
     assert inside and min(inside) == begin and max(inside) == end, inside
     assert list(sub["kagami_frames"]) == [scene.frame_start, scene.frame_end]
     assert fcurves.snapshot(artist) == before
@@ -220,7 +221,7 @@ def test_2_keys_solve_beats_keys_alone():
     bpy.data.actions.remove(sub)
     assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
     assert bpy.ops.kagami.solve(interpolate_only=True) == {"FINISHED"}
-    keyed = [k.co[0] for k in rig.animation_data.action.fcurves.find(root_location, index=0).keyframe_points]
+    keyed = [k.co[0] for k in compat.find_fcurve(rig.animation_data.action, root_location).keyframe_points]
     assert min(keyed) >= begin and max(keyed) <= end, keyed
     scene.kagami.use_sub_range = False
 
@@ -277,6 +278,7 @@ def test_3_export_shot_matches_the_sample():
 
 
 def test_4_each_failure_is_one_clear_message():
+    from kagami.blender import compat
     shot = _shot()
     # no footage
     harness.empty_scene()
@@ -293,7 +295,7 @@ def test_4_each_failure_is_one_clear_message():
     assert "No camera" in message, message
     # fewer than two keyframes
     assert bpy.ops.kagami.camera_from_shot(filepath=SHOT) == {"FINISHED"}
-    fc = rig.animation_data.action.fcurves
+    fc = compat.fcurves(rig.animation_data.action)
     for curve in fc:
         curve.keyframe_points.remove(curve.keyframe_points[-1])
     message = harness.error_message(lambda: bpy.ops.kagami.solve())

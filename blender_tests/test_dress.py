@@ -49,6 +49,7 @@ def _world_vertices(obj):
 
 
 def test_1_garment_and_hair_stay_on_the_body():
+    from kagami.blender import compat
     from kagami.blender import dress
     from kagami.core import dress as dress_core
 
@@ -83,7 +84,7 @@ def test_1_garment_and_hair_stay_on_the_body():
     assert rest.shape == moved[0].shape
     # The panel warns when the motion under the dressing changes.
     assert dress.stale(rig, scene) == ""
-    fc = rig.animation_data.action.fcurves[0]
+    fc = compat.fcurves(rig.animation_data.action)[0]
     fc.keyframe_points[1].co.y += 0.1
     assert "changed since dressing" in dress.stale(rig, scene)
     fc.keyframe_points[1].co.y -= 0.1
@@ -94,8 +95,9 @@ def test_1_garment_and_hair_stay_on_the_body():
 
 
 def _render(scene, path):
+    from kagami.blender import compat
     scene.render.filepath = path
-    scene.render.image_settings.file_format = "PNG"
+    compat.set_file_format(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
     bpy.ops.render.render(write_still=True)
     img = bpy.data.images.load(path, check_existing=False)
@@ -107,17 +109,18 @@ def _render(scene, path):
 
 
 def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_front():
+    from kagami.blender import compat
     from kagami.blender import composite, dress
 
     scene, rig = _scene()
     assert bpy.ops.kagami.dress() == {"FINISHED"}
     scene.kagami.composite_samples = 4
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
-    nodes = scene.node_tree.nodes
+    nodes = compat.compositor_tree(scene, create=False).nodes
     assert nodes["Kagami Footage"].clip == scene.kagami.footage_clip
     assert scene.render.filepath == "//kagami_composite_" and scene.render.image_settings.file_format == "FFMPEG"
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}  # again: the same tree, not a second one
-    assert len([n for n in scene.node_tree.nodes if n.name.startswith("Kagami")]) == 2
+    assert len([n for n in nodes if n.name.startswith("Kagami")]) == 2
     objs = dress.dressing_objects(rig)
     best = None
     for f in range(1, LAST_FRAME + 1):  # the frame where the arm covers most of the garment
@@ -249,7 +252,7 @@ def test_5_command_line_composite_and_comparison():
     solve = subprocess.run([os.path.join(harness.BUILD_DIR, "kagami-solve"), SHOT, "-o", interp, "--interpolate-only"],
                            capture_output=True, text=True, timeout=120)
     assert solve.returncode == 0, solve.stderr
-    cmd = [bpy.app.binary_path, "-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python", tool,
+    cmd = harness.blender_command() + ["-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python", tool,
            "--"]
     out = subprocess.run(cmd + [SHOT, interp, "-o", video, "--frames", "1", "6", "--samples", "2", "--masks", masks,
                                 "--truth", TRUTH, "--report", report, "--garment", "casual", "--hair", "none"],

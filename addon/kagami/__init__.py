@@ -11,12 +11,20 @@ bl_info = {
 
 import bpy  # noqa: E402
 
-from . import native, operators, panels, properties  # noqa: E402
+from .blender import compat  # noqa: E402
 
-classes = properties.classes + operators.classes + panels.classes
+if not compat.too_old():  # older versions fail in these imports, far from the reason
+    from . import native, operators, panels, properties  # noqa: E402
+
+    classes = properties.classes + operators.classes + panels.classes
 
 
 def register():
+    problem = compat.version_problem()
+    if compat.too_old():
+        raise RuntimeError(problem)
+    if problem:
+        print(f"Kagami: {problem}")
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register_properties()
@@ -26,6 +34,8 @@ def register():
 
 
 def unregister():
+    if compat.too_old():
+        return
     panels.unregister_menus()
     properties.unregister_properties()
     for cls in reversed(classes):

@@ -19,7 +19,26 @@ def _load():
     try:
         _module = importlib.import_module(__package__ + ".kagami_native")
     except Exception as exc:  # ImportError, or an OSError from a missing shared library
-        _error = f"{type(exc).__name__}: {exc}"
+        _error = _other_python(exc) or f"{type(exc).__name__}: {exc}"
+
+
+def _other_python(exc):
+    """When the package holds the module only for other Pythons: which zip this Blender needs."""
+    import glob
+    import os
+    import re
+    import sys
+
+    if not isinstance(exc, ModuleNotFoundError):
+        return None
+    here = os.path.dirname(os.path.abspath(__file__))
+    tags = [re.search(r"\.cpython-(\d)(\d+)", os.path.basename(p)) for p in glob.glob(os.path.join(here, "kagami_native.*"))]
+    built = sorted(f"Python {m.group(1)}.{m.group(2)}" for m in tags if m)
+    if not built:
+        return None
+    major, minor = sys.version_info[:2]
+    return (f"this zip's native module is built for {', '.join(built)}, this Blender runs Python {major}.{minor}: "
+            f"install kagami-addon-py{major}{minor}-linux-x86_64.zip")
 
 
 def available():

@@ -7,6 +7,8 @@ import math
 import bpy
 import numpy as np
 
+from . import compat
+
 NODE_PREFIX = "Kagami "
 LIGHT_NAME = "Kagami Key Light"
 DEFAULT_OUTPUTS = ("", "/tmp/", "/tmp\\")  # Blender's own default output path
@@ -40,8 +42,7 @@ def use_cycles_cpu(scene, samples):
 def grey_sky(scene, strength, name="Kagami World"):
     """A plain bluish-grey sky as the scene's world (its light; the film may hide it)."""
     world = bpy.data.worlds.new(name)
-    world.use_nodes = True
-    bg = world.node_tree.nodes["Background"]
+    bg = compat.use_nodes(world).nodes["Background"]
     bg.inputs["Color"].default_value = (0.55, 0.6, 0.68, 1.0)
     bg.inputs["Strength"].default_value = strength
     scene.world = world
@@ -75,37 +76,34 @@ def setup(context, samples=32, key_light=True):
         light.rotation_euler = (math.radians(45), 0.0, yaw + math.radians(90 - 30))
         scene.collection.objects.link(light)
 
-    scene.use_nodes = True
-    tree = scene.node_tree
+    tree = compat.compositor_tree(scene)
     for node in list(tree.nodes):
         if node.name.startswith(NODE_PREFIX):
             tree.nodes.remove(node)
     layers = next((n for n in tree.nodes if n.type == "R_LAYERS"), None) or tree.nodes.new("CompositorNodeRLayers")
-    comp = next((n for n in tree.nodes if n.type == "COMPOSITE"), None) or tree.nodes.new("CompositorNodeComposite")
+    composite_in = compat.compositor_output(tree)
     footage = tree.nodes.new("CompositorNodeMovieClip")
     footage.name = footage.label = NODE_PREFIX + "Footage"
     footage.clip = clip
-    over = tree.nodes.new("CompositorNodeAlphaOver")
+    over, background, foreground = compat.alpha_over(tree)
     over.name = over.label = NODE_PREFIX + "Dressing over Footage"
-    over.use_premultiply = False
-    over.premul = 0.0
-    tree.links.new(footage.outputs["Image"], over.inputs[1])
-    tree.links.new(layers.outputs["Image"], over.inputs[2])
-    tree.links.new(over.outputs["Image"], comp.inputs["Image"])
+    tree.links.new(footage.outputs["Image"], background)
+    tree.links.new(layers.outputs["Image"], foreground)
+    tree.links.new(over.outputs["Image"], composite_in)
     layers.location, footage.location = (-300, 200), (-300, -150)
-    over.location, comp.location = (0, 0), (250, 0)
+    over.location, composite_in.node.location = (0, 0), (250, 0)
     if scene.render.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead
         movie_output(scene.render, "//kagami_composite_")
     return over
 
 
-MOVIE_CONTAINERS = {".mp4": "MPEG4", ".mkv": "MATROSKA", ".mov": "QUICKTIME"}
+MOVIE_CONTAINERS = {".mp4": "MPEG4", ".mkv": "MKV", ".mov": "QUICKTIME"}  # ffmpeg.format, 3.4-5.x
 
 
 def movie_output(render, filepath, container="MPEG4"):
     """Render the animation to an H.264 movie at `filepath` (a MOVIE_CONTAINERS value)."""
     render.filepath = filepath
-    render.image_settings.file_format = "FFMPEG"
+    compat.set_file_format(render.image_settings, "FFMPEG")
     render.ffmpeg.format = container
     render.ffmpeg.codec = "H264"
     render.ffmpeg.constant_rate_factor = "HIGH"
@@ -115,19 +113,20 @@ def render_mask(scene, path):
     """Render the current frame's coverage (alpha) with one sample, without the compositor, and
     return it as a boolean array [height, width] (row 0 at the top), written to `path` (PNG)."""
     r, cy = scene.render, scene.cycles
-    keep = (cy.samples, cy.use_adaptive_sampling, r.use_compositing, r.image_settings.file_format,
+    keep = (cy.samples, cy.use_adaptive_sampling, r.use_compositing, compat.file_format(r.image_settings),
             r.image_settings.color_mode, r.filepath, r.film_transparent)
     try:
         cy.samples, cy.use_adaptive_sampling = 1, False
         r.use_compositing = False
         r.film_transparent = True
-        r.image_settings.file_format = "PNG"
+        compat.set_file_format(r.image_settings, "PNG")
         r.image_settings.color_mode = "RGBA"
         r.filepath = path
         bpy.ops.render.render(write_still=True)
     finally:
-        (cy.samples, cy.use_adaptive_sampling, r.use_compositing, r.image_settings.file_format,
+        (cy.samples, cy.use_adaptive_sampling, r.use_compositing, file_format,
          r.image_settings.color_mode, r.filepath, r.film_transparent) = keep
+        compat.set_file_format(r.image_settings, file_format)
     img = bpy.data.images.load(path, check_existing=False)
     try:
         w, h = img.size

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core import dress as dress_core
 from ..core import makehuman, retarget
-from . import materials
+from . import compat, materials
 from . import rig as rig_glue
 from .mesh import skinned_mesh, weighted_group
 
@@ -62,8 +62,7 @@ def holdout_material():
     mat = bpy.data.materials.get("Kagami Skin (footage)")
     if mat is None:
         mat = bpy.data.materials.new("Kagami Skin (footage)")
-        mat.use_nodes = True
-        nt = mat.node_tree
+        nt = compat.use_nodes(mat)
         nt.nodes.clear()
         out = nt.nodes.new("ShaderNodeOutputMaterial")
         hold = nt.nodes.new("ShaderNodeHoldout")

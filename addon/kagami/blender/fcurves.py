@@ -5,6 +5,7 @@ import json
 import numpy as np
 
 from ..core import keys, shot_io
+from . import compat
 from . import rig as rig_module
 
 ERROR_PROPERTY = "kagami_solve_error"
@@ -29,7 +30,7 @@ def rest_frames(rig):
 def _bone_fcurves(action):
     """{bone: {channel: {index: fcurve}}} of an action's pose-bone transform curves."""
     out = {}
-    for fc in action.fcurves:
+    for fc in compat.fcurves(action):
         parsed = keys.parse_bone_path(fc.data_path)
         if parsed:
             out.setdefault(parsed[0], {}).setdefault(parsed[1], {})[fc.array_index] = fc
@@ -94,14 +95,14 @@ def pose_at(rig, action, frame, fallback_modes=None):
 def key_frames(rig, action, frame_range=None):
     """Frames where the artist keyed a Kagami bone's transform."""
     bone_names = [link["name"] for link in rig_module.body_of(rig)["links"]]
-    fcurve_keys = [(fc.data_path, [kp.co[0] for kp in fc.keyframe_points]) for fc in action.fcurves]
+    fcurve_keys = [(fc.data_path, [kp.co[0] for kp in fc.keyframe_points]) for fc in compat.fcurves(action)]
     return keys.keyed_frames(fcurve_keys, bone_names, frame_range)
 
 
 def snapshot(action):
     """Every F-curve key of an action, exactly (for bit-for-bit comparisons)."""
     out = []
-    for fc in action.fcurves:
+    for fc in compat.fcurves(action):
         points = []
         for kp in fc.keyframe_points:
             points.append(
@@ -127,13 +128,13 @@ def _fill_fcurve(fcurve, bezier_keys):
 def _copy_keys_outside(source, target, frame_range):
     """Copy the keys of `source` lying outside frame_range onto `target` (same curves), exactly."""
     begin, end = frame_range
-    for fc in source.fcurves:
+    for fc in compat.fcurves(source):
         keep = [kp for kp in fc.keyframe_points if kp.co[0] < begin or kp.co[0] > end]
         if not keep:
             continue
-        dst = target.fcurves.find(fc.data_path, index=fc.array_index)
+        dst = compat.find_fcurve(target, fc.data_path, index=fc.array_index)
         if dst is None:
-            dst = target.fcurves.new(fc.data_path, index=fc.array_index, action_group=fc.group.name if fc.group else "")
+            dst = compat.new_fcurve(target, fc.data_path, fc.array_index, fc.group.name if fc.group else "")
         start = len(dst.keyframe_points)
         dst.keyframe_points.add(len(keep))
         for kp, src in zip(list(dst.keyframe_points)[start:], keep):
@@ -152,12 +153,9 @@ def write_solved_action(rig, motion, name, keep_outside=None):
 
     keep_outside=(action, (begin, end)): a sub-range solve; the keys of that earlier solved
     action outside [begin, end] are kept, so re-solving part of a shot leaves the rest as it was."""
-    import bpy
-
     rest, root = rest_frames(rig)
     tracks = shot_io.bone_channel_tracks(motion, rest, root, np.array(rig.matrix_world))
-    action = bpy.data.actions.new(name)
-    action.id_root = "OBJECT"
+    action = compat.new_object_action(name)
     for bone_name in rest:
         for channel, track in tracks[bone_name].items():
             values = np.asarray(track["value"], dtype=float)
@@ -165,20 +163,20 @@ def write_solved_action(rig, motion, name, keep_outside=None):
             tout = np.asarray(track["tangent_out"], dtype=float)
             path = f'pose.bones["{bone_name}"].{channel}'
             for i in range(values.shape[1]):
-                fc = action.fcurves.new(path, index=i, action_group=bone_name)
+                fc = compat.new_fcurve(action, path, i, bone_name)
                 _fill_fcurve(fc, shot_io.hermite_to_bezier(track["knots"], values[:, i], tin[:, i], tout[:, i]))
     errors = shot_io.frame_errors(motion)
     if errors:
         if ERROR_PROPERTY not in rig:
             rig[ERROR_PROPERTY] = 0.0
-        fc = action.fcurves.new(ERROR_PATH, index=0, action_group="Kagami")
+        fc = compat.new_fcurve(action, ERROR_PATH, 0, "Kagami")
         fc.keyframe_points.add(len(errors))
         for kp, (frame, err) in zip(fc.keyframe_points, errors):
             kp.co = (frame, err)
             kp.interpolation = "LINEAR"
     if keep_outside is not None:
         _copy_keys_outside(keep_outside[0], action, keep_outside[1])
-    for fc in action.fcurves:
+    for fc in compat.fcurves(action):
         fc.update()
     return action
 

@@ -6,13 +6,14 @@ import random
 
 import bpy
 
+from . import compat
+
 # Texture coordinates: "Generated" (the undeformed mesh's bounding box) stays glued to the skin
 # while the armature deforms it; scaled by the mesh's rest size it is in metres.
 
 
 def _nodes(mat):
-    mat.use_nodes = True
-    nt = mat.node_tree
+    nt = compat.use_nodes(mat)
     for n in list(nt.nodes):
         nt.nodes.remove(n)
     out = nt.nodes.new("ShaderNodeOutputMaterial")
@@ -265,7 +266,7 @@ def garment_material(name, colour, size, sheen=0.3):
     m = bpy.data.materials.new(name)
     nt, bsdf = _nodes(m)
     bsdf.inputs["Roughness"].default_value = 0.85
-    bsdf.inputs["Sheen"].default_value = sheen
+    compat.principled_input(bsdf, "Sheen").default_value = sheen
     vec = _metric_coords(nt, size)
     colour = tuple(colour[:3]) + (1.0,)
     darker = tuple(c * 0.7 for c in colour[:3]) + (1.0,)

@@ -11,7 +11,7 @@ from .. import native
 from ..core import shot_io
 from . import body as body_module
 from . import camera as camera_module
-from . import fcurves
+from . import compat, fcurves
 
 
 class SolveError(RuntimeError):
@@ -221,16 +221,14 @@ def show_action(rig, which):
             rig["kagami_artist_rotation_modes"] = json.dumps(modes)
         elif not modes:
             rig["kagami_artist_rotation_modes"] = json.dumps({pb.name: pb.rotation_mode for pb in rig.pose.bones})
-        if rig.animation_data is None:
-            rig.animation_data_create()
-        rig.animation_data.action = action
+        compat.assign_action(rig, action)
         for pb in rig.pose.bones:
             pb.rotation_mode = "QUATERNION"
     else:
         action = bpy.data.actions.get(rig.get("kagami_artist_action", ""))
         if action is None:
             raise SolveError(f"'{rig.name}' has no keyed action to go back to")
-        rig.animation_data.action = action
+        compat.assign_action(rig, action)
         for pb in rig.pose.bones:
             if pb.name in modes:
                 pb.rotation_mode = modes[pb.name]

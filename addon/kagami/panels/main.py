@@ -3,6 +3,7 @@ import bpy
 
 from .. import native
 from ..blender import body as body_module
+from ..blender import compat
 from ..blender import solve as solve_module
 
 
@@ -151,7 +152,7 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
                 box.label(text=why, icon="ERROR")
         layout.prop(settings, "composite_samples")
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
-        if dressed and context.scene.use_nodes:
+        if dressed and compat.compositing(context.scene):
             layout.label(text="Render Animation (Ctrl F12) writes the composite", icon="RENDER_ANIMATION")
 
 

@@ -1,0 +1,201 @@
+# What differs between the Blender versions Kagami supports (3.4 to 5.x), behind small helpers,
+# so the rest of the add-on names one API. Each helper says which versions take which branch.
+#   - actions: 4.4 made actions layered (slots, layers, strips, channel bags); 5.0 removed the
+#     legacy Action.fcurves / groups / id_root that 4.4-4.5 still proxied to the first slot;
+#   - the compositor: 5.0 replaced scene.node_tree (with a Composite node) by a compositor node
+#     group in scene.compositing_node_group, whose Group Output takes the image;
+#   - the Principled BSDF: 4.0 renamed inputs ("Sheen" is "Sheen Weight");
+#   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
+#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0.
+import bpy
+
+MIN_VERSION = (3, 4, 0)
+NEWEST_TESTED = (5, 0)  # the newest major.minor whose test suites pass; see docs/blender-versions.md
+LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # 4.4+
+COMPOSITOR_NODE_GROUP = hasattr(bpy.types.Scene, "compositing_node_group")  # 5.0+
+NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
+
+
+def _version_text(version):
+    return ".".join(str(v) for v in version)
+
+
+def version_problem(version=None):
+    """One line when this Blender is too old (the add-on cannot run) or newer than any tested
+    (it may run), with which it is; None for a tested version."""
+    version = tuple(version or bpy.app.version)
+    if version < MIN_VERSION:
+        return f"Kagami needs Blender {_version_text(MIN_VERSION)} or newer; this is Blender {_version_text(version)}"
+    if version[:2] > NEWEST_TESTED:
+        return (f"Kagami is tested with Blender {_version_text(MIN_VERSION[:2])} to {_version_text(NEWEST_TESTED)}; "
+                f"this is Blender {_version_text(version)}, newer: report what fails")
+    return None
+
+
+def too_old(version=None):
+    return tuple(version or bpy.app.version) < MIN_VERSION
+
+
+# --- actions and F-curves ---------------------------------------------------------------------
+
+def _channelbag(action, create=False):
+    """4.4+: the channel bag of the action's first slot (created with its layer and strip when
+    `create`); None when the action has none."""
+    if not action.slots:
+        if not create:
+            return None
+        action.slots.new(id_type="OBJECT", name=action.name)
+    slot = action.slots[0]
+    if not action.layers:
+        if not create:
+            return None
+        action.layers.new("Layer")
+    layer = action.layers[0]
+    if not layer.strips:
+        if not create:
+            return None
+        layer.strips.new(type="KEYFRAME")
+    strip = layer.strips[0]
+    bag = strip.channelbag(slot)
+    if bag is None and create:
+        bag = strip.channelbags.new(slot)
+    return bag
+
+
+def fcurves(action):
+    """The action's F-curves (a collection with find(); empty when it has none yet)."""
+    if not LAYERED_ACTIONS:
+        return action.fcurves
+    bag = _channelbag(action)
+    return bag.fcurves if bag is not None else ()
+
+
+def find_fcurve(action, data_path, index=0):
+    """The F-curve of `data_path`[index], or None."""
+    curves = fcurves(action)
+    return curves.find(data_path, index=index) if len(curves) else None
+
+
+def new_fcurve(action, data_path, index, group):
+    """A new F-curve in the action, in the channel group `group` (created when missing)."""
+    if not LAYERED_ACTIONS:
+        return action.fcurves.new(data_path, index=index, action_group=group)
+    bag = _channelbag(action, create=True)
+    fc = bag.fcurves.new(data_path, index=index)
+    if group:
+        fc.group = bag.groups.get(group) or bag.groups.new(group)
+    return fc
+
+
+def new_object_action(name):
+    """A new, empty action meant for an object (3.4-4.3: id_root; 4.4+: its one object slot)."""
+    action = bpy.data.actions.new(name)
+    if LAYERED_ACTIONS:
+        action.slots.new(id_type="OBJECT", name=name)
+    else:
+        action.id_root = "OBJECT"
+    return action
+
+
+def assign_action(obj, action):
+    """Show `action` on the object; 4.4+ also picks the slot the object animates through (the
+    assignment alone leaves it empty for a slot named after another object)."""
+    if obj.animation_data is None:
+        obj.animation_data_create()
+    ad = obj.animation_data
+    ad.action = action
+    if LAYERED_ACTIONS and action is not None and ad.action_slot is None:
+        slots = list(ad.action_suitable_slots) or [s for s in action.slots if s.target_id_type == "OBJECT"]
+        if slots:
+            ad.action_slot = slots[0]
+
+
+# --- the compositor ---------------------------------------------------------------------------
+
+def compositor_tree(scene, create=True):
+    """The scene's compositor node tree (3.4-4.5: scene.node_tree with use_nodes on; 5.0+: the
+    node group in scene.compositing_node_group, made when missing)."""
+    if not COMPOSITOR_NODE_GROUP:
+        if create:
+            scene.use_nodes = True
+        return scene.node_tree
+    tree = scene.compositing_node_group
+    if tree is None and create:
+        tree = bpy.data.node_groups.new(f"{scene.name} Compositing", "CompositorNodeTree")
+        scene.compositing_node_group = tree
+    return tree
+
+
+def compositing(scene):
+    """Whether the scene composites through nodes when it renders."""
+    if COMPOSITOR_NODE_GROUP:
+        return scene.compositing_node_group is not None
+    return scene.use_nodes
+
+
+def compositor_output(tree):
+    """The socket whose image the render writes: the Composite node's (3.4-4.5) or the Group
+    Output's "Image" (5.0+), each made when missing."""
+    if not COMPOSITOR_NODE_GROUP:
+        comp = next((n for n in tree.nodes if n.type == "COMPOSITE"), None) or tree.nodes.new("CompositorNodeComposite")
+        return comp.inputs["Image"]
+    if not any(i.item_type == "SOCKET" and i.in_out == "OUTPUT" for i in tree.interface.items_tree):
+        tree.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    out = next((n for n in tree.nodes if n.bl_idname == "NodeGroupOutput"), None) or tree.nodes.new("NodeGroupOutput")
+    return out.inputs[0]
+
+
+def alpha_over(tree):
+    """A new Alpha Over node taking premultiplied foreground (Cycles' film) as it is; returns
+    (node, background input, foreground input)."""
+    over = tree.nodes.new("CompositorNodeAlphaOver")
+    if COMPOSITOR_NODE_GROUP:
+        over.inputs["Straight Alpha"].default_value = False
+        return over, over.inputs["Background"], over.inputs["Foreground"]
+    over.use_premultiply = False
+    over.premul = 0.0
+    return over, over.inputs[1], over.inputs[2]
+
+
+# --- materials and node-based data ------------------------------------------------------------
+
+# Principled BSDF inputs by their 3.x names, with what 4.0 calls them.
+PRINCIPLED_RENAMED = {
+    "Sheen": "Sheen Weight",
+    "Subsurface": "Subsurface Weight",
+    "Specular": "Specular IOR Level",
+    "Transmission": "Transmission Weight",
+    "Clearcoat": "Coat Weight",
+    "Emission": "Emission Color",
+}
+
+
+def principled_input(bsdf, name):
+    """The Principled BSDF's input `name` (a 3.x name), under whichever name this version has."""
+    inputs = bsdf.inputs
+    if name in inputs:
+        return inputs[name]
+    return inputs[PRINCIPLED_RENAMED.get(name, name)]
+
+
+def use_nodes(idblock):
+    """Give a material or world its node tree (implied, and use_nodes deprecated, from 5.0)."""
+    if not NODES_IMPLIED or idblock.node_tree is None:
+        idblock.use_nodes = True
+    return idblock.node_tree
+
+
+# --- output settings --------------------------------------------------------------------------
+
+def file_format(settings):
+    """(media type or None, file format) of image settings, to restore with set_file_format."""
+    return (getattr(settings, "media_type", None), settings.file_format)
+
+
+def set_file_format(settings, fmt):
+    """Set image settings' file format ("PNG", "FFMPEG", ...), or a file_format() pair; 5.0+
+    first sets the media type the format belongs to."""
+    media, fmt = fmt if isinstance(fmt, tuple) else (None, fmt)
+    if hasattr(settings, "media_type"):
+        settings.media_type = media or ("VIDEO" if fmt == "FFMPEG" else "IMAGE")
+    settings.file_format = fmt
