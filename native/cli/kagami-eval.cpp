@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/core/utils/logger.hpp>
+
 #include "kagami/body.hpp"
 #include "kagami/camera.hpp"
 #include "kagami/metrics.hpp"
@@ -59,6 +61,9 @@ ShotParts read_shot_parts(const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Problems reach the user as one message of ours; OpenCV's own warnings (4.10 prints one on
+  // stderr for a file that is not a video) would come before it.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_ERROR);
   std::string shot_path, truth_path;
   std::vector<std::string> motions;
   bool as_json = false;

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -80,6 +81,9 @@ cv::Mat read_colour_frame(cv::VideoCapture& video, const kagami::Shot& shot, int
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Problems reach the user as one message of ours; OpenCV's own warnings (4.10 prints one on
+  // stderr for a file that is not a video) would come before it.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_ERROR);
   std::vector<std::string> positional;
   std::string output, truth_path, png_dir;
   for (int i = 1; i < argc; ++i) {

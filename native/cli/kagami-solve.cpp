@@ -8,6 +8,8 @@
 #include <cstring>
 #include <string>
 
+#include <opencv2/core/utils/logger.hpp>
+
 #include "kagami/footage.hpp"
 #include "kagami/motion.hpp"
 #include "kagami/shot.hpp"
@@ -33,6 +35,9 @@ void usage(FILE* out) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Problems reach the user as one message of ours; OpenCV's own warnings (4.10 prints one on
+  // stderr for a file that is not a video) would come before it.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_ERROR);
   // A solve allocates and frees large blocks over and over (image pyramids, optical flows, each
   // Ceres problem's Jacobian); by default glibc hands them back to the kernel and faults them in
   // again, page by page. Kept in the process instead: `walk2` keys every 20, median of three,

@@ -247,7 +247,11 @@ void bind_solver(py::module_& m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const Cancelled& e) {
-      cancelled_error(e.what());
+#if PYBIND11_VERSION_HEX >= 0x020C0000
+      py::set_error(cancelled_error, e.what());  // 2.12 deprecates exception<T>::operator()
+#else
+      cancelled_error(e.what());  // Debian 12's pybind11 2.10 has no set_error
+#endif
     } catch (const ShotError& e) {
       PyErr_SetString(PyExc_ValueError, e.what());
     }
