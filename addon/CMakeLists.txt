@@ -2,7 +2,8 @@
 # (build/kagami-addon.zip) for Preferences > Add-ons > Install.
 file(GLOB_RECURSE KAGAMI_ADDON_FILES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.py ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.json
-  ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.md ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.txt)
+  ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.md ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.txt
+  ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.toml)
 set(KAGAMI_STAGED_FILES "")
 foreach(addon_file ${KAGAMI_ADDON_FILES})
   file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${addon_file})
