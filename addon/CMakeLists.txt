@@ -1,5 +1,6 @@
 # Stages the add-on package with its native module in build/addon/kagami and zips it
-# (build/kagami-addon.zip) for Preferences > Add-ons > Install.
+# (build/kagami-addon-pyXY-linux-x86_64.zip, also as build/kagami-addon.zip): an extension for
+# Blender 4.2+ (Install from Disk), a legacy add-on for 3.4-4.1 (Preferences > Add-ons > Install).
 file(GLOB_RECURSE KAGAMI_ADDON_FILES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.py ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.json
   ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.md ${CMAKE_CURRENT_SOURCE_DIR}/kagami/*.txt
@@ -38,14 +39,35 @@ else()
     "only where ../shared/assets/makehuman exists beside its source")
 endif()
 
+# The native module carries the shared libraries it needs in kagami/lib (found through its
+# RUNPATH), so the zip runs in blender.org's builds on other distributions too; see
+# bundle_libs.cmake and docs/blender-versions.md.
+find_program(PATCHELF_EXECUTABLE patchelf REQUIRED)
+set_target_properties(kagami_native PROPERTIES BUILD_RPATH "\$ORIGIN/lib" INSTALL_RPATH "\$ORIGIN/lib")
+set(KAGAMI_BUNDLE_STAMP ${CMAKE_BINARY_DIR}/kagami-bundle.txt)
+add_custom_command(OUTPUT ${KAGAMI_BUNDLE_STAMP}
+  COMMAND ${CMAKE_COMMAND} -DMODULE=$<TARGET_FILE:kagami_native> -DLIB_DIR=${CMAKE_BINARY_DIR}/addon/kagami/lib
+          -DPATCHELF=${PATCHELF_EXECUTABLE} -DSTAMP=${KAGAMI_BUNDLE_STAMP}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/bundle_libs.cmake
+  DEPENDS kagami_native $<TARGET_FILE:kagami_native> ${CMAKE_CURRENT_SOURCE_DIR}/bundle_libs.cmake
+  COMMENT "Bundling the native module's shared libraries into kagami/lib" VERBATIM)
+
+# One zip per Python ABI, named for it (a Blender runs one Python: 3.11 for 4.2-5.0); the
+# build's kagami-addon.zip is the same zip under the name the tests and docs use. Whatever is
+# staged under build/addon/kagami (KAGAMI_STAGED_FILES, the assets, the module and lib/) goes in.
+set(KAGAMI_PYTHON_TAG py${Python_VERSION_MAJOR}${Python_VERSION_MINOR})
+set(KAGAMI_ADDON_ABI_ZIP ${CMAKE_BINARY_DIR}/kagami-addon-${KAGAMI_PYTHON_TAG}-linux-x86_64.zip)
 set(KAGAMI_ADDON_ZIP ${CMAKE_BINARY_DIR}/kagami-addon.zip CACHE INTERNAL "")
-add_custom_command(OUTPUT ${KAGAMI_ADDON_ZIP}
-  COMMAND ${CMAKE_COMMAND} -E rm -f ${KAGAMI_ADDON_ZIP}
-  COMMAND ${CMAKE_COMMAND} -E tar cf ${KAGAMI_ADDON_ZIP} --format=zip -- kagami
+add_custom_command(OUTPUT ${KAGAMI_ADDON_ABI_ZIP} ${KAGAMI_ADDON_ZIP}
+  COMMAND ${CMAKE_COMMAND} -E rm -f ${KAGAMI_ADDON_ABI_ZIP}.part ${KAGAMI_ADDON_ZIP}
+  COMMAND ${CMAKE_COMMAND} -E tar cf ${KAGAMI_ADDON_ABI_ZIP}.part --format=zip -- kagami
+  COMMAND ${CMAKE_COMMAND} -E rename ${KAGAMI_ADDON_ABI_ZIP}.part ${KAGAMI_ADDON_ABI_ZIP}
+  COMMAND ${CMAKE_COMMAND} -E copy ${KAGAMI_ADDON_ABI_ZIP} ${KAGAMI_ADDON_ZIP}
   WORKING_DIRECTORY ${CMAKE_BINARY_DIR}/addon
   DEPENDS ${KAGAMI_STAGED_FILES} ${KAGAMI_STAGED_ASSETS} kagami_native $<TARGET_FILE:kagami_native>
-  COMMENT "Zipping the Blender add-on to ${KAGAMI_ADDON_ZIP}" VERBATIM)
-add_custom_target(addon_zip ALL DEPENDS ${KAGAMI_ADDON_ZIP})
+          ${KAGAMI_BUNDLE_STAMP}
+  COMMENT "Zipping the Blender add-on to ${KAGAMI_ADDON_ABI_ZIP}" VERBATIM)
+add_custom_target(addon_zip ALL DEPENDS ${KAGAMI_ADDON_ABI_ZIP} ${KAGAMI_ADDON_ZIP})
 
 # build/kagami-composite: the command-line composite (headless Blender running the staged add-on).
 configure_file(${CMAKE_SOURCE_DIR}/tools/kagami-composite.in ${CMAKE_BINARY_DIR}/kagami-composite
