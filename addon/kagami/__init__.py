@@ -22,6 +22,13 @@ def _classes():
 def register():
     import bpy
 
+    from .blender import compat
+
+    problem = compat.version_problem()
+    if compat.too_old():  # older versions fail in the add-on's imports, far from the reason
+        raise RuntimeError(problem)
+    if problem:
+        print(f"Kagami: {problem}")
     from . import native, panels, properties
 
     for cls in _classes():
@@ -35,6 +42,10 @@ def register():
 def unregister():
     import bpy
 
+    from .blender import compat
+
+    if compat.too_old():
+        return
     from . import native, panels, properties
 
     panels.unregister_menus()
