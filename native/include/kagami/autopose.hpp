@@ -1,0 +1,60 @@
+// Auto Pose: a rig pose fitted to one frame's body landmarks, proposed to the artist as a key.
+// The image points place the joints; the network's world landmarks say which limb is nearer and
+// how the body is turned; the body's own dimensions are kept; a pose from the neighbouring keys,
+// when there is one, decides which way the person faces and holds what the landmarks do not see.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "kagami/body.hpp"
+#include "kagami/camera.hpp"
+#include "kagami/pose.hpp"
+
+namespace kagami {
+
+constexpr int kLandmarkCount = 33;  // BlazePose GHUM's body landmarks
+
+// One frame of the network's output: image landmarks (footage pixels) and world landmarks
+// (metres, hip-centred, camera-aligned axes: x right, y down, z away from the camera).
+struct LandmarkObservation {
+  bool found = false;
+  double score = 0;
+  std::array<Eigen::Vector2d, kLandmarkCount> pixel;
+  std::array<Eigen::Vector3d, kLandmarkCount> world;
+  std::array<double, kLandmarkCount> visibility{}, presence{};
+  bool has_world = false;
+};
+
+struct PoseFitOptions {
+  double min_visibility = 0.5;  // visibility x presence below it: the landmark is not used
+  double pixel_sigma = 4.0;     // px: the image landmarks' expected error
+  double world_sigma = 0.06;    // m: the world landmarks' (they jitter several cm)
+  double prior_weight = 0.3;    // pull towards `prior` per quaternion component (0 = none)
+  double rest_weight = 0.05;    // pull of every joint towards its rest rotation
+  int max_iterations = 100;
+};
+
+struct PoseFitResult {
+  Pose pose;
+  int landmarks_used = 0;
+  double rms_px = 0;     // image landmarks' RMS distance from the fitted rig's points
+  bool swapped = false;  // the network's left and right were taken the other way round
+  std::vector<std::string> notes;
+};
+
+struct PoseFitError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Fits `model` to `obs` seen by `camera`. `prior` (may be null) is the pose the neighbouring keys
+// give at this frame: the fit starts from it, is pulled towards it, and when the landmarks'
+// facing disagrees with it by more than 90 degrees their sides are swapped. Throws PoseFitError
+// when the frame has no person or too few usable landmarks (one message saying which).
+PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
+                                    const LandmarkObservation& obs, const Pose* prior,
+                                    const PoseFitOptions& options = PoseFitOptions{});
+
+}  // namespace kagami
