@@ -39,9 +39,9 @@ Kinematics pose_at(const Model& m, int fi) {
 }
 
 // Where the network puts each bound landmark: the rig point moved by `shift` (link frame).
-LandmarkFrame network_frame(const Model& m, const Camera& c, const std::vector<LandmarkBinding>& b,
+LandmarkObservation network_frame(const Model& m, const Camera& c, const std::vector<LandmarkBinding>& b,
                             const Kinematics& k, const Eigen::Vector3d& shift) {
-  LandmarkFrame f;
+  LandmarkObservation f;
   f.found = true;
   f.score = 1;
   for (int i = 0; i < kLandmarkCount; ++i) {
@@ -63,7 +63,7 @@ struct Scene {
   std::vector<LandmarkBinding> bindings;
   std::vector<Kinematics> spline;
   std::vector<char> is_key;
-  std::vector<LandmarkFrame> frames;
+  std::vector<LandmarkObservation> frames;
   const Eigen::Vector3d shift{0.03, 0.0, 0.02};  // across the ray: measurable at the keys
   Scene() {
     bindings = bind_landmarks(model, nullptr);
@@ -140,7 +140,7 @@ TEST(LandmarkTargets, OffsetsMeasuredAtTheKeysCarryBetweenThem) {
 TEST(LandmarkTargets, SwappedSidesAreSwappedBack) {
   Scene s;
   for (int fi = 3; fi <= 7; ++fi) {
-    LandmarkFrame& f = s.frames[fi];
+    LandmarkObservation& f = s.frames[fi];
     for (const LandmarkBinding& bd : s.bindings)
       if (bd.mirror >= 0 && bd.landmark < bd.mirror) {
         std::swap(f.pixel[bd.landmark], f.pixel[bd.mirror]);

@@ -113,7 +113,7 @@ struct Work {
   std::vector<std::vector<Eigen::Vector3d>> offset;
 };
 
-double usable(const LandmarkFrame& f, int i, const LandmarkTargetOptions& o) {
+double usable(const LandmarkObservation& f, int i, const LandmarkTargetOptions& o) {
   const double w = f.visibility[i] * f.presence[i];
   return f.found && f.score >= o.min_score && w >= o.min_visibility && std::isfinite(f.pixel[i].x()) &&
                  std::isfinite(f.pixel[i].y())
@@ -127,7 +127,7 @@ bool predicted_pixel(const Work& w, int fi, int b, const Eigen::Vector3d& offset
   return w.camera.project(binding_point(w.spline[fi], bd.link, bd.base + offset), u, v);
 }
 
-double capped_distance(const Work& w, int fi, int b, const LandmarkFrame& f, int i,
+double capped_distance(const Work& w, int fi, int b, const LandmarkObservation& f, int i,
                        const Eigen::Vector3d& offset, double cap) {
   double u, v;
   if (usable(f, i, w.options) <= 0 || !predicted_pixel(w, fi, b, offset, &u, &v)) return -1;
@@ -136,7 +136,7 @@ double capped_distance(const Work& w, int fi, int b, const LandmarkFrame& f, int
 
 // Decides, per side group, whether frame fi's labels are swapped against the prediction, and
 // fills w.source[fi]; counts the swaps.
-void assign_sides(Work& w, int fi, const LandmarkFrame& f, const Eigen::Vector3d* offsets,
+void assign_sides(Work& w, int fi, const LandmarkObservation& f, const Eigen::Vector3d* offsets,
                   double cap, int* swaps) {
   std::vector<int>& src = w.source[fi];
   src.assign(w.bindings.size(), -1);
@@ -173,7 +173,7 @@ void assign_sides(Work& w, int fi, const LandmarkFrame& f, const Eigen::Vector3d
 
 // At a key the pose is the artist's: the offset of each binding is the step from its rig point
 // to the nearest point of its landmark's ray, in the link's frame.
-void measure_offsets(Work& w, int fi, const LandmarkFrame& f, int* measured) {
+void measure_offsets(Work& w, int fi, const LandmarkObservation& f, int* measured) {
   const Eigen::Vector3d centre = w.camera.position();
   for (size_t b = 0; b < w.bindings.size(); ++b) {
     const int i = w.source[fi][b];
@@ -241,7 +241,7 @@ std::vector<LandmarkBinding> bind_landmarks(const Model& model, std::vector<std:
 std::vector<std::vector<LandmarkTarget>> landmark_targets(
     const Model& model, const Camera& camera, const std::vector<LandmarkBinding>& bindings,
     const std::vector<Kinematics>& spline, const std::vector<char>& is_key,
-    const std::vector<LandmarkFrame>& frames, const LandmarkTargetOptions& options,
+    const std::vector<LandmarkObservation>& frames, const LandmarkTargetOptions& options,
     LandmarkTargetStats* stats) {
   const int F = static_cast<int>(std::min({spline.size(), is_key.size(), frames.size()}));
   const int B = static_cast<int>(bindings.size());
@@ -265,7 +265,7 @@ std::vector<std::vector<LandmarkTarget>> landmark_targets(
   std::vector<std::vector<LandmarkTarget>> out(F);
   std::vector<Eigen::Vector3d> offsets(B);
   for (int fi = 0; fi < F; ++fi) {
-    const LandmarkFrame& f = frames[fi];
+    const LandmarkObservation& f = frames[fi];
     for (int b = 0; b < B; ++b) offsets[b] = offset_at(w, keys, fi, b);
     const double cap = options.outlier_share * image_height(camera, spline[fi]);
     if (!is_key[fi]) assign_sides(w, fi, f, offsets.data(), cap, &st.swapped_sides);

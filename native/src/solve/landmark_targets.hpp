@@ -16,11 +16,9 @@
 
 namespace kagami {
 
-// One frame's landmarks in footage pixels (the network's, as kagami-landmarks/1 stores them).
-using LandmarkFrame = LandmarkObservation;
-
-// A landmark tied to a point of a link: the link's joint (at_tip false) or its far end, or for
-// the head's points the middle of the head link. `base` is that point in the link's frame.
+// A landmark tied to a point of a link: a joint, a far end, the middle of the head, or for the
+// shoulders and hips the limb's joint as a point of the trunk. `base` is that point in the
+// link's frame.
 struct LandmarkBinding {
   int landmark = -1;
   int link = -1;
@@ -70,7 +68,7 @@ struct LandmarkTargetStats {
 std::vector<std::vector<LandmarkTarget>> landmark_targets(
     const Model& model, const Camera& camera, const std::vector<LandmarkBinding>& bindings,
     const std::vector<Kinematics>& spline, const std::vector<char>& is_key,
-    const std::vector<LandmarkFrame>& frames, const LandmarkTargetOptions& options,
+    const std::vector<LandmarkObservation>& frames, const LandmarkTargetOptions& options,
     LandmarkTargetStats* stats = nullptr);
 
 // The world position of a binding's point under `kin`.
