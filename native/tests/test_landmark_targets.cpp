@@ -154,7 +154,7 @@ TEST(LandmarkTargets, SwappedSidesAreSwappedBack) {
     for (int lm : {11, 12, 13, 14, 15, 16, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32}) {
       const LandmarkTarget* x = s.target(t[fi], lm);
       ASSERT_NE(x, nullptr) << fi << " " << lm;
-      EXPECT_LT(s.miss(*x, fi), 1.0) << fi << " " << landmark_name(lm);
+      EXPECT_LT(s.miss(*x, fi), 1.0) << fi << " " << landmark_names()[lm];
     }
 }
 

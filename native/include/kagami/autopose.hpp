@@ -11,11 +11,11 @@
 
 #include "kagami/body.hpp"
 #include "kagami/camera.hpp"
+#include "kagami/landmarks.hpp"
 #include "kagami/pose.hpp"
 
 namespace kagami {
 
-constexpr int kLandmarkCount = 33;  // BlazePose GHUM's body landmarks
 
 // One frame of the network's output: image landmarks (footage pixels) and world landmarks
 // (metres, hip-centred, camera-aligned axes: x right, y down, z away from the camera).
@@ -27,6 +27,9 @@ struct LandmarkObservation {
   std::array<double, kLandmarkCount> visibility{}, presence{};
   bool has_world = false;
 };
+
+// A kagami-landmarks/1 frame as an observation (no person: found false).
+LandmarkObservation landmark_observation(const LandmarkFrame& frame);
 
 struct PoseFitOptions {
   double min_visibility = 0.5;  // visibility x presence below it: the landmark is not used

@@ -240,6 +240,26 @@ Eigen::Vector2d facing(const Pose& p) {
 
 }  // namespace
 
+LandmarkObservation landmark_observation(const LandmarkFrame& frame) {
+  LandmarkObservation o;
+  o.found = frame.points.size() == static_cast<size_t>(kLandmarkCount);
+  o.score = frame.score;
+  o.has_world = o.found;
+  for (int i = 0; i < kLandmarkCount; ++i) {
+    if (!o.found) {
+      o.pixel[i] = Eigen::Vector2d::Zero();
+      o.world[i] = Eigen::Vector3d::Zero();
+      continue;
+    }
+    const Landmark& p = frame.points[i];
+    o.pixel[i] = p.image.head<2>();
+    o.world[i] = p.world;
+    o.visibility[i] = p.visibility;
+    o.presence[i] = p.presence;
+  }
+  return o;
+}
+
 PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
                                     const LandmarkObservation& obs, const Pose* prior,
                                     const PoseFitOptions& options) {

@@ -8,17 +8,6 @@ namespace kagami {
 
 namespace {
 
-const char* const kNames[kLandmarkCount] = {
-    "nose",           "left_eye_inner",   "left_eye",         "left_eye_outer",
-    "right_eye_inner", "right_eye",       "right_eye_outer",  "left_ear",
-    "right_ear",      "mouth_left",       "mouth_right",      "left_shoulder",
-    "right_shoulder", "left_elbow",       "right_elbow",      "left_wrist",
-    "right_wrist",    "left_pinky",       "right_pinky",      "left_index",
-    "right_index",    "left_thumb",       "right_thumb",      "left_hip",
-    "right_hip",      "left_knee",        "right_knee",       "left_ankle",
-    "right_ankle",    "left_heel",        "right_heel",       "left_foot_index",
-    "right_foot_index"};
-
 // Joint: the link's joint; Tip: its far end; Middle: half way; Socket: the link's joint as a
 // point of its parent (a shoulder or hip landmark is on the trunk, not on the limb).
 enum class At { Joint, Tip, Middle, Socket };
@@ -207,10 +196,6 @@ Eigen::Vector3d offset_at(const Work& w, const std::vector<int>& keys, int fi, i
 
 }  // namespace
 
-const char* landmark_name(int i) {
-  return i >= 0 && i < kLandmarkCount ? kNames[i] : "unknown";
-}
-
 Eigen::Vector3d binding_point(const Kinematics& kin, int link, const Eigen::Vector3d& point) {
   return kin.joint[link] + kin.rotation[link] * point;
 }
@@ -222,10 +207,10 @@ std::vector<LandmarkBinding> bind_landmarks(const Model& model, std::vector<std:
     const bool has_left = find_point(model, r.left_points, &left.link, &left.base);
     const bool has_right = r.right != r.left && find_point(model, r.right_points, &right.link, &right.base);
     if (!has_left && unbound)
-      unbound->push_back(std::string(kNames[r.left]) + ": the body has no link '" +
+      unbound->push_back(std::string(landmark_names()[r.left]) + ": the body has no link '" +
                          r.left_points.front().link + "'");
     if (r.right != r.left && !has_right && unbound)
-      unbound->push_back(std::string(kNames[r.right]) + ": the body has no link '" +
+      unbound->push_back(std::string(landmark_names()[r.right]) + ": the body has no link '" +
                          r.right_points.front().link + "'");
     left.landmark = r.left;
     right.landmark = r.right;

@@ -31,9 +31,6 @@ struct LandmarkBinding {
 // group the body cannot take, one line naming it and the link it lacks.
 std::vector<LandmarkBinding> bind_landmarks(const Model& model, std::vector<std::string>* unbound);
 
-// BlazePose's name for landmark i ("left_shoulder").
-const char* landmark_name(int i);
-
 struct LandmarkTargetOptions {
   double min_visibility = 0.5;  // landmarks below it (visibility x presence) are not used
   double min_score = 0.5;       // frames whose pose-present score is below it are not used
