@@ -48,8 +48,9 @@ py::dict progress_dict(const LandmarkProgress& p) {
 // re-raised once the pass has stopped). Nothing is written when cancelled.
 py::object landmarks(const std::string& shot_path, const py::object& out_path,
                      const std::string& model, const py::object& models_dir,
-                     const py::object& progress, int threads) {
-  const Shot shot = shot_or_raise(shot_path);
+                     const py::object& progress, int threads, bool use_keys) {
+  Shot shot = shot_or_raise(shot_path);
+  if (!use_keys) shot.keyframes.clear();
   LandmarkOptions options;
   options.variant = model;
   options.models_dir = str_or_empty(models_dir);
@@ -97,12 +98,14 @@ void bind_landmarks(py::module_& m) {
 
   m.def("landmarks", &landmarks, py::arg("shot_path"), py::arg("out_path") = py::none(),
         py::arg("model") = "full", py::arg("models_dir") = py::none(),
-        py::arg("progress") = py::none(), py::arg("threads") = 0,
+        py::arg("progress") = py::none(), py::arg("threads") = 0, py::arg("use_keys") = true,
         "Runs every frame of the shot's range through the body-landmark network (blocking, the\n"
         "GIL released). model: 'lite', 'full' or 'heavy'; models_dir: the folder of the .onnx\n"
         "files (None: default_models_dir()). progress(dict) with 'stage', 'done', 'total',\n"
         "'fraction', 'message'; returning False or raising cancels (SolveCancelled, or the\n"
         "callback's exception), nothing written. Writes out_path atomically when given.\n"
+        "use_keys=False crops from the previous frame and the detector only (the shot's keys\n"
+        "are not poses of this person yet, e.g. for Auto Keys on an unkeyed rig).\n"
         "Returns the kagami-landmarks/1 document as a dict. Raises ValueError (bad shot),\n"
         "LandmarksError (a ValueError: models missing, naming the build step), RuntimeError\n"
         "(footage unreadable).");

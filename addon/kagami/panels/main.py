@@ -85,6 +85,9 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         rig = _rig(context)
         layout.label(text="Key poses in Pose Mode (I)", icon="KEYFRAME")
         row = layout.row(align=True)
+        row.operator("kagami.pose_from_landmarks", icon="ARMATURE_DATA")
+        row.operator("kagami.auto_keys", icon="KEYINGSET")
+        row = layout.row(align=True)
         row.prop(settings, "use_sub_range")
         sub = row.row(align=True)
         sub.enabled = settings.use_sub_range

@@ -22,6 +22,8 @@ class KAGAMI_MT_main(bpy.types.Menu):
         layout.operator("kagami.update_overlay", icon="MESH_CYLINDER")
         layout.operator("kagami.remove_overlay", icon="HIDE_ON")
         layout.separator()
+        layout.operator("kagami.pose_from_landmarks", icon="ARMATURE_DATA")
+        layout.operator("kagami.auto_keys", icon="KEYINGSET")
         layout.operator("kagami.solve", icon="PLAY")
         layout.operator("kagami.show_action", text="Show Keys").which = "KEYS"
         layout.operator("kagami.show_action", text="Show Solved").which = "SOLVED"

@@ -58,6 +58,25 @@ void robust(const Eigen::Matrix<T, N, 1>& e, T* out) {
 
 struct FitCost {
   const Fit* fit;
+  // The body's lowest point above the floor (a soft minimum over every joint and far end, 2 cm
+  // wide), in floor_sigma units; 0 without a floor.
+  template <class T>
+  T floor_residual(const KinematicsT<T>& kin) const {
+    if (!(fit->options.floor_sigma > 0)) return T(0);
+    constexpr double tau = 0.02;
+    T lowest = kin.joint[0](2);
+    for (size_t l = 0; l < kin.joint.size(); ++l) {
+      if (kin.joint[l](2) < lowest) lowest = kin.joint[l](2);
+      if (kin.tip[l](2) < lowest) lowest = kin.tip[l](2);
+    }
+    T sum = T(0);
+    for (size_t l = 0; l < kin.joint.size(); ++l)
+      sum += exp(-(kin.joint[l](2) - lowest) / T(tau)) + exp(-(kin.tip[l](2) - lowest) / T(tau));
+    const T soft_min = lowest - T(tau) * log(sum);
+    // Not robust: a body placed too far along the rays sinks through the floor by as much.
+    return (soft_min - T(fit->options.floor_z)) / T(fit->options.floor_sigma);
+  }
+
   template <class T>
   bool operator()(T const* const* x, T* r) const {
     const Model& m = fit->model;
@@ -93,6 +112,7 @@ struct FitCost {
         e3 = (c[b] - hip - fit->world[b].cast<T>()) * T(std::sqrt(fit->w3[b]) / fit->options.world_sigma);
       robust<T, 3>(e3, out + 2);
     }
+    *out++ = floor_residual(kin);
     for (int l = 0; l < m.size(); ++l, out += 8) {
       const T* q = x[1 + l];
       const Eigen::Vector4d p = fit->prior_q.empty() ? Eigen::Vector4d(1, 0, 0, 0) : fit->prior_q[l];
@@ -202,7 +222,7 @@ PoseFitResult solve_fit(Fit& fit, const Pose& start) {
   }
   auto* cost = new ceres::DynamicAutoDiffCostFunction<FitCost, 8>(new FitCost{&fit});
   for (auto& block : x) cost->AddParameterBlock(static_cast<int>(block.size()));
-  cost->SetNumResiduals(5 * static_cast<int>(fit.bindings.size()) + 8 * m.size());
+  cost->SetNumResiduals(5 * static_cast<int>(fit.bindings.size()) + 1 + 8 * m.size());
   ceres::Problem problem;
   std::vector<double*> blocks;
   for (auto& block : x) blocks.push_back(block.data());

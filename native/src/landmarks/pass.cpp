@@ -114,13 +114,17 @@ void load_networks(Pass& pass, const LandmarkModels& models, int workers) {
 // The crops of the frames the keys span (the spline holds still outside them).
 void keyed_crops(Pass& pass) {
   const Shot& shot = pass.shot;
+  pass.keyed.assign(pass.count(), false);
+  pass.keyed_crop.assign(pass.count(), Crop());
+  if (shot.keyframes.size() < 2) {  // no keys to crop from (Auto Keys on an unkeyed rig)
+    pass.key_first = 0;
+    return;
+  }
   const MotionSpline spline =
       make_keyframe_spline(shot.body, shot.keyframes, shot.settings.tangents);
   const int first = std::max(shot.keyframes.front().frame, shot.frame_begin);
   const int last = std::min(shot.keyframes.back().frame, shot.frame_end);
   pass.key_first = first - shot.frame_begin;
-  pass.keyed.assign(pass.count(), false);
-  pass.keyed_crop.assign(pass.count(), Crop());
   for (int frame = first; frame <= last; ++frame) {
     const int i = frame - shot.frame_begin;
     pass.keyed[i] = crop_from_pose(shot, spline.evaluate(shot.body, frame), &pass.keyed_crop[i]);
