@@ -158,4 +158,4 @@ class KAGAMI_OT_auto_keys(_LandmarkOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = [KAGAMI_OT_pose_from_landmarks, KAGAMI_OT_auto_keys]
+classes = (KAGAMI_OT_pose_from_landmarks, KAGAMI_OT_auto_keys)

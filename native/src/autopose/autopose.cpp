@@ -58,23 +58,18 @@ void robust(const Eigen::Matrix<T, N, 1>& e, T* out) {
 
 struct FitCost {
   const Fit* fit;
-  // The body's lowest point above the floor (a soft minimum over every joint and far end, 2 cm
-  // wide), in floor_sigma units; 0 without a floor.
+  // The body's lowest point (of every joint and far end) above the floor, in floor_sigma units;
+  // 0 without a floor.
   template <class T>
   T floor_residual(const KinematicsT<T>& kin) const {
     if (!(fit->options.floor_sigma > 0)) return T(0);
-    constexpr double tau = 0.02;
     T lowest = kin.joint[0](2);
     for (size_t l = 0; l < kin.joint.size(); ++l) {
       if (kin.joint[l](2) < lowest) lowest = kin.joint[l](2);
       if (kin.tip[l](2) < lowest) lowest = kin.tip[l](2);
     }
-    T sum = T(0);
-    for (size_t l = 0; l < kin.joint.size(); ++l)
-      sum += exp(-(kin.joint[l](2) - lowest) / T(tau)) + exp(-(kin.tip[l](2) - lowest) / T(tau));
-    const T soft_min = lowest - T(tau) * log(sum);
     // Not robust: a body placed too far along the rays sinks through the floor by as much.
-    return (soft_min - T(fit->options.floor_z)) / T(fit->options.floor_sigma);
+    return (lowest - T(fit->options.floor_z)) / T(fit->options.floor_sigma);
   }
 
   template <class T>
