@@ -10,6 +10,17 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+# KAGAMI_SANITIZE builds the core, the command-line tools and the C++ tests under AddressSanitizer
+# (with LeakSanitizer) and UndefinedBehaviorSanitizer, stopping at the first report. It is meant
+# for its own build folder (build-asan): the Python module and the add-on are left out, since
+# Blender cannot load a sanitized module.
+option(KAGAMI_SANITIZE "Build the native tests with ASan + UBSan (own build folder)" OFF)
+if(KAGAMI_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+endif()
+
 # Blender 3.4 on Debian runs the system Python 3.11: build the module against it, not whatever
 # python3 is first on PATH.
 if(EXISTS /usr/bin/python3 AND NOT Python_EXECUTABLE)
@@ -31,11 +42,14 @@ find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
 add_library(kagami_mujoco INTERFACE)
 target_link_libraries(kagami_mujoco INTERFACE ${MUJOCO_LIBRARY})
 target_include_directories(kagami_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
-find_program(BLENDER_EXECUTABLE blender REQUIRED)
 
 enable_testing()
 include(GoogleTest)
 add_subdirectory(native)
+if(KAGAMI_SANITIZE)
+  return()
+endif()
+find_program(BLENDER_EXECUTABLE blender REQUIRED)
 add_subdirectory(addon)
 
 # Every blender_tests/test_*.py runs in a real headless Blender with the add-on installed from

@@ -16,6 +16,7 @@ foreach(cli_source ${KAGAMI_CLI_SOURCES})
   set_target_properties(${cli_name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 endforeach()
 
+if(NOT KAGAMI_SANITIZE)
 # The Python module, placed inside the staged add-on package (build/addon/kagami).
 # Each native/python/bind_*.cpp binds one part of the core; kagami_native.cpp puts them together.
 file(GLOB KAGAMI_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/python/*.cpp)
@@ -23,6 +24,7 @@ pybind11_add_module(kagami_native ${KAGAMI_PYTHON_SOURCES})
 target_link_libraries(kagami_native PRIVATE kagami_core)
 set_target_properties(kagami_native PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/addon/kagami)
+endif()
 
 file(GLOB KAGAMI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp)
 add_executable(kagami_tests ${KAGAMI_TEST_SOURCES})
@@ -33,6 +35,9 @@ set_target_properties(kagami_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_B
 gtest_discover_tests(kagami_tests DISCOVERY_TIMEOUT 60
   PROPERTIES ENVIRONMENT "KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_BUILD_DIR=${CMAKE_BINARY_DIR}")
 
+if(KAGAMI_SANITIZE)
+  return()
+endif()
 file(GLOB KAGAMI_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
 add_executable(kagami_bench ${KAGAMI_BENCH_SOURCES})
 target_link_libraries(kagami_bench PRIVATE kagami_core benchmark::benchmark kagami_mujoco)
