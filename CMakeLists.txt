@@ -13,8 +13,10 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 # KAGAMI_SANITIZE builds the core, the command-line tools and the C++ tests under AddressSanitizer
 # (with LeakSanitizer) and UndefinedBehaviorSanitizer, stopping at the first report. It is meant
 # for its own build folder (build-asan): the Python module and the add-on are left out, since
-# Blender cannot load a sanitized module.
+# Blender cannot load a sanitized module. KAGAMI_FUZZ (clang only) builds the libFuzzer targets
+# of native/fuzz instead of everything else.
 option(KAGAMI_SANITIZE "Build the native tests with ASan + UBSan (own build folder)" OFF)
+option(KAGAMI_FUZZ "Build only the libFuzzer targets (clang, own build folder)" OFF)
 if(KAGAMI_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
                       -fno-omit-frame-pointer)
@@ -45,6 +47,10 @@ target_include_directories(kagami_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
 
 enable_testing()
 include(GoogleTest)
+if(KAGAMI_FUZZ)
+  add_subdirectory(native/fuzz)
+  return()
+endif()
 add_subdirectory(native)
 if(KAGAMI_SANITIZE)
   return()

@@ -1,5 +1,6 @@
 // kagami-eval: scores motion files against a truth file through a shot's body, camera and
 // keyframes (MPJPE mm, 2-D px, jitter mm/frame^2, depth mm over non-keyframe frames).
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -31,7 +32,7 @@ struct ShotParts {
 // Only what scoring needs from the shot: the footage is not opened.
 ShotParts read_shot_parts(const std::string& path) {
   const nlohmann::json j = kagami::read_json_file(path);
-  if (!j.is_object() || j.value("format", std::string()) != "kagami-shot/1") {
+  if (!j.is_object() || !j.contains("format") || j["format"] != "kagami-shot/1") {
     throw std::runtime_error(path + ": format: must be \"kagami-shot/1\"");
   }
   for (const char* key : {"body", "camera", "keyframes"}) {
@@ -47,7 +48,8 @@ ShotParts read_shot_parts(const std::string& path) {
   if (!j["keyframes"].is_array()) throw std::runtime_error(path + ": keyframes: must be an array");
   for (size_t i = 0; i < j["keyframes"].size(); ++i) {
     const auto& k = j["keyframes"][i];
-    if (!k.is_object() || !k.contains("frame") || !k["frame"].is_number_integer()) {
+    if (!k.is_object() || !k.contains("frame") || !k["frame"].is_number_integer() ||
+        std::abs(k["frame"].get<double>()) > 1e9) {
       throw std::runtime_error(path + ": keyframes[" + std::to_string(i) +
                                "].frame: must be a whole number");
     }

@@ -26,6 +26,7 @@ namespace {
 
 using nlohmann::json;
 
+using json_read::describe;
 using json_read::fmt;
 
 // Message prefix naming a link: body: links[3] 'forearm_l'
@@ -133,7 +134,7 @@ void finalize_model(Model& model) {
 
 Model body_from_json(const json& body) {
   if (!body.is_object())
-    throw BodyError("body: must be an object {\"links\": [...]}, got " + body.dump());
+    throw BodyError("body: must be an object {\"links\": [...]}, got " + describe(body));
   auto links_it = body.find("links");
   if (links_it == body.end()) throw BodyError("body: links: missing");
   const json& links = *links_it;
@@ -152,10 +153,10 @@ Model body_from_json(const json& body) {
   for (size_t i = 0; i < links.size(); ++i) {
     const json& l = links[i];
     const std::string where = link_where(static_cast<int>(i), "");
-    if (!l.is_object()) throw BodyError(where + ": must be an object, got " + l.dump());
+    if (!l.is_object()) throw BodyError(where + ": must be an object, got " + describe(l));
     const json& name = require(l, "name", where);
     if (!name.is_string() || name.get<std::string>().empty())
-      fail(where, "name", "must be a non-empty string, got " + name.dump());
+      fail(where, "name", "must be a non-empty string, got " + describe(name));
     names[i] = name.get<std::string>();
     auto [it, inserted] = index_of.emplace(names[i], static_cast<int>(i));
     if (!inserted)
@@ -184,7 +185,7 @@ Model body_from_json(const json& body) {
       link.parent = -1;
     } else {
       if (!parent.is_string())
-        fail(where, "parent", "must be a link name or null, got " + parent.dump());
+        fail(where, "parent", "must be a link name or null, got " + describe(parent));
       const std::string pname = parent.get<std::string>();
       auto it = index_of.find(pname);
       if (it == index_of.end()) fail(where, "parent", "unknown link '" + pname + "'");
@@ -220,7 +221,7 @@ Model body_from_json(const json& body) {
     } else if (has_radii) {
       const json& radii = l["radii"];
       if (!radii.is_array() || radii.size() != 2)
-        fail(where, "radii", "must be [radius at joint, radius at tip], got " + radii.dump());
+        fail(where, "radii", "must be [radius at joint, radius at tip], got " + describe(radii));
       link.radius_joint = read_number(radii[0], where, "radii[0]");
       link.radius_tip = read_number(radii[1], where, "radii[1]");
       if (!(link.radius_joint > 0))
@@ -241,7 +242,7 @@ Model body_from_json(const json& body) {
     std::string dof = link.parent < 0 ? "free" : "ball";
     if (auto d = l.find("dof"); d != l.end()) {
       if (!d->is_string())
-        fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
+        fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + describe(*d));
       dof = d->get<std::string>();
       // "ball" is the contract's default, so a file that spells it out on the root means what
       // one that leaves it out means: the root's rotation and position are both free.

@@ -21,7 +21,8 @@ bool file_exists(const std::string& path) {
 
 // "%d", "%04d" or a run of '#': the position and length of the number field in a pattern.
 bool find_number_field(const std::string& path, size_t* pos, size_t* len, int* width) {
-  static const std::regex printf_field("%0?([0-9]*)d");
+  // At most two digits of width: "%0999999999d" is no pattern a sequence is written with.
+  static const std::regex printf_field("%0?([0-9]{0,2})d");
   std::smatch m;
   if (std::regex_search(path, m, printf_field)) {
     *pos = static_cast<size_t>(m.position(0));

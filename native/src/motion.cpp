@@ -2,11 +2,13 @@
 #include "kagami/motion.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
 
+#include "json_read.hpp"
 #include "kagami/kinematics.hpp"
 
 namespace kagami {
@@ -25,6 +27,15 @@ Eigen::Vector3d read_vec3(const nlohmann::json& j, const std::string& where) {
     p[i] = j[i].get<double>();
   }
   return p;
+}
+
+// A whole-number JSON value as a frame number; throws when it does not fit an int.
+int frame_number(const nlohmann::json& j, const std::string& where) {
+  const int64_t n =
+      j.is_number_unsigned() && j.get<uint64_t>() > 1000000000u ? INT64_MAX : j.get<int64_t>();
+  const bool fits = n >= -1000000000 && n <= 1000000000;
+  if (!fits) throw MotionError(where + ": " + j.dump() + " is out of range (at most 10^9)");
+  return static_cast<int>(j.get<int64_t>());
 }
 
 nlohmann::json matrix_rows(const Eigen::MatrixXd& m) {
@@ -87,7 +98,9 @@ HermiteTrack track_from_json(const nlohmann::json& j, int dim, const std::string
   }
   HermiteTrack track;
   for (const auto& k : j["knots"]) {
-    if (!k.is_number()) throw MotionError(where + ".knots: must hold numbers");
+    if (!k.is_number() || !std::isfinite(k.get<double>())) {
+      throw MotionError(where + ".knots: must hold finite numbers");
+    }
     const double t = k.get<double>();
     if (!track.knots.empty() && !(t > track.knots.back())) {
       throw MotionError(where + ".knots: must be strictly increasing");
@@ -140,12 +153,13 @@ nlohmann::json motion_to_json(const Model& model, const Motion& motion) {
 
 Motion motion_from_json(const Model& model, const nlohmann::json& j, const std::string& where) {
   if (!j.is_object()) throw MotionError(where + ": must be a JSON object");
-  if (j.value("format", std::string()) != "kagami-motion/1") {
+  if (!j.contains("format") || j["format"] != "kagami-motion/1") {
     throw MotionError(where + ".format: must be \"kagami-motion/1\"");
   }
   Motion motion;
   if (j.contains("fps")) {
-    if (!j["fps"].is_number() || !(j["fps"].get<double>() > 0)) {
+    if (!j["fps"].is_number() || !(j["fps"].get<double>() > 0) ||
+        !std::isfinite(j["fps"].get<double>())) {
       throw MotionError(where + ".fps: must be a positive number");
     }
     motion.fps = j["fps"].get<double>();
@@ -161,7 +175,7 @@ Motion motion_from_json(const Model& model, const nlohmann::json& j, const std::
       throw MotionError(fwhere + ".frame: must be a whole number");
     }
     MotionFrame f;
-    f.frame = jf["frame"].get<int>();
+    f.frame = frame_number(jf["frame"], fwhere + ".frame");
     if (!motion.frames.empty() && f.frame <= motion.frames.back().frame) {
       throw MotionError(fwhere + ".frame: frames must be in increasing order");
     }
@@ -206,10 +220,13 @@ Motion motion_from_json(const Model& model, const nlohmann::json& j, const std::
 }
 
 nlohmann::json read_json_file(const std::string& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw MotionError(path + ": cannot be read (missing or unreadable file)");
+  std::stringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw MotionError(path + ": cannot be read");
   try {
-    return nlohmann::json::parse(in);
+    return json_read::parse_bounded<MotionError>(text.str(), path);
   } catch (const nlohmann::json::parse_error& e) {
     throw MotionError(path + ": not valid JSON (" + std::string(e.what()) + ")");
   }

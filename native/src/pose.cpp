@@ -12,6 +12,7 @@ namespace {
 
 using nlohmann::json;
 
+using json_read::describe;
 using json_read::fmt;
 
 [[noreturn]] void fail(const std::string& where, const std::string& field,
@@ -26,7 +27,7 @@ double read_number(const json& j, const std::string& where, const std::string& f
 Eigen::Quaterniond read_quaternion(const json& j, const std::string& where,
                                    const std::string& field) {
   if (!j.is_array() || j.size() != 4)
-    fail(where, field, "must be a quaternion [w, x, y, z], got " + j.dump());
+    fail(where, field, "must be a quaternion [w, x, y, z], got " + describe(j));
   double c[4];
   for (int k = 0; k < 4; ++k)
     c[k] = read_number(j[k], where, field + "[" + std::to_string(k) + "]");
@@ -78,7 +79,7 @@ Pose identity_pose(const Model& model) {
 }
 
 Pose pose_from_json(const Model& model, const json& j, const std::string& where) {
-  if (!j.is_object()) throw PoseError(where + ": must be a pose object, got " + j.dump());
+  if (!j.is_object()) throw PoseError(where + ": must be a pose object, got " + describe(j));
   Pose pose = identity_pose(model);
   auto rp = j.find("root_position");
   if (rp == j.end()) fail(where, "root_position", "missing");
@@ -88,7 +89,7 @@ Pose pose_from_json(const Model& model, const json& j, const std::string& where)
   if (!model.links.empty()) pose.rotations[0] = read_quaternion(*rr, where, "root_rotation");
   if (auto rot = j.find("rotations"); rot != j.end()) {
     if (!rot->is_object())
-      fail(where, "rotations", "must be an object {link: [w, x, y, z]}, got " + rot->dump());
+      fail(where, "rotations", "must be an object {link: [w, x, y, z]}, got " + describe(*rot));
     for (auto it = rot->begin(); it != rot->end(); ++it) {
       const std::string field = "rotations." + it.key();
       const int i = model.find(it.key());

@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include "json_read.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
 
@@ -45,6 +46,10 @@ std::string quote_non_numbers(const std::string& text) {
       continue;
     }
     bool replaced = false;
+    if (c != '-' && c != 'I' && c != 'N') {
+      out += c;
+      continue;
+    }
     for (const char* word : {"-Infinity", "Infinity", "NaN"}) {
       const size_t n = std::char_traits<char>::length(word);
       if (text.compare(i, n, word) == 0) {
@@ -61,11 +66,7 @@ std::string quote_non_numbers(const std::string& text) {
   return out;
 }
 
-std::string describe(const json& value) {
-  std::string s = value.dump();
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
+using json_read::describe;
 
 double finite_number(const json& value, const std::string& where) {
   if (value.is_string() && (value == "NaN" || value == "Infinity" || value == "-Infinity")) {
@@ -456,7 +457,7 @@ Shot load_shot(const std::string& path) {
   if (in.bad()) throw ShotError(path + ": cannot be read");
   json document;
   try {
-    document = json::parse(quote_non_numbers(buffer.str()));
+    document = json_read::parse_bounded<ShotError>(quote_non_numbers(buffer.str()), path);
   } catch (const json::parse_error& e) {
     std::string what = e.what();
     const size_t colon = what.find(": ");
