@@ -70,3 +70,9 @@ foreach(test_file ${BLENDER_TESTS})
     TIMEOUT 900
     ENVIRONMENT "KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_BUILD_DIR=${CMAKE_BINARY_DIR};KAGAMI_ADDON_ZIP=${KAGAMI_ADDON_ZIP}")
 endforeach()
+
+# Each writer killed with SIGKILL at random moments leaves its previous file or a complete new
+# one under the target name (tools/kill_test.py; kagami-composite's run is documented there).
+add_test(NAME tools.kill_test
+  COMMAND ${Python_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tools/kill_test.py ${CMAKE_BINARY_DIR} --kills 20)
+set_tests_properties(tools.kill_test PROPERTIES TIMEOUT 900)

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "kagami/atomic_file.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
 #include "kagami/motion.hpp"
@@ -125,9 +126,10 @@ int main(int argc, char** argv) {
         throw std::runtime_error(png_dir + ": cannot be created (" + error.message() + ")");
     }
     const cv::Size size(shot.camera.width, shot.camera.height);
-    const bool avi = output.size() > 4 && output.substr(output.size() - 4) == ".avi";
-    cv::VideoWriter writer(output + ".part" + (avi ? ".avi" : ".mp4"),
-                           cv::VideoWriter::fourcc('m', 'p', '4', 'v'), shot.fps, size);
+    // Encoded beside the target under the same extension (OpenCV picks the container by it).
+    kagami::AtomicFile video_file(output);
+    cv::VideoWriter writer(video_file.temporary(), cv::VideoWriter::fourcc('m', 'p', '4', 'v'),
+                           shot.fps, size);
     if (!writer.isOpened()) throw std::runtime_error(output + ": cannot be written as a video");
 
     const auto& links = shot.body.links;
@@ -172,15 +174,15 @@ int main(int argc, char** argv) {
       if (!png_dir.empty()) {
         char name[64];
         std::snprintf(name, sizeof name, "/frame_%04d.png", mf.frame);
-        if (!cv::imwrite(png_dir + name, image))
-          throw std::runtime_error(png_dir + name + ": cannot be written");
+        std::vector<uchar> png;
+        if (!cv::imencode(".png", image, png))
+          throw std::runtime_error(png_dir + name + ": cannot be encoded");
+        kagami::write_file_atomically(png_dir + name, std::string(png.begin(), png.end()));
       }
       ++written;
     }
     writer.release();
-    if (std::rename((output + ".part" + (avi ? ".avi" : ".mp4")).c_str(), output.c_str()) != 0) {
-      throw std::runtime_error(output + ": cannot be written");
-    }
+    video_file.commit();
     std::fprintf(stderr, "kagami-overlay: wrote %d frames to %s\n", written, output.c_str());
   } catch (const std::exception& e) {
     std::fprintf(stderr, "kagami-overlay: %s\n", e.what());

@@ -6,9 +6,9 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 #include "json_read.hpp"
+#include "kagami/atomic_file.hpp"
 #include "kagami/kinematics.hpp"
 
 namespace kagami {
@@ -233,20 +233,10 @@ nlohmann::json read_json_file(const std::string& path) {
 }
 
 void write_json_atomically(const std::string& path, const nlohmann::json& document) {
-  const std::string temporary = path + ".part-" + std::to_string(::getpid());
-  {
-    std::ofstream out(temporary);
-    if (!out) throw MotionError(path + ": cannot be written");
-    out << document.dump(1) << '\n';
-    out.flush();
-    if (!out) {
-      std::remove(temporary.c_str());
-      throw MotionError(path + ": writing failed (disk full?)");
-    }
-  }
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    std::remove(temporary.c_str());
-    throw MotionError(path + ": cannot be written (rename failed)");
+  try {
+    write_file_atomically(path, document.dump(1) + "\n");
+  } catch (const WriteError& e) {
+    throw MotionError(e.what());
   }
 }
 

@@ -31,7 +31,7 @@ import kagami  # noqa: E402
 from kagami.blender import composite, dress  # noqa: E402
 from kagami.blender import solve as solve_glue  # noqa: E402
 from kagami.core import dress as dress_core  # noqa: E402
-from kagami.core import shot_io  # noqa: E402
+from kagami.core import atomic_write, shot_io  # noqa: E402
 
 
 class CompositeOptionError(ValueError):
@@ -166,17 +166,29 @@ def render_masks(scene, objs, folder, body=False):
 
 
 def render_video(scene, output):
+    """Render the composite to a movie (written beside it, renamed once complete) or to a folder
+    of PNG frames (each rendered into a folder beside it and moved in once complete)."""
     r = scene.render
     container = composite.MOVIE_CONTAINERS.get(os.path.splitext(output)[1].lower())
+    output = os.path.abspath(output)
     if container is not None:
-        composite.movie_output(r, os.path.abspath(output), container)
-        os.makedirs(os.path.dirname(r.filepath) or ".", exist_ok=True)
+        os.makedirs(os.path.dirname(output) or ".", exist_ok=True)
+        with atomic_write.beside(output) as tmp:
+            composite.movie_output(r, tmp, container)
+            _render_animation(scene, output)
     else:
         os.makedirs(output, exist_ok=True)
         r.image_settings.file_format = "PNG"
         r.image_settings.color_mode = "RGB"
-        r.filepath = os.path.join(os.path.abspath(output), "")
-    r.use_file_extension = True
+        with tempfile.TemporaryDirectory(prefix=".kagami-frames-", dir=output) as tmp:
+            r.filepath = os.path.join(tmp, "")
+            _render_animation(scene, output)
+            for name in sorted(os.listdir(tmp)):
+                atomic_write.commit(os.path.join(tmp, name), os.path.join(output, name))
+
+
+def _render_animation(scene, output):
+    scene.render.use_file_extension = True
     t0 = time.time()
     n = scene.frame_end - scene.frame_start + 1
     print(f"kagami-composite: rendering {n} frames ({scene.cycles.samples} samples) to {output}", flush=True)
@@ -238,8 +250,9 @@ def run(args):
         with tempfile.TemporaryDirectory(prefix="kagami-masks-") as tmp:
             visible, silhouette, _ = render_masks(scene, objs, tmp)
             if args.masks:
-                np.savez_compressed(args.masks, visible=visible, silhouette=silhouette,
-                                    frames=np.arange(scene.frame_start, scene.frame_end + 1))
+                with atomic_write.writing(args.masks, "wb") as f:
+                    np.savez_compressed(f, visible=visible, silhouette=silhouette,
+                                        frames=np.arange(scene.frame_start, scene.frame_end + 1))
             if args.truth:
                 true_objs = dress_motion(args, args.truth, "truth")
                 t_visible, t_silhouette, t_body = render_masks(scene, true_objs, tmp, body=True)
@@ -253,9 +266,7 @@ def run(args):
                     _say(other, r)
     report["seconds"] = time.time() - t_start
     if args.report:
-        with open(args.report, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=1)
-            f.write("\n")
+        atomic_write.write_text(args.report, json.dumps(report, indent=1) + "\n")
     return report
 
 

@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 
+from . import atomic_write
 from .pose_math import matrix_to_quat, quat_align, quat_conj
 from .rotations import conjugation_matrix, left_multiplication_matrix
 
@@ -123,10 +124,9 @@ def footage_path_for(shot_path, footage_abs):
 
 
 def write_json(path, data):
-    tmp = path + ".tmp"
-    with open(tmp, "w", encoding="utf-8") as f:
+    """Write `data` as JSON to `path`, complete or not at all (atomic_write)."""
+    with atomic_write.writing(path) as f:
         json.dump(data, f, indent=1)
-    os.replace(tmp, path)
 
 
 def read_motion(path):
@@ -139,6 +139,10 @@ def read_motion(path):
         raise FormatError(f"{name}: cannot read: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise FormatError(f"{name}: not JSON: {exc}") from None
+    except RecursionError:  # Python's json parses nesting recursively
+        raise FormatError(f"{name}: not a motion file: nested too deep to read") from None
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{name}: not a motion file: not UTF-8 text ({exc.reason})") from None
     try:
         validate_motion(motion)
     except FormatError as exc:
