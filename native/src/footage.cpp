@@ -2,13 +2,18 @@
 #include "kagami/footage.hpp"
 
 #include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 #include <regex>
+
+#include "footage_files.hpp"
 
 namespace kagami {
 
@@ -108,12 +113,42 @@ cv::Mat to_grey_float(const cv::Mat& image) {
   return out;
 }
 
+// Why the video's next image (after `images_read`) did not come: a read failing before the
+// container's image count (`promised`) is a damaged frame, after it the end of the video.
+FootageError video_read_error(const std::string& path, int first_frame, int images_read,
+                              int promised) {
+  const int frame = first_frame + images_read;
+  if (images_read < promised) {
+    return FootageError(path + ": frame " + std::to_string(frame) + " cannot be decoded (image " +
+                        std::to_string(images_read + 1) + " of " + std::to_string(promised) +
+                        " the video holds: damaged or truncated)");
+  }
+  return FootageError(path + ": the video ends after " + std::to_string(images_read) +
+                      " images, before frame " + std::to_string(frame));
+}
+
 }  // namespace
+
+std::string footage_file_problem(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return "does not exist";
+  if (S_ISDIR(st.st_mode)) return "is a folder, not a file";
+  if (!S_ISREG(st.st_mode)) return "is not a regular file";
+  if (::access(path.c_str(), R_OK) != 0)
+    return "cannot be read (" + std::string(std::strerror(errno)) + ")";
+  if (st.st_size == 0) return "is empty (0 bytes)";
+  return "";
+}
 
 bool is_image_sequence(const std::string& path) {
   size_t pos, len;
   int width;
   return find_number_field(path, &pos, &len, &width);
+}
+
+std::string sequence_frame_file(const std::string& pattern, int first_frame, int frame) {
+  const int start = sequence_start(pattern, first_frame);
+  return start < 0 ? "" : sequence_file(pattern, start + frame - first_frame);
 }
 
 std::string sequence_file(const std::string& pattern, int number) {
@@ -134,9 +169,12 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
       throw FootageError(where + ": no image of the sequence '" + path + "' exists (tried " +
                          sequence_file(path, 0) + " .. " + sequence_file(path, 9) + ")");
     }
-    const cv::Mat first = cv::imread(sequence_file(path, start), cv::IMREAD_UNCHANGED);
+    const std::string first_file = sequence_file(path, start);
+    const std::string problem = footage_file_problem(first_file);
+    if (!problem.empty()) throw FootageError(where + ": '" + first_file + "' " + problem);
+    const cv::Mat first = cv::imread(first_file, cv::IMREAD_UNCHANGED);
     if (first.empty()) {
-      throw FootageError(where + ": '" + sequence_file(path, start) + "' is not a readable image");
+      throw FootageError(where + ": '" + first_file + "' is not a readable image");
     }
     info.width = first.cols;
     info.height = first.rows;
@@ -145,10 +183,12 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
     info.image_count = n - start;
     return info;
   }
-  if (!file_exists(path)) throw FootageError(where + ": '" + path + "' does not exist");
+  const std::string problem = footage_file_problem(path);
+  if (!problem.empty()) throw FootageError(where + ": '" + path + "' " + problem);
   cv::VideoCapture capture = open_video(path);
   if (!capture.isOpened()) {
-    throw FootageError(where + ": '" + path + "' is not a video OpenCV can read");
+    throw FootageError(where + ": '" + path +
+                       "' is not a video OpenCV can read (damaged, truncated or not a video)");
   }
   info.width = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_WIDTH));
   info.height = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_HEIGHT));
@@ -171,20 +211,19 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
   footage.colour_level = colour_level;
   if (colour_level >= 0) footage.colour.assign(count, cv::Mat());
 
-  auto store = [&](int index, const cv::Mat& image) {
-    if (image.empty()) {
-      throw FootageError(path + ": frame " + std::to_string(frame_begin + index) +
-                         " could not be decoded");
-    }
+  // `file`: the sequence's image for the frame, named in messages ("" for a video).
+  auto store = [&](int index, const cv::Mat& image, const std::string& file) {
+    const std::string frame =
+        "frame " + std::to_string(frame_begin + index) + (file.empty() ? "" : " ('" + file + "')");
+    if (image.empty()) throw FootageError(path + ": " + frame + " could not be decoded");
     cv::Mat grey = to_grey_float(image);
     if (index == 0) {
       footage.width = grey.cols;
       footage.height = grey.rows;
     } else if (grey.cols != footage.width || grey.rows != footage.height) {
-      throw FootageError(path + ": frame " + std::to_string(frame_begin + index) + " is " +
-                         std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
-                         ", the others " + std::to_string(footage.width) + "x" +
-                         std::to_string(footage.height));
+      throw FootageError(path + ": " + frame + " is " + std::to_string(grey.cols) + "x" +
+                         std::to_string(grey.rows) + ", the others " +
+                         std::to_string(footage.width) + "x" + std::to_string(footage.height));
     }
     footage.levels[0][index] = grey;
     for (int l = 1; l <= max_level; ++l) {
@@ -203,35 +242,34 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
     for (int i = 0; i < count; ++i) {
       check_cancel();
       const std::string file = sequence_file(path, start + (frame_begin + i - first_frame));
-      if (!file_exists(file)) {
+      const std::string problem = footage_file_problem(file);
+      if (!problem.empty()) {
         throw FootageError(path + ": frame " + std::to_string(frame_begin + i) + " ('" + file +
-                           "') does not exist");
+                           "') " + problem);
       }
-      store(i, cv::imread(file, cv::IMREAD_UNCHANGED));
+      store(i, cv::imread(file, cv::IMREAD_UNCHANGED), file);
     }
     return footage;
   }
 
   cv::VideoCapture capture = open_video(path);
   if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
+  const int promised = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_COUNT));
+  auto unreadable = [&](int images_read) {
+    return video_read_error(path, first_frame, images_read, promised);
+  };
   int index = 0;  // footage image index of the next decoded image
   cv::Mat image;
   const int skip = frame_begin - first_frame;
   while (index < skip) {
     check_cancel();
-    if (!capture.grab()) {
-      throw FootageError(path + ": the video ends after " + std::to_string(index) +
-                         " images, before frame " + std::to_string(frame_begin));
-    }
+    if (!capture.grab()) throw unreadable(index);
     ++index;
   }
   for (int i = 0; i < count; ++i) {
     check_cancel();
-    if (!capture.read(image)) {
-      throw FootageError(path + ": the video ends after " + std::to_string(skip + i) +
-                         " images, before frame " + std::to_string(frame_begin + i));
-    }
-    store(i, image);
+    if (!capture.read(image)) throw unreadable(skip + i);
+    store(i, image, "");
   }
   return footage;
 }

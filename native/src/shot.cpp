@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include "footage_files.hpp"
 #include "json_read.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
@@ -514,6 +515,16 @@ Shot shot_from_json(const json& document, const std::string& path) {
     throw ShotError(e.what());
   }
   const int last_image_frame = shot.first_frame + info.image_count - 1;
+  if (info.image_sequence && shot.frame_end > last_image_frame &&
+      last_image_frame >= shot.frame_begin) {
+    const std::string missing =
+        sequence_frame_file(shot.footage_path, shot.first_frame, last_image_frame + 1);
+    throw ShotError(w + ": footage: frame " + std::to_string(last_image_frame + 1) + " ('" +
+                    missing + "') " + footage_file_problem(missing) + ", inside frames [" +
+                    std::to_string(shot.frame_begin) + ", " + std::to_string(shot.frame_end) +
+                    "] (the image sequence stops, or has a gap, after frame " +
+                    std::to_string(last_image_frame) + ")");
+  }
   if (info.image_count > 0 && shot.frame_end > last_image_frame) {
     throw ShotError(w + ": frames: [" + std::to_string(shot.frame_begin) + ", " +
                     std::to_string(shot.frame_end) + "] runs past the footage, whose frames are [" +
