@@ -10,6 +10,19 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
+# KAGAMI_SANITIZE builds the core, the command-line tools and the C++ tests under AddressSanitizer
+# (with LeakSanitizer) and UndefinedBehaviorSanitizer, stopping at the first report. It is meant
+# for its own build folder (build-asan): the Python module and the add-on are left out, since
+# Blender cannot load a sanitized module. KAGAMI_FUZZ (clang only) builds the libFuzzer targets
+# of native/fuzz instead of everything else.
+option(KAGAMI_SANITIZE "Build the native tests with ASan + UBSan (own build folder)" OFF)
+option(KAGAMI_FUZZ "Build only the libFuzzer targets (clang, own build folder)" OFF)
+if(KAGAMI_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
+endif()
+
 # Blender 3.4 on Debian runs the system Python 3.11: build the module against it, not whatever
 # python3 is first on PATH.
 if(EXISTS /usr/bin/python3 AND NOT Python_EXECUTABLE)
@@ -31,15 +44,22 @@ find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
 add_library(kagami_mujoco INTERFACE)
 target_link_libraries(kagami_mujoco INTERFACE ${MUJOCO_LIBRARY})
 target_include_directories(kagami_mujoco INTERFACE ${MUJOCO_INCLUDE_DIR})
-find_program(BLENDER_EXECUTABLE blender REQUIRED)
 
 # The BlazePose landmark models (tools/landmark_model): fetched from npm and converted at build time.
 option(KAGAMI_LANDMARK_MODELS "Fetch the BlazePose models and convert them to ONNX in build/models" ON)
 
 enable_testing()
 include(GoogleTest)
+if(KAGAMI_FUZZ)
+  add_subdirectory(native/fuzz)
+  return()
+endif()
 add_subdirectory(native)
 add_subdirectory(tools/landmark_model)
+if(KAGAMI_SANITIZE)
+  return()
+endif()
+find_program(BLENDER_EXECUTABLE blender REQUIRED)
 add_subdirectory(addon)
 
 # Every blender_tests/test_*.py runs in a real headless Blender with the add-on installed from
@@ -66,3 +86,9 @@ add_test(NAME python.pytest
 set_tests_properties(python.pytest PROPERTIES
   TIMEOUT 300
   ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/addon;KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_ADDON_ZIP=${KAGAMI_ADDON_ZIP}")
+
+# Each writer killed with SIGKILL at random moments leaves its previous file or a complete new
+# one under the target name (tools/kill_test.py; kagami-composite's run is documented there).
+add_test(NAME tools.kill_test
+  COMMAND ${Python_EXECUTABLE} ${CMAKE_SOURCE_DIR}/tools/kill_test.py ${CMAKE_BINARY_DIR} --kills 20)
+set_tests_properties(tools.kill_test PROPERTIES TIMEOUT 900)

@@ -8,6 +8,8 @@
 #include <set>
 #include <sstream>
 
+#include "footage_files.hpp"
+#include "json_read.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
 
@@ -45,6 +47,10 @@ std::string quote_non_numbers(const std::string& text) {
       continue;
     }
     bool replaced = false;
+    if (c != '-' && c != 'I' && c != 'N') {
+      out += c;
+      continue;
+    }
     for (const char* word : {"-Infinity", "Infinity", "NaN"}) {
       const size_t n = std::char_traits<char>::length(word);
       if (text.compare(i, n, word) == 0) {
@@ -61,11 +67,7 @@ std::string quote_non_numbers(const std::string& text) {
   return out;
 }
 
-std::string describe(const json& value) {
-  std::string s = value.dump();
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
+using json_read::describe;
 
 double finite_number(const json& value, const std::string& where) {
   if (value.is_string() && (value == "NaN" || value == "Infinity" || value == "-Infinity")) {
@@ -456,7 +458,7 @@ Shot load_shot(const std::string& path) {
   if (in.bad()) throw ShotError(path + ": cannot be read");
   json document;
   try {
-    document = json::parse(quote_non_numbers(buffer.str()));
+    document = json_read::parse_bounded<ShotError>(quote_non_numbers(buffer.str()), path);
   } catch (const json::parse_error& e) {
     std::string what = e.what();
     const size_t colon = what.find(": ");
@@ -513,6 +515,16 @@ Shot shot_from_json(const json& document, const std::string& path) {
     throw ShotError(e.what());
   }
   const int last_image_frame = shot.first_frame + info.image_count - 1;
+  if (info.image_sequence && shot.frame_end > last_image_frame &&
+      last_image_frame >= shot.frame_begin) {
+    const std::string missing =
+        sequence_frame_file(shot.footage_path, shot.first_frame, last_image_frame + 1);
+    throw ShotError(w + ": footage: frame " + std::to_string(last_image_frame + 1) + " ('" +
+                    missing + "') " + footage_file_problem(missing) + ", inside frames [" +
+                    std::to_string(shot.frame_begin) + ", " + std::to_string(shot.frame_end) +
+                    "] (the image sequence stops, or has a gap, after frame " +
+                    std::to_string(last_image_frame) + ")");
+  }
   if (info.image_count > 0 && shot.frame_end > last_image_frame) {
     throw ShotError(w + ": frames: [" + std::to_string(shot.frame_begin) + ", " +
                     std::to_string(shot.frame_end) + "] runs past the footage, whose frames are [" +

@@ -21,7 +21,7 @@ import kagami
 from kagami.blender import composite, dress
 from kagami.blender import solve as solve_glue
 from kagami.core import dress as dress_core
-from kagami.core import shot_io
+from kagami.core import atomic_write, shot_io
 
 
 class CompositeOptionError(ValueError):
@@ -142,17 +142,29 @@ def render_masks(scene, objs, folder):
 
 
 def render_video(scene, output):
+    """Render the composite to a movie (written beside it, renamed once complete) or to a folder
+    of PNG frames (each rendered into a folder beside it and moved in once complete)."""
     r = scene.render
     container = composite.MOVIE_CONTAINERS.get(os.path.splitext(output)[1].lower())
+    output = os.path.abspath(output)
     if container is not None:
-        composite.movie_output(r, os.path.abspath(output), container)
-        os.makedirs(os.path.dirname(r.filepath) or ".", exist_ok=True)
+        os.makedirs(os.path.dirname(output) or ".", exist_ok=True)
+        with atomic_write.beside(output) as tmp:
+            composite.movie_output(r, tmp, container)
+            _render_animation(scene, output)
     else:
         os.makedirs(output, exist_ok=True)
         r.image_settings.file_format = "PNG"
         r.image_settings.color_mode = "RGB"
-        r.filepath = os.path.join(os.path.abspath(output), "")
-    r.use_file_extension = True
+        with tempfile.TemporaryDirectory(prefix=".kagami-frames-", dir=output) as tmp:
+            r.filepath = os.path.join(tmp, "")
+            _render_animation(scene, output)
+            for name in sorted(os.listdir(tmp)):
+                atomic_write.commit(os.path.join(tmp, name), os.path.join(output, name))
+
+
+def _render_animation(scene, output):
+    scene.render.use_file_extension = True
     t0 = time.time()
     n = scene.frame_end - scene.frame_start + 1
     print(f"kagami-composite: rendering {n} frames ({scene.cycles.samples} samples) to {output}", flush=True)
@@ -192,16 +204,15 @@ def prepare(args):
 
 
 def save_masks(path, scene, visible, silhouette):
-    np.savez_compressed(path, visible=visible, silhouette=silhouette,
-                        frames=np.arange(scene.frame_start, scene.frame_end + 1))
+    with atomic_write.writing(path, "wb") as f:
+        np.savez_compressed(f, visible=visible, silhouette=silhouette,
+                            frames=np.arange(scene.frame_start, scene.frame_end + 1))
 
 
 def write_report(args, report, t_start):
     report["seconds"] = time.time() - t_start
     if args.report:
-        with open(args.report, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=1)
-            f.write("\n")
+        atomic_write.write_text(args.report, json.dumps(report, indent=1) + "\n")
     return report
 
 
