@@ -1,7 +1,9 @@
 # The C++ core (no Python, no Blender), its CLI tools, its Python module, tests and benchmarks.
-file(GLOB KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# Public headers in include/kagami/; the solver's own (src/solve/) only the core and its tests see.
+file(GLOB_RECURSE KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(kagami_core STATIC ${KAGAMI_CORE_SOURCES})
 target_include_directories(kagami_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(kagami_core PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(kagami_core PUBLIC Eigen3::Eigen Ceres::ceres nlohmann_json::nlohmann_json
                                          ${OpenCV_LIBS})
 target_include_directories(kagami_core PUBLIC ${OpenCV_INCLUDE_DIRS})
@@ -27,6 +29,7 @@ set_target_properties(kagami_native PROPERTIES
 file(GLOB KAGAMI_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*.cpp)
 add_executable(kagami_tests ${KAGAMI_TEST_SOURCES})
 target_link_libraries(kagami_tests PRIVATE kagami_core GTest::gtest_main GTest::gmock kagami_mujoco)
+target_include_directories(kagami_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_definitions(kagami_tests PRIVATE
   KAGAMI_SOURCE_DIR="${CMAKE_SOURCE_DIR}" KAGAMI_BUILD_DIR="${CMAKE_BINARY_DIR}")
 set_target_properties(kagami_tests PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

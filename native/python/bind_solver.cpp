@@ -258,7 +258,8 @@ void bind_solver(py::module_& m) {
       [](const std::string& path) {
         const Shot shot = load_or_raise(path);
         nlohmann::json j = shot_to_json(shot);
-        j["solver_settings"] = settings_to_json(shot.settings);
+        j["solver_settings"] =
+            settings_to_json(settings_or_raise(shot, "", nlohmann::json::object()));
         return from_json(j);
       },
       py::arg("path"),

@@ -90,6 +90,10 @@ void cylinder_inertia(const Eigen::Vector3d& tip, double r0, double r1, double m
       i_perp * (Eigen::Matrix3d::Identity() - u * u.transpose()) + i_axis * (u * u.transpose());
 }
 
+bool Model::in_subtree(int d, int l) const {
+  return std::binary_search(subtrees[l].begin(), subtrees[l].end(), d);
+}
+
 void finalize_model(Model& model) {
   int nq = 0, nv = 0;
   for (int i = 0; i < model.size(); ++i) {
@@ -116,6 +120,18 @@ void finalize_model(Model& model) {
   }
   model.nq = nq;
   model.nv = nv;
+  model.supports.assign(model.size(), {});
+  model.subtrees.assign(model.size(), {});
+  model.leaf.assign(model.size(), 1);
+  for (int i = 0; i < model.size(); ++i) {
+    const int parent = model.links[i].parent;
+    if (parent >= 0) {
+      model.supports[i] = model.supports[parent];
+      model.leaf[parent] = 0;
+    }
+    model.supports[i].push_back(i);
+    for (int a : model.supports[i]) model.subtrees[a].push_back(i);
+  }
   if (!model.rest_root_given && !model.links.empty()) {
     // Lowest rest joint or tip on the ground.
     std::vector<Eigen::Vector3d> joint(model.size());
@@ -131,23 +147,11 @@ void finalize_model(Model& model) {
   }
 }
 
-Model body_from_json(const json& body) {
-  if (!body.is_object())
-    throw BodyError("body: must be an object {\"links\": [...]}, got " + body.dump());
-  auto links_it = body.find("links");
-  if (links_it == body.end()) throw BodyError("body: links: missing");
-  const json& links = *links_it;
-  if (!links.is_array() || links.empty())
-    throw BodyError("body: links: must be a non-empty array of links");
+namespace {
 
-  Model model;
-  if (auto g = body.find("rest_root_position"); g != body.end()) {
-    model.rest_root_position = read_vec3(*g, "body", "rest_root_position");
-    model.rest_root_given = true;
-  }
-
-  // Names first, so a parent listed later is told apart from an unknown one.
-  std::map<std::string, int> index_of;
+// Every link's name, checked before anything else, so a parent listed later is told apart from
+// an unknown one.
+std::vector<std::string> link_names(const json& links, std::map<std::string, int>& index_of) {
   std::vector<std::string> names(links.size());
   for (size_t i = 0; i < links.size(); ++i) {
     const json& l = links[i];
@@ -162,6 +166,118 @@ Model body_from_json(const json& body) {
       fail(link_where(static_cast<int>(i), names[i]), "name",
            "duplicate: links[" + std::to_string(it->second) + "] has the same name");
   }
+  return names;
+}
+
+// Link idx's parent index (-1: the root, which `root` then holds).
+int read_parent(const json& l, int idx, const std::vector<std::string>& names,
+                const std::map<std::string, int>& index_of, const std::string& where, int& root) {
+  const json& parent = require(l, "parent", where);
+  if (parent.is_null()) {
+    if (root >= 0)
+      fail(where, "parent", "null, but '" + names[root] + "' is already the root (one root only)");
+    root = idx;
+    return -1;
+  }
+  if (!parent.is_string())
+    fail(where, "parent", "must be a link name or null, got " + parent.dump());
+  const std::string pname = parent.get<std::string>();
+  auto it = index_of.find(pname);
+  if (it == index_of.end()) fail(where, "parent", "unknown link '" + pname + "'");
+  if (it->second == idx) fail(where, "parent", "is the link itself (a cycle)");
+  if (it->second > idx)
+    fail(where, "parent",
+         "'" + pname +
+             "' is listed after this link (parents must come before their "
+             "children; a cycle is not a tree)");
+  if (root < 0)
+    fail(where, "parent", "'" + pname + "' comes before the root; the root must be listed first");
+  return it->second;
+}
+
+// The link's offset, tip and radii.
+void read_geometry(const json& l, const std::string& where, Link& link) {
+  if (link.parent < 0) {
+    if (auto o = l.find("offset"); o != l.end())
+      read_vec3(*o, where, "offset");  // ignored, but sane
+    link.offset.setZero();
+  } else {
+    link.offset = read_vec3(require(l, "offset", where), where, "offset");
+  }
+  link.tip = read_vec3(require(l, "tip", where), where, "tip");
+  if (link.tip.norm() < 1e-9)
+    fail(where, "tip", "has zero length (the cylinder needs a direction)");
+
+  const bool has_radius = l.contains("radius"), has_radii = l.contains("radii");
+  if (has_radius && has_radii) fail(where, "radius", "give either radius or radii, not both");
+  if (has_radius) {
+    const double r = read_number(l["radius"], where, "radius");
+    if (!(r > 0)) fail(where, "radius", "must be > 0, got " + fmt(r));
+    link.radius_joint = link.radius_tip = r;
+  } else if (has_radii) {
+    const json& radii = l["radii"];
+    if (!radii.is_array() || radii.size() != 2)
+      fail(where, "radii", "must be [radius at joint, radius at tip], got " + radii.dump());
+    link.radius_joint = read_number(radii[0], where, "radii[0]");
+    link.radius_tip = read_number(radii[1], where, "radii[1]");
+    if (!(link.radius_joint > 0))
+      fail(where, "radii[0]", "must be > 0, got " + fmt(link.radius_joint));
+    if (!(link.radius_tip > 0)) fail(where, "radii[1]", "must be > 0, got " + fmt(link.radius_tip));
+  } else {
+    fail(where, "radius", "missing (give radius or radii)");
+  }
+}
+
+// The link's joint type and (hinge) axis.
+void read_joint(const json& l, const std::string& where, Link& link) {
+  std::string dof = link.parent < 0 ? "free" : "ball";
+  if (auto d = l.find("dof"); d != l.end()) {
+    if (!d->is_string())
+      fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
+    dof = d->get<std::string>();
+    // "ball" is the contract's default, so a file that spells it out on the root means what
+    // one that leaves it out means: the root's rotation and position are both free.
+    if (link.parent < 0 && dof != "free" && dof != "ball")
+      fail(where, "dof", "\"" + dof + "\": the root is always a free joint (floating base)");
+  }
+  if (link.parent < 0) {
+    link.joint = JointType::Free;
+  } else if (dof == "ball") {
+    link.joint = JointType::Ball;
+  } else if (dof == "hinge") {
+    link.joint = JointType::Hinge;
+  } else if (dof == "fixed") {
+    link.joint = JointType::Fixed;
+  } else {
+    fail(where, "dof", "unknown \"" + dof + "\" (use \"ball\", \"hinge\" or \"fixed\")");
+  }
+  if (link.joint == JointType::Hinge) {
+    const Eigen::Vector3d axis = read_vec3(require(l, "axis", where), where, "axis");
+    if (axis.norm() < 1e-9) fail(where, "axis", "has zero length");
+    link.axis = axis.normalized();
+  } else if (l.contains("axis")) {
+    fail(where, "axis", "only a hinge has an axis (dof is \"" + dof + "\")");
+  }
+}
+
+}  // namespace
+
+Model body_from_json(const json& body) {
+  if (!body.is_object())
+    throw BodyError("body: must be an object {\"links\": [...]}, got " + body.dump());
+  auto links_it = body.find("links");
+  if (links_it == body.end()) throw BodyError("body: links: missing");
+  const json& links = *links_it;
+  if (!links.is_array() || links.empty())
+    throw BodyError("body: links: must be a non-empty array of links");
+
+  Model model;
+  if (auto g = body.find("rest_root_position"); g != body.end()) {
+    model.rest_root_position = read_vec3(*g, "body", "rest_root_position");
+    model.rest_root_given = true;
+  }
+  std::map<std::string, int> index_of;
+  const std::vector<std::string> names = link_names(links, index_of);
   int roots = 0;
   for (const json& l : links)
     if (l.contains("parent") && l["parent"].is_null()) ++roots;
@@ -174,99 +290,15 @@ Model body_from_json(const json& body) {
     const std::string where = link_where(idx, names[i]);
     Link link;
     link.name = names[i];
-
-    const json& parent = require(l, "parent", where);
-    if (parent.is_null()) {
-      if (root >= 0)
-        fail(where, "parent",
-             "null, but '" + names[root] + "' is already the root (one root only)");
-      root = idx;
-      link.parent = -1;
-    } else {
-      if (!parent.is_string())
-        fail(where, "parent", "must be a link name or null, got " + parent.dump());
-      const std::string pname = parent.get<std::string>();
-      auto it = index_of.find(pname);
-      if (it == index_of.end()) fail(where, "parent", "unknown link '" + pname + "'");
-      if (it->second == idx) fail(where, "parent", "is the link itself (a cycle)");
-      if (it->second > idx)
-        fail(where, "parent",
-             "'" + pname +
-                 "' is listed after this link (parents must come before their "
-                 "children; a cycle is not a tree)");
-      if (root < 0)
-        fail(where, "parent",
-             "'" + pname + "' comes before the root; the root must be listed first");
-      link.parent = it->second;
-    }
-
-    if (link.parent < 0) {
-      if (auto o = l.find("offset"); o != l.end())
-        read_vec3(*o, where, "offset");  // ignored, but sane
-      link.offset.setZero();
-    } else {
-      link.offset = read_vec3(require(l, "offset", where), where, "offset");
-    }
-    link.tip = read_vec3(require(l, "tip", where), where, "tip");
-    if (link.tip.norm() < 1e-9)
-      fail(where, "tip", "has zero length (the cylinder needs a direction)");
-
-    const bool has_radius = l.contains("radius"), has_radii = l.contains("radii");
-    if (has_radius && has_radii) fail(where, "radius", "give either radius or radii, not both");
-    if (has_radius) {
-      const double r = read_number(l["radius"], where, "radius");
-      if (!(r > 0)) fail(where, "radius", "must be > 0, got " + fmt(r));
-      link.radius_joint = link.radius_tip = r;
-    } else if (has_radii) {
-      const json& radii = l["radii"];
-      if (!radii.is_array() || radii.size() != 2)
-        fail(where, "radii", "must be [radius at joint, radius at tip], got " + radii.dump());
-      link.radius_joint = read_number(radii[0], where, "radii[0]");
-      link.radius_tip = read_number(radii[1], where, "radii[1]");
-      if (!(link.radius_joint > 0))
-        fail(where, "radii[0]", "must be > 0, got " + fmt(link.radius_joint));
-      if (!(link.radius_tip > 0))
-        fail(where, "radii[1]", "must be > 0, got " + fmt(link.radius_tip));
-    } else {
-      fail(where, "radius", "missing (give radius or radii)");
-    }
-
+    link.parent = read_parent(l, idx, names, index_of, where, root);
+    read_geometry(l, where, link);
     double given_mass = 0;
     if (auto m = l.find("mass"); m != l.end()) {
       given_mass = read_number(*m, where, "mass");
       if (!(given_mass > 0)) fail(where, "mass", "must be > 0 kg, got " + fmt(given_mass));
       link.mass_given = true;
     }
-
-    std::string dof = link.parent < 0 ? "free" : "ball";
-    if (auto d = l.find("dof"); d != l.end()) {
-      if (!d->is_string())
-        fail(where, "dof", "must be \"ball\", \"hinge\" or \"fixed\", got " + d->dump());
-      dof = d->get<std::string>();
-      // "ball" is the contract's default, so a file that spells it out on the root means what
-      // one that leaves it out means: the root's rotation and position are both free.
-      if (link.parent < 0 && dof != "free" && dof != "ball")
-        fail(where, "dof", "\"" + dof + "\": the root is always a free joint (floating base)");
-    }
-    if (link.parent < 0) {
-      link.joint = JointType::Free;
-    } else if (dof == "ball") {
-      link.joint = JointType::Ball;
-    } else if (dof == "hinge") {
-      link.joint = JointType::Hinge;
-    } else if (dof == "fixed") {
-      link.joint = JointType::Fixed;
-    } else {
-      fail(where, "dof", "unknown \"" + dof + "\" (use \"ball\", \"hinge\" or \"fixed\")");
-    }
-    if (link.joint == JointType::Hinge) {
-      const Eigen::Vector3d axis = read_vec3(require(l, "axis", where), where, "axis");
-      if (axis.norm() < 1e-9) fail(where, "axis", "has zero length");
-      link.axis = axis.normalized();
-    } else if (l.contains("axis")) {
-      fail(where, "axis", "only a hinge has an axis (dof is \"" + dof + "\")");
-    }
-
+    read_joint(l, where, link);
     cylinder_inertia(link.tip, link.radius_joint, link.radius_tip, given_mass, &link.mass,
                      &link.com, &link.inertia);
     model.links.push_back(link);

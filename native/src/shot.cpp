@@ -1,4 +1,4 @@
-// Reading and validating kagami-shot/1 files and the solver settings they carry.
+// Reading and validating kagami-shot/1 files (their solver block: settings.cpp).
 #include "kagami/shot.hpp"
 
 #include <algorithm>
@@ -10,12 +10,16 @@
 
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
+#include "shot_read.hpp"
 
 namespace kagami {
 
 namespace {
 
 using json = nlohmann::json;
+using shot_read::describe;
+using shot_read::finite_number;
+using shot_read::whole_number;
 
 std::string folder_of(const std::string& path) {
   const size_t slash = path.find_last_of('/');
@@ -59,30 +63,6 @@ std::string quote_non_numbers(const std::string& text) {
     if (!replaced) out += c;
   }
   return out;
-}
-
-std::string describe(const json& value) {
-  std::string s = value.dump();
-  if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
-}
-
-double finite_number(const json& value, const std::string& where) {
-  if (value.is_string() && (value == "NaN" || value == "Infinity" || value == "-Infinity")) {
-    throw ShotError(where + ": " + value.get<std::string>() + " is not a finite number");
-  }
-  if (!value.is_number()) throw ShotError(where + ": must be a number, got " + describe(value));
-  const double x = value.get<double>();
-  if (!std::isfinite(x)) throw ShotError(where + ": must be a finite number");
-  return x;
-}
-
-int whole_number(const json& value, const std::string& where) {
-  const double x = finite_number(value, where);
-  if (x != std::floor(x) || std::abs(x) > 1e9) {
-    throw ShotError(where + ": must be a whole number, got " + describe(value));
-  }
-  return static_cast<int>(x);
 }
 
 const json& field(const json& object, const char* key, const std::string& where) {
@@ -134,319 +114,7 @@ void check_keyframe_pose(const Model& body, const json& key, const std::string& 
   }
 }
 
-const char* tangent_name(TangentRule rule) {
-  return rule == TangentRule::Paper ? "paper" : "catmull_rom";
-}
-
 }  // namespace
-
-int knot_spacing_frames(const SolverSettings& s, double fps) {
-  if (s.knot_spacing >= 0) return s.knot_spacing;
-  return std::max(2, static_cast<int>(std::lround(0.15 * fps)));
-}
-
-SolverSettings settings_for_mode(const std::string& mode, const std::string& where) {
-  SolverSettings s;
-  if (mode == "default") return s;
-  if (mode == "paper") {
-    // METHOD.md §4: eq. 10 tangents, keyframes as the only knots, one level-by-level pass,
-    // frame-to-frame brightness constancy only, at full resolution.
-    s.mode = "paper";
-    s.tangents = TangentRule::Paper;
-    s.alpha = 1e-3;
-    s.anchor = 0;
-    s.depth_prior = 0;
-    s.depth_prior_limbs = 0;
-    s.pose_prior = 0;
-    s.foreground = 0;
-    s.tracks = 0;
-    s.flow = 0;
-    s.knot_spacing = 0;
-    s.subtree_points = false;
-    s.sweeps = 1;
-    s.joint_iterations = 0;
-    s.max_iterations = 8;
-    s.still = 0;
-    s.floor = 0;
-    s.background_pull = 0;
-    s.pyramid = {1};
-    return s;
-  }
-  throw ShotError(where + ": unknown mode '" + mode + "' (known: default, paper)");
-}
-
-void apply_solver_block(SolverSettings& s, const json& block, const std::string& where) {
-  if (!block.is_object()) throw ShotError(where + ": must be an object");
-  if (block.contains("mode")) {
-    const json& m = block.at("mode");
-    if (!m.is_string()) throw ShotError(where + ".mode: must be \"default\" or \"paper\"");
-    s = settings_for_mode(m.get<std::string>(), where + ".mode");
-  }
-  auto positive = [&](const std::string& key, const json& v, bool allow_zero) {
-    const double x = finite_number(v, where + "." + key);
-    if (x < 0 || (!allow_zero && x == 0)) {
-      throw ShotError(where + "." + key + ": must be " + (allow_zero ? ">= 0" : "> 0") + ", got " +
-                      describe(v));
-    }
-    return x;
-  };
-  auto integer = [&](const std::string& key, const json& v, int lo, int hi) {
-    const int x = whole_number(v, where + "." + key);
-    if (x < lo || x > hi) {
-      throw ShotError(where + "." + key + ": must be a whole number in [" + std::to_string(lo) +
-                      ", " + std::to_string(hi) + "], got " + describe(v));
-    }
-    return x;
-  };
-  // "auto" (returned as -1) or a whole number in [lo, hi].
-  auto auto_or_integer = [&](const std::string& key, const json& v, int lo, int hi) {
-    if (v.is_string() && v.get<std::string>() == "auto") return -1;
-    if (v.is_string())
-      throw ShotError(where + "." + key + ": must be \"auto\" or a whole number, got " + v.dump());
-    return integer(key, v, lo, hi);
-  };
-  auto boolean = [&](const std::string& key, const json& v) {
-    if (!v.is_boolean()) throw ShotError(where + "." + key + ": must be true or false");
-    return v.get<bool>();
-  };
-  for (const auto& item : block.items()) {
-    const std::string& key = item.key();
-    const json& v = item.value();
-    if (key == "mode") {
-    } else if (key == "tangents") {
-      if (v == "paper") {
-        s.tangents = TangentRule::Paper;
-      } else if (v == "catmull_rom") {
-        s.tangents = TangentRule::CatmullRom;
-      } else {
-        throw ShotError(where + ".tangents: must be \"catmull_rom\" or \"paper\", got " +
-                        describe(v));
-      }
-    } else if (key == "alpha") {
-      s.alpha = positive(key, v, true);
-    } else if (key == "beta") {
-      s.beta = positive(key, v, true);
-    } else if (key == "anchor") {
-      s.anchor = positive(key, v, true);
-    } else if (key == "tukey_sigma") {
-      s.tukey_sigma = positive(key, v, false);
-    } else if (key == "knot_spacing") {
-      s.knot_spacing = auto_or_integer(key, v, 0, 1000);
-      if (s.knot_spacing == 1)
-        throw ShotError(where + ".knot_spacing: must be 0 (no extra knots) or at least 2");
-    } else if (key == "foreground") {
-      s.foreground = positive(key, v, true);
-    } else if (key == "foreground_tau") {
-      s.foreground_tau = positive(key, v, false);
-    } else if (key == "foreground_blur") {
-      s.foreground_blur = positive(key, v, true);
-    } else if (key == "tracks") {
-      s.tracks = positive(key, v, true);
-    } else if (key == "track_sigma") {
-      s.track_sigma = positive(key, v, false);
-    } else if (key == "track_halflife") {
-      s.track_halflife = positive(key, v, false);
-    } else if (key == "track_consistency") {
-      s.track_consistency = positive(key, v, false);
-    } else if (key == "track_consistency_relative") {
-      s.track_consistency_relative = positive(key, v, true);
-    } else if (key == "track_pyramid") {
-      s.track_pyramid = integer(key, v, 0, 5);
-    } else if (key == "track_finest_scale") {
-      s.track_finest_scale = auto_or_integer(key, v, 0, 4);
-    } else if (key == "track_auto_height") {
-      s.track_auto_height = positive(key, v, true);
-    } else if (key == "track_key_check") {
-      s.track_key_check = positive(key, v, true);
-    } else if (key == "background_pull") {
-      s.background_pull = positive(key, v, true);
-    } else if (key == "background_pull_min") {
-      s.background_pull_min = positive(key, v, true);
-    } else if (key == "background_pull_reach") {
-      s.background_pull_reach = positive(key, v, false);
-    } else if (key == "background_pull_legs") {
-      s.background_pull_legs = boolean(key, v);
-    } else if (key == "background_pull_share") {
-      s.background_pull_share = positive(key, v, false);
-      if (s.background_pull_share > 1)
-        throw ShotError(where + "." + key + ": must be in (0, 1], got " + describe(v));
-    } else if (key == "retrack") {
-      s.retrack = boolean(key, v);
-    } else if (key == "track_max_width") {
-      s.track_max_width = integer(key, v, 0, 100000);
-    } else if (key == "track_smoothness") {
-      s.track_smoothness = positive(key, v, true);
-    } else if (key == "track_blur") {
-      s.track_blur = positive(key, v, true);
-    } else if (key == "flow") {
-      s.flow = positive(key, v, true);
-    } else if (key == "flow_sigma") {
-      s.flow_sigma = positive(key, v, false);
-    } else if (key == "silhouette") {
-      s.silhouette = positive(key, v, true);
-    } else if (key == "silhouette_tau") {
-      s.silhouette_tau = positive(key, v, false);
-    } else if (key == "silhouette_sigma") {
-      s.silhouette_sigma = positive(key, v, false);
-    } else if (key == "silhouette_reach") {
-      s.silhouette_reach = positive(key, v, false);
-    } else if (key == "silhouette_stride") {
-      s.silhouette_stride = integer(key, v, 1, 16);
-    } else if (key == "depth_prior") {
-      s.depth_prior = positive(key, v, true);
-    } else if (key == "pose_prior") {
-      s.pose_prior = positive(key, v, true);
-    } else if (key == "pose_prior_spread") {
-      s.pose_prior_spread = positive(key, v, false);
-    } else if (key == "depth_prior_trunk") {
-      s.depth_prior_trunk = boolean(key, v);
-    } else if (key == "depth_prior_root_only") {
-      s.depth_prior_root_only = boolean(key, v);
-    } else if (key == "depth_prior_limbs") {
-      s.depth_prior_limbs = positive(key, v, true);
-    } else if (key == "anchor_keys") {
-      s.anchor_keys = integer(key, v, 1, 2);
-    } else if (key == "carried_points") {
-      s.carried_points = integer(key, v, 0, 100000);
-    } else if (key == "subtree_points") {
-      s.subtree_points = boolean(key, v);
-    } else if (key == "sweeps") {
-      s.sweeps = integer(key, v, 1, 20);
-    } else if (key == "joint_iterations") {
-      s.joint_iterations = integer(key, v, 0, 1000);
-    } else if (key == "still") {
-      s.still = positive(key, v, true);
-    } else if (key == "still_speed") {
-      s.still_speed = positive(key, v, false);
-    } else if (key == "still_floor_only") {
-      s.still_floor_only = boolean(key, v);
-    } else if (key == "still_reach") {
-      s.still_reach = positive(key, v, false);
-    } else if (key == "floor") {
-      s.floor = positive(key, v, true);
-    } else if (key == "floor_reach") {
-      s.floor_reach = positive(key, v, false);
-    } else if (key == "joint_anchor") {
-      s.joint_anchor = boolean(key, v);
-    } else if (key == "pyramid") {
-      if (!v.is_array() || v.empty()) {
-        throw ShotError(where + ".pyramid: must be a non-empty array of levels, coarse to fine");
-      }
-      s.pyramid.clear();
-      for (size_t i = 0; i < v.size(); ++i) {
-        s.pyramid.push_back(integer(key + "[" + std::to_string(i) + "]", v[i], 0, 5));
-        if (i > 0 && s.pyramid[i] > s.pyramid[i - 1]) {
-          throw ShotError(where + ".pyramid: levels must run coarse to fine (decreasing)");
-        }
-      }
-    } else if (key == "min_pyramid_width") {
-      s.min_pyramid_width = integer(key, v, 16, 100000);
-    } else if (key == "points_per_link") {
-      s.points_per_link = integer(key, v, 4, 2000);
-    } else if (key == "max_iterations") {
-      s.max_iterations = integer(key, v, 0, 1000);
-    } else if (key == "blur") {
-      s.blur = positive(key, v, true);
-    } else if (key == "min_facing") {
-      s.min_facing = finite_number(v, where + ".min_facing");
-      if (s.min_facing < 0 || s.min_facing >= 1) {
-        throw ShotError(where + ".min_facing: must be in [0, 1), got " + describe(v));
-      }
-    } else if (key == "threads") {
-      s.threads = integer(key, v, 1, 64);
-    } else if (key == "quaternion_norm") {
-      s.quaternion_norm = positive(key, v, true);
-    } else {
-      // The known keys are the ones settings_to_json writes (the same set this parser reads).
-      const json defaults = settings_to_json(SolverSettings());
-      std::string known;
-      for (const auto& k : defaults.items()) known += (known.empty() ? "" : ", ") + k.key();
-      throw ShotError(where + "." + key + ": unknown setting (known: " + known + ")");
-    }
-  }
-}
-
-// Terms only the level-by-level pass fits would silently do nothing without it.
-// `overrides` (with its name `override_where`) is the block merged over `where`'s: the message
-// names the one the offending key or max_iterations came from.
-static void check_level_pass_terms(const SolverSettings& s, const std::string& where,
-                                   const json& overrides = json::object(),
-                                   const std::string& override_where = "") {
-  for (const auto& [key, weight] :
-       {std::pair<const char*, double>{"silhouette", s.silhouette}, {"foreground", s.foreground}}) {
-    if (weight > 0 && s.max_iterations == 0) {
-      const bool overridden = overrides.contains(key) || overrides.contains("max_iterations");
-      throw ShotError((overridden ? override_where : where) + "." + key +
-                      ": fitted by the level-by-level pass only, which max_iterations 0 turns "
-                      "off (set max_iterations, e.g. 8)");
-    }
-  }
-}
-
-json settings_to_json(const SolverSettings& s) {
-  const json finest = s.track_finest_scale < 0 ? json("auto") : json(s.track_finest_scale);
-  return {{"mode", s.mode},
-          {"tangents", tangent_name(s.tangents)},
-          {"alpha", s.alpha},
-          {"beta", s.beta},
-          {"anchor", s.anchor},
-          {"tukey_sigma", s.tukey_sigma},
-          {"anchor_keys", s.anchor_keys},
-          {"foreground", s.foreground},
-          {"foreground_tau", s.foreground_tau},
-          {"foreground_blur", s.foreground_blur},
-          {"tracks", s.tracks},
-          {"track_sigma", s.track_sigma},
-          {"track_halflife", s.track_halflife},
-          {"track_consistency", s.track_consistency},
-          {"track_consistency_relative", s.track_consistency_relative},
-          {"track_pyramid", s.track_pyramid},
-          {"track_finest_scale", finest},
-          {"track_auto_height", s.track_auto_height},
-          {"track_key_check", s.track_key_check},
-          {"background_pull", s.background_pull},
-          {"background_pull_min", s.background_pull_min},
-          {"background_pull_reach", s.background_pull_reach},
-          {"background_pull_legs", s.background_pull_legs},
-          {"background_pull_share", s.background_pull_share},
-          {"track_max_width", s.track_max_width},
-          {"track_blur", s.track_blur},
-          {"track_smoothness", s.track_smoothness},
-          {"flow", s.flow},
-          {"flow_sigma", s.flow_sigma},
-          {"silhouette", s.silhouette},
-          {"silhouette_tau", s.silhouette_tau},
-          {"silhouette_sigma", s.silhouette_sigma},
-          {"silhouette_reach", s.silhouette_reach},
-          {"silhouette_stride", s.silhouette_stride},
-          {"pose_prior", s.pose_prior},
-          {"pose_prior_spread", s.pose_prior_spread},
-          {"depth_prior", s.depth_prior},
-          {"depth_prior_root_only", s.depth_prior_root_only},
-          {"depth_prior_limbs", s.depth_prior_limbs},
-          {"depth_prior_trunk", s.depth_prior_trunk},
-          {"subtree_points", s.subtree_points},
-          {"carried_points", s.carried_points},
-          {"knot_spacing", s.knot_spacing < 0 ? json("auto") : json(s.knot_spacing)},
-          {"sweeps", s.sweeps},
-          {"joint_iterations", s.joint_iterations},
-          {"retrack", s.retrack},
-          {"joint_anchor", s.joint_anchor},
-          {"floor", s.floor},
-          {"floor_reach", s.floor_reach},
-          {"still", s.still},
-          {"still_speed", s.still_speed},
-          {"still_reach", s.still_reach},
-          {"still_floor_only", s.still_floor_only},
-          {"pyramid", s.pyramid},
-          {"min_pyramid_width", s.min_pyramid_width},
-          {"points_per_link", s.points_per_link},
-          {"max_iterations", s.max_iterations},
-          {"blur", s.blur},
-          {"min_facing", s.min_facing},
-          {"threads", s.threads},
-          {"quaternion_norm", s.quaternion_norm}};
-}
 
 Shot load_shot(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -466,18 +134,8 @@ Shot load_shot(const std::string& path) {
   return shot_from_json(document, path);
 }
 
-Shot shot_from_json(const json& document, const std::string& path) {
-  const std::string& w = path;  // every message starts with the file
-  if (!document.is_object()) throw ShotError(w + ": must be a JSON object");
-  Shot shot;
-  shot.path = path;
-
-  const json& format = field(document, "format", w);
-  if (format != "kagami-shot/1") {
-    throw ShotError(w + ": format: must be \"kagami-shot/1\", got " + describe(format));
-  }
-
-  // Frames.
+// The frame range and rate.
+static void read_frames(const json& document, const std::string& w, Shot& shot) {
   shot.first_frame = document.contains("first_frame")
                          ? whole_number(document.at("first_frame"), w + ": first_frame")
                          : 1;
@@ -497,14 +155,16 @@ Shot shot_from_json(const json& document, const std::string& path) {
   }
   shot.fps = document.contains("fps") ? finite_number(document.at("fps"), w + ": fps") : 30.0;
   if (shot.fps <= 0) throw ShotError(w + ": fps: must be > 0");
+}
 
-  // Footage.
+// The footage, probed, and the camera, which must match its size.
+static void read_footage_and_camera(const json& document, const std::string& w, Shot& shot) {
   const json& footage = field(document, "footage", w);
   if (!footage.is_string() || footage.get<std::string>().empty()) {
     throw ShotError(w + ": footage: must be a file name or an image-sequence pattern");
   }
   const std::string footage_name = footage.get<std::string>();
-  shot.footage_path = footage_name[0] == '/' ? footage_name : folder_of(path) + footage_name;
+  shot.footage_path = footage_name[0] == '/' ? footage_name : folder_of(w) + footage_name;
   shot.footage_path = std::filesystem::absolute(shot.footage_path).lexically_normal().string();
   FootageInfo info;
   try {
@@ -520,7 +180,6 @@ Shot shot_from_json(const json& document, const std::string& path) {
                     "]");
   }
 
-  // Camera.
   try {
     shot.camera = camera_from_json(field(document, "camera", w), w + ": camera");
   } catch (const CameraError& e) {
@@ -531,15 +190,11 @@ Shot shot_from_json(const json& document, const std::string& path) {
                     std::to_string(shot.camera.height) + " but the footage is " +
                     std::to_string(info.width) + "x" + std::to_string(info.height));
   }
+}
 
-  // Body.
-  try {
-    shot.body = body_from_json(field(document, "body", w));
-  } catch (const BodyError& e) {
-    throw ShotError(w + ": " + e.what());
-  }
-
-  // Keyframes.
+// The keyframes: checked field by field, in the range, each frame once, in front of the camera;
+// sorted by frame.
+static void read_keyframes(const json& document, const std::string& w, Shot& shot) {
   const json& keys = field(document, "keyframes", w);
   if (!keys.is_array()) throw ShotError(w + ": keyframes: must be an array");
   if (keys.size() < 2) {
@@ -584,31 +239,31 @@ Shot shot_from_json(const json& document, const std::string& path) {
   }
   std::sort(shot.keyframes.begin(), shot.keyframes.end(),
             [](const Keyframe& a, const Keyframe& b) { return a.frame < b.frame; });
-
-  // Solver settings.
-  if (document.contains("solver")) shot.solver_block = document.at("solver");
-  shot.settings = SolverSettings();
-  apply_solver_block(shot.settings, shot.solver_block, w + ": solver");
-  check_level_pass_terms(shot.settings, w + ": solver");
-  return shot;
 }
 
-SolverSettings resolve_settings(const Shot& shot, const std::string& mode, const json& overrides) {
-  SolverSettings s;
-  if (!mode.empty()) {
-    s = settings_for_mode(mode, "mode");
-    json block = shot.solver_block;
-    block.erase("mode");  // the caller's mode wins over the file's
-    apply_solver_block(s, block, shot.path + ": solver");
-  } else {
-    apply_solver_block(s, shot.solver_block, shot.path + ": solver");
+Shot shot_from_json(const json& document, const std::string& path) {
+  const std::string& w = path;  // every message starts with the file
+  if (!document.is_object()) throw ShotError(w + ": must be a JSON object");
+  Shot shot;
+  shot.path = path;
+
+  const json& format = field(document, "format", w);
+  if (format != "kagami-shot/1") {
+    throw ShotError(w + ": format: must be \"kagami-shot/1\", got " + describe(format));
   }
-  json extra = overrides.is_null() ? json::object() : overrides;
-  if (!extra.is_object()) throw ShotError("settings: must be an object");
-  if (!mode.empty()) extra.erase("mode");
-  apply_solver_block(s, extra, "settings");
-  check_level_pass_terms(s, shot.path + ": solver", extra, "settings");
-  return s;
+
+  read_frames(document, w, shot);
+  read_footage_and_camera(document, w, shot);
+  try {
+    shot.body = body_from_json(field(document, "body", w));
+  } catch (const BodyError& e) {
+    throw ShotError(w + ": " + e.what());
+  }
+
+  read_keyframes(document, w, shot);
+  if (document.contains("solver")) shot.solver_block = document.at("solver");
+  resolve_settings(shot, "");  // a bad block is the shot's error, before any work
+  return shot;
 }
 
 json shot_to_json(const Shot& shot) {

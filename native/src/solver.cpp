@@ -17,12 +17,13 @@
 #include <stdexcept>
 #include <thread>
 
-#include "kagami/chain.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
-#include "kagami/photometric.hpp"
-#include "kagami/torque.hpp"
-#include "kagami/unseen.hpp"
+#include "solve/chain.hpp"
+#include "solve/costs.hpp"
+#include "solve/photometric.hpp"
+#include "solve/torque.hpp"
+#include "solve/unseen.hpp"
 
 namespace kagami {
 
@@ -1142,20 +1143,14 @@ class MotionSolver {
         if (root) {
           const double joint_z = (Rc * kin0.joint[l] + tc).z();
           depth_ids.push_back(problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootDepthPriorCost{Eigen::Vector3d::Zero(), link_base_at(l, fb),
-                                         segment_at(k, f), w, joint_z}),
+              posed_link_cost<1, DepthPriorTerm>(link, Eigen::Vector3d::Zero(), link_base_at(l, fb),
+                                                 segment_at(k, f), w, joint_z),
               nullptr, b));
+        }
+        if (root || link.tip.norm() > 1e-6) {
           depth_ids.push_back(problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<RootDepthPriorCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootDepthPriorCost{link.tip, link_base_at(l, fb), segment_at(k, f), w,
-                                         tip_z}),
-              nullptr, b));
-        } else if (link.tip.norm() > 1e-6) {
-          depth_ids.push_back(problem.AddResidualBlock(
-              new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
-                  new LinkDepthPriorCost{&link, link.tip, link_base_at(l, fb), segment_at(k, f), w,
-                                         tip_z}),
+              posed_link_cost<1, DepthPriorTerm>(link, link.tip, link_base_at(l, fb),
+                                                 segment_at(k, f), w, tip_z),
               nullptr, b));
         }
       }
@@ -1177,9 +1172,8 @@ class MotionSolver {
         const double lean = (Rc * (kin0.tip[l] - kin0.joint[l])).z();
         const LinkBase base = link_base_at(l, fb);
         depth_ids.push_back(problem.AddResidualBlock(
-            new ceres::AutoDiffCostFunction<LinkDepthPriorCost, 1, 4, 4, 4, 4>(
-                new LinkDepthPriorCost{&link, link.tip, base, segment_at(k, f), w,
-                                       base.translation.z() + lean}),
+            posed_link_cost<1, DepthPriorTerm>(link, link.tip, base, segment_at(k, f), w,
+                                               base.translation.z() + lean),
             nullptr, link_blocks(l, k)));
       }
     }
@@ -1681,21 +1675,10 @@ class MotionSolver {
           const auto b = blocks_of(k);
           for (size_t c = 0; c < carried.size(); ++c) {
             if (!visible[fa][c] || !visible[fb][c]) continue;
-            if (root) {
-              auto* fn = new RootPairPhotometricCost{local[fa][c],     local[fb][c], base_at(fa),
-                                                     seg_at(k, f - 1), seg_at(k, f), &camera_,
-                                                     &image(f - 1),    &image(f)};
-              add_photo(new ceres::AutoDiffCostFunction<RootPairPhotometricCost, 1, 3, 3, 3, 3, 4,
-                                                        4, 4, 4>(fn),
-                        s_.beta * point_weight, b, photo_ids);
-            } else {
-              auto* fn = new LinkPairPhotometricCost{&link,        local[fa][c], local[fb][c],
-                                                     base_at(fa),  base_at(fb),  seg_at(k, f - 1),
-                                                     seg_at(k, f), &camera_,     &image(f - 1),
-                                                     &image(f)};
-              add_photo(new ceres::AutoDiffCostFunction<LinkPairPhotometricCost, 1, 4, 4, 4, 4>(fn),
-                        s_.beta * point_weight, b, photo_ids);
-            }
+            add_photo(posed_link_cost<1, PairPhotometricTerm>(
+                          link, local[fa][c], local[fb][c], base_at(fa), base_at(fb),
+                          seg_at(k, f - 1), seg_at(k, f), &camera_, &image(f - 1), &image(f)),
+                      s_.beta * point_weight, b, photo_ids);
           }
         }
       }
@@ -1708,16 +1691,8 @@ class MotionSolver {
           const auto b = blocks_of(k);
           for (size_t c = 0; c < carried.size(); ++c) {
             if (!visible[fb][c]) continue;
-            ceres::CostFunction* cost;
-            if (root) {
-              cost = new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3, 4, 4,
-                                                     4, 4>(new RootAnchorPhotometricCost{
-                  local[fb][c], base_at(fb), seg_at(k, f), &camera_, &foreground(f), 1.0});
-            } else {
-              cost = new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(
-                  new LinkAnchorPhotometricCost{&link, local[fb][c], base_at(fb), seg_at(k, f),
-                                                &camera_, &foreground(f), 1.0});
-            }
+            ceres::CostFunction* cost = posed_link_cost<1, AnchorPhotometricTerm>(
+                link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, &foreground(f), 1.0);
             foreground_ids.push_back(problem.AddResidualBlock(
                 cost,
                 new ceres::ScaledLoss(nullptr, s_.foreground * point_weight, ceres::TAKE_OWNERSHIP),
@@ -1740,17 +1715,9 @@ class MotionSolver {
             Eigen::Vector2d d;
             if (!pair_flows_[fa].at(pt, 4 * s_.track_consistency, &d)) continue;
             d /= to_track;  // fitted-level pixels
-            ceres::CostFunction* cost;
-            if (root) {
-              cost = new ceres::AutoDiffCostFunction<RootPairFlowCost, 2, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootPairFlowCost{local[fa][c], local[fb][c], base_at(fa), seg_at(k, f - 1),
-                                       seg_at(k, f), &camera_, d.x(), d.y(), to_full});
-            } else {
-              cost = new ceres::AutoDiffCostFunction<LinkPairFlowCost, 2, 4, 4, 4, 4>(
-                  new LinkPairFlowCost{&link, local[fa][c], local[fb][c], base_at(fa), base_at(fb),
-                                       seg_at(k, f - 1), seg_at(k, f), &camera_, d.x(), d.y(),
-                                       to_full});
-            }
+            ceres::CostFunction* cost = posed_link_cost<2, PairFlowTerm>(
+                link, local[fa][c], local[fb][c], base_at(fa), base_at(fb), seg_at(k, f - 1),
+                seg_at(k, f), &camera_, d.x(), d.y(), to_full);
             ceres::LossFunction* loss =
                 new ceres::ScaledLoss(new ceres::CauchyLoss(s_.flow_sigma), s_.flow * point_weight,
                                       ceres::TAKE_OWNERSHIP);
@@ -1778,16 +1745,8 @@ class MotionSolver {
             if (!carries[px.link]) continue;
             const Eigen::Vector3d ea = Rl.transpose() * (v.kin.joint[px.link] - pl);
             const Eigen::Vector3d eb = Rl.transpose() * (v.kin.tip[px.link] - pl);
-            ceres::CostFunction* cost;
-            if (root) {
-              cost = new ceres::AutoDiffCostFunction<RootSilhouetteCost, 1, 3, 3, 3, 3, 4, 4, 4, 4>(
-                  new RootSilhouetteCost{ea, eb, base_at(fb), seg_at(k, f), &camera_, px.u, px.v,
-                                         px.radius});
-            } else {
-              cost = new ceres::AutoDiffCostFunction<LinkSilhouetteCost, 1, 4, 4, 4, 4>(
-                  new LinkSilhouetteCost{&link, ea, eb, base_at(fb), seg_at(k, f), &camera_, px.u,
-                                         px.v, px.radius});
-            }
+            ceres::CostFunction* cost = posed_link_cost<1, SilhouetteTerm>(
+                link, ea, eb, base_at(fb), seg_at(k, f), &camera_, px.u, px.v, px.radius);
             ceres::LossFunction* loss = new ceres::ScaledLoss(
                 new ceres::CauchyLoss(s_.silhouette_sigma), s_.silhouette, ceres::TAKE_OWNERSHIP);
             silhouette_ids.push_back(problem.AddResidualBlock(cost, loss, b));
@@ -1810,16 +1769,9 @@ class MotionSolver {
               if (t.steps < 0) continue;
               const Eigen::Vector2d target = pixel_in(track_camera_, camera_, t.u, t.v);
               const double weight = s_.tracks * point_weight / (1.0 + t.steps / s_.track_halflife);
-              ceres::CostFunction* cost;
-              if (root) {
-                cost = new ceres::AutoDiffCostFunction<RootTrackCost, 2, 3, 3, 3, 3, 4, 4, 4, 4>(
-                    new RootTrackCost{local[fb][c], base_at(fb), seg_at(k, f), &camera_, target.x(),
-                                      target.y(), to_full});
-              } else {
-                cost = new ceres::AutoDiffCostFunction<LinkTrackCost, 2, 4, 4, 4, 4>(
-                    new LinkTrackCost{&link, local[fb][c], base_at(fb), seg_at(k, f), &camera_,
-                                      target.x(), target.y(), to_full});
-              }
+              ceres::CostFunction* cost =
+                  posed_link_cost<2, TrackTerm>(link, local[fb][c], base_at(fb), seg_at(k, f),
+                                                &camera_, target.x(), target.y(), to_full);
               ceres::LossFunction* loss = new ceres::ScaledLoss(
                   new ceres::CauchyLoss(s_.track_sigma), weight, ceres::TAKE_OWNERSHIP);
               track_ids.push_back(problem.AddResidualBlock(cost, loss, b));
@@ -1839,19 +1791,10 @@ class MotionSolver {
             for (size_t c = 0; c < carried.size(); ++c) {
               if (!visible[fk][c] || !visible[fb][c]) continue;
               const double target = image(key).sample(pixel[fk][c].x(), pixel[fk][c].y());
-              if (root) {
-                auto* fn = new RootAnchorPhotometricCost{local[fb][c], base_at(fb), seg_at(k, f),
-                                                         &camera_,     &image(f),   target};
-                add_photo(new ceres::AutoDiffCostFunction<RootAnchorPhotometricCost, 1, 3, 3, 3, 3,
-                                                          4, 4, 4, 4>(fn),
-                          s_.anchor * w * point_weight, b, anchor_ids);
-              } else {
-                auto* fn = new LinkAnchorPhotometricCost{
-                    &link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, &image(f), target};
-                add_photo(
-                    new ceres::AutoDiffCostFunction<LinkAnchorPhotometricCost, 1, 4, 4, 4, 4>(fn),
-                    s_.anchor * w * point_weight, b, anchor_ids);
-              }
+              add_photo(
+                  posed_link_cost<1, AnchorPhotometricTerm>(
+                      link, local[fb][c], base_at(fb), seg_at(k, f), &camera_, &image(f), target),
+                  s_.anchor * w * point_weight, b, anchor_ids);
             }
           }
         }

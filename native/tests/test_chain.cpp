@@ -8,10 +8,11 @@
 #include <random>
 
 #include "kagami/body.hpp"
-#include "kagami/chain.hpp"
 #include "kagami/kinematics.hpp"
-#include "kagami/photometric.hpp"
 #include "kagami/pose.hpp"
+#include "solve/chain.hpp"
+#include "solve/costs.hpp"
+#include "solve/photometric.hpp"
 
 using namespace kagami;
 

@@ -74,7 +74,7 @@ TEST_F(ShotFileTest, TheTinySampleLoads) {
   EXPECT_EQ(shot.frame_end, 24);
   EXPECT_EQ(shot.keyframes.size(), 4u);
   EXPECT_EQ(shot.body.size(), 17);
-  EXPECT_EQ(shot.settings.mode, "default");
+  EXPECT_EQ(kagami::resolve_settings(shot, "").mode, "default");
   std::string err;
   EXPECT_EQ(run_cli(write(base_), &err), 0) << err;
   EXPECT_TRUE(fs::exists(dir_ / "motion.json"));

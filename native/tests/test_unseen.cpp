@@ -1,7 +1,7 @@
 // Links in view between two keys but hidden at both (kagami/unseen.hpp).
 #include <gtest/gtest.h>
 
-#include "kagami/unseen.hpp"
+#include "solve/unseen.hpp"
 
 namespace {
 

@@ -48,6 +48,13 @@ struct Model {
   // (the add-on's rule, addon/kagami/core/pose_math.py).
   Eigen::Vector3d rest_root_position = Eigen::Vector3d::Zero();
   bool rest_root_given = false;
+  // The tree's topology, computed once by finalize_model (Pinocchio's supports and subtrees):
+  // supports[l] the links from the root to l, subtrees[l] l and its descendants, both in index
+  // order; leaf[l] when no link has l as its parent.
+  std::vector<std::vector<int>> supports, subtrees;
+  std::vector<char> leaf;
+  // True when link d is l or one of its descendants.
+  bool in_subtree(int d, int l) const;
   int find(const std::string& name) const;  // -1 when absent
   int max_level() const;
   int size() const { return static_cast<int>(links.size()); }
@@ -68,8 +75,8 @@ nlohmann::json body_to_json(const Model& model);
 // Z up, facing -Y, left side at +X. See docs/dynamics.md.
 Model default_body(double height_m = 1.75, double mass_kg = 70.0);
 
-// Recomputes level, idx_q, idx_v, nq, nv from parents and joint types (body_from_json and
-// default_body call it; call it after editing a Model by hand).
+// Recomputes level, idx_q, idx_v, nq, nv and the topology from parents and joint types
+// (body_from_json and default_body call it; call it after editing a Model by hand).
 void finalize_model(Model& model);
 // Mass, com and inertia of a solid truncated cone from joint to tip (radii r0 at the joint, r1
 // at the tip). mass <= 0: from volume x density; otherwise the given mass.

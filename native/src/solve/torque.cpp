@@ -1,5 +1,5 @@
 // Scales of the torque term, so that alpha weighs every level's joint torques alike.
-#include "kagami/torque.hpp"
+#include "solve/torque.hpp"
 
 #include <algorithm>
 

@@ -1,5 +1,5 @@
 // Links in view between two keys but hidden at both (kagami/unseen.hpp).
-#include "kagami/unseen.hpp"
+#include "solve/unseen.hpp"
 
 #include <cstdlib>
 #include <stdexcept>

@@ -1,6 +1,6 @@
 // Surface sampling, the link-id z-buffer (paper: depth ordering of the cylinder model) and image
 // sampling for the photometric term.
-#include "kagami/photometric.hpp"
+#include "solve/photometric.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -15,8 +15,8 @@
 #include "kagami/body.hpp"
 #include "kagami/camera.hpp"
 #include "kagami/kinematics.hpp"
-#include "kagami/photometric.hpp"
 #include "kagami/spline.hpp"
+#include "solve/photometric.hpp"
 
 namespace kagami {
 
