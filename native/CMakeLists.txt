@@ -1,4 +1,5 @@
 # The C++ core (no Python, no Blender), its CLI tools, its Python module, tests and benchmarks.
+# Public headers in include/kagami/; the solver's own (src/solve/) only the core and its tests see.
 file(GLOB_RECURSE KAGAMI_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(kagami_core STATIC ${KAGAMI_CORE_SOURCES})
 # Where the landmark pass looks for its networks unless told otherwise ($KAGAMI_MODELS, --models).
