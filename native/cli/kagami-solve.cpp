@@ -35,8 +35,9 @@ void usage(FILE* out) {
 int main(int argc, char** argv) {
   // A solve allocates and frees large blocks over and over (image pyramids, optical flows, each
   // Ceres problem's Jacobian); by default glibc hands them back to the kernel and faults them in
-  // again, page by page. Kept in the process instead: `walk2` keys every 20, median of three,
-  // 5.5 -> 4.9 s, system time 1.1 -> 0.7 s, peak memory 290 -> 340 MB (session 9).
+  // again, page by page. Kept in the process instead, which on `walk2` (keys every 20, median
+  // of three) saves about a tenth of the wall time and a third of the system time for 50 MB more
+  // peak memory.
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);

@@ -237,7 +237,7 @@ TEST(Solver, TracksCarriedOffByAnOccluderAreDroppedAtTheNextKey) {
   // The forward-backward tolerance fixed (track_consistency_relative 0), as when the check was
   // measured: growing with the step it lets tracks ride this bar's sharp, fast edge (6 px a
   // frame) farther, and the check then gains little here (36.6 against 36.8 mm). The background
-  // pull off as well (session 12): with it the check loses on this clip (33.5 against 30.8 mm;
+  // pull off as well: with it the check loses on this clip (33.5 against 30.8 mm;
   // without it 30.0 against 35.0); over the benchmark's 45 quick rows the two were measured
   // together.
   auto solve = [&](double check) {
