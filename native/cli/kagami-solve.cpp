@@ -24,11 +24,15 @@ void on_signal(int) { interrupted = true; }
 void usage(FILE* out) {
   std::fprintf(out,
                "usage: kagami-solve SHOT -o MOTION [--interpolate-only] [--mode default|paper]\n"
-               "                    [--set KEY=JSON]... [--quiet]\n"
+               "                    [--set KEY=JSON]... [--landmarks FILE] [--models DIR] [--quiet]\n"
                "Solves the person's motion in a kagami-shot/1 file into a kagami-motion/1 file.\n"
                "  --interpolate-only  write the keyframe spline alone (the baseline)\n"
                "  --mode              solver preset (default: the shot's, else \"default\")\n"
                "  --set KEY=JSON      override one solver setting, e.g. --set alpha=1e-6\n"
+               "  --landmarks FILE    the body landmarks (kagami-landmarks/1) the landmark term uses:\n"
+               "                      read when fresh for the shot, else made and written there\n"
+               "                      (default: SHOT's name with .landmarks.json)\n"
+               "  --models DIR        the landmark networks' folder (default: the build's models)\n"
                "Progress (level, iteration, cost) goes to stderr.\n");
 }
 
@@ -46,7 +50,7 @@ int main(int argc, char** argv) {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 64 << 20);
-  std::string shot_path, motion_path, mode;
+  std::string shot_path, motion_path, mode, landmarks_path, models_dir;
   bool interpolate_only = false, quiet = false;
   nlohmann::json overrides = nlohmann::json::object();
   for (int i = 1; i < argc; ++i) {
@@ -67,6 +71,12 @@ int main(int argc, char** argv) {
       interpolate_only = true;
     } else if (a == "--quiet") {
       quiet = true;
+    } else if (a == "--landmarks" || a == "--models") {
+      if (++i >= argc) {
+        std::fprintf(stderr, "kagami-solve: %s needs a path\n", a.c_str());
+        return 2;
+      }
+      (a == "--landmarks" ? landmarks_path : models_dir) = argv[i];
     } else if (a == "--mode") {
       if (++i >= argc) {
         std::fprintf(stderr, "kagami-solve: --mode needs default or paper\n");
@@ -107,6 +117,14 @@ int main(int argc, char** argv) {
     kagami::SolveOptions options;
     options.interpolate_only = interpolate_only;
     options.cancel = &interrupted;
+    options.models_dir = models_dir;
+    options.landmarks_path = landmarks_path;
+    if (landmarks_path.empty()) {
+      const std::string base = shot_path.size() > 5 && shot_path.substr(shot_path.size() - 5) == ".json"
+                                   ? shot_path.substr(0, shot_path.size() - 5)
+                                   : shot_path;
+      options.landmarks_path = base + ".landmarks.json";
+    }
     int last_level = -2, last_sweep = -2, last_pyramid = -2;
     bool tracks_said = false;
     std::string last_stage;

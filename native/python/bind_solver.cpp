@@ -70,11 +70,14 @@ SolverSettings settings_or_raise(const Shot& shot, const std::string& mode,
 class SolveJob {
  public:
   SolveJob(const std::string& shot_path, bool interpolate_only, const std::string& mode,
-           const nlohmann::json& settings, const std::string& motion_path)
+           const nlohmann::json& settings, const std::string& motion_path,
+           const std::string& landmarks_path, const std::string& models_dir)
       : shot_(load_or_raise(shot_path)),
         settings_(settings_or_raise(shot_, mode, settings)),
         interpolate_only_(interpolate_only),
-        motion_path_(motion_path) {}
+        motion_path_(motion_path),
+        landmarks_path_(landmarks_path),
+        models_dir_(models_dir) {}
 
   ~SolveJob() {
     cancel_ = true;
@@ -150,6 +153,8 @@ class SolveJob {
       SolveOptions options;
       options.interpolate_only = interpolate_only_;
       options.cancel = &cancel_;
+      options.landmarks_path = landmarks_path_;
+      options.models_dir = models_dir_;
       options.progress = [this](const SolveProgress& p) {
         std::lock_guard<std::mutex> lock(mutex_);
         fraction_ = p.fraction;
@@ -181,7 +186,7 @@ class SolveJob {
   const Shot shot_;
   const SolverSettings settings_;
   const bool interpolate_only_;
-  const std::string motion_path_;
+  const std::string motion_path_, landmarks_path_, models_dir_;
   std::atomic<bool> cancel_{false};
   std::thread thread_;
   std::mutex mutex_;
@@ -280,16 +285,23 @@ void bind_solver(py::module_& m) {
   py::class_<SolveJob>(m, "SolveJob",
                        "A solve running in a native thread: start(), poll(), cancel(), result().")
       .def(py::init([](const std::string& shot_path, bool interpolate_only, const py::object& mode,
-                       const py::object& settings, const py::object& motion_path) {
-             return std::make_unique<SolveJob>(
-                 shot_path, interpolate_only, mode_arg(mode), settings_arg(settings),
-                 motion_path.is_none() ? std::string() : motion_path.cast<std::string>());
+                       const py::object& settings, const py::object& motion_path,
+                       const py::object& landmarks_path, const py::object& models_dir) {
+             auto str = [](const py::object& o) {
+               return o.is_none() ? std::string() : o.cast<std::string>();
+             };
+             return std::make_unique<SolveJob>(shot_path, interpolate_only, mode_arg(mode),
+                                               settings_arg(settings), str(motion_path),
+                                               str(landmarks_path), str(models_dir));
            }),
            py::arg("shot_path"), py::arg("interpolate_only") = false, py::arg("mode") = py::none(),
            py::arg("settings") = py::none(), py::arg("motion_path") = py::none(),
+           py::arg("landmarks_path") = py::none(), py::arg("models_dir") = py::none(),
            "Validates the shot (ValueError) and prepares a solve. mode: 'default', 'paper' or\n"
            "None (the shot's own); settings: solver keys overriding the shot's; motion_path:\n"
-           "where to write the motion file when done (written atomically).")
+           "where to write the motion file when done (written atomically); landmarks_path: the\n"
+           "kagami-landmarks/1 file the landmark term reads when fresh and else makes (None: made\n"
+           "in memory); models_dir: the landmark networks' folder (None: the default).")
       .def("start", &SolveJob::start, "Starts the solve in its own thread.")
       .def("poll", &SolveJob::poll,
            "{'state': 'idle'|'running'|'done'|'failed'|'cancelled', 'fraction': 0-1,\n"

@@ -135,7 +135,12 @@ class SolveRun:
         self.interpolate_only = interpolate_only
         shot_io.write_json(self.shot_path, self.shot)
         try:
-            self.job = kn.SolveJob(self.shot_path, interpolate_only=interpolate_only)
+            # The landmark term (when on) reads the scene's landmarks file while it is fresh.
+            from . import landmarks as landmarks_module
+
+            path = landmarks_module.cache_path(context)
+            self.job = kn.SolveJob(self.shot_path, interpolate_only=interpolate_only, landmarks_path=path,
+                                   models_dir=landmarks_module.models_dir())
             self.job.start()
         except (ValueError, RuntimeError) as exc:
             self.close()

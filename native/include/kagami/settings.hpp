@@ -35,6 +35,7 @@ struct SolverSettings {
   double background_pull, background_pull_min, background_pull_reach;
   bool background_pull_legs;
   double background_pull_share;
+  double landmarks, landmark_sigma, landmark_min_visibility;
   double silhouette, silhouette_tau, silhouette_sigma, silhouette_reach;
   int silhouette_stride;
   double pose_prior, pose_prior_spread;

@@ -27,6 +27,11 @@ struct SolveOptions {
   bool interpolate_only = false;                       // the keyframe spline alone (the baseline)
   std::function<void(const SolveProgress&)> progress;  // called from the solving thread
   const std::atomic<bool>* cancel = nullptr;  // when set to true, solve_motion throws Cancelled
+  // The landmark term (setting landmarks > 0): a kagami-landmarks/1 file used when it is fresh
+  // for the shot, else made and (when a path is given) written there; the models' folder
+  // (empty: default_models_dir()).
+  std::string landmarks_path;
+  std::string models_dir;
 };
 
 // Solves a shot. The motion holds every frame of the shot's range, the optimised spline, the

@@ -4,12 +4,14 @@
 // builder reads besides the SolveModel.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "kagami/footage.hpp"
 #include "kagami/kinematics.hpp"
 #include "kagami/pose.hpp"
 #include "solve/evidence.hpp"
+#include "solve/landmark_evidence.hpp"
 #include "solve/model.hpp"
 #include "solve/photometric.hpp"
 #include "solve/progress.hpp"
@@ -29,7 +31,10 @@ struct FrameView {
 
 struct SolveData {
   SolveData(const SolveModel& m, const SolveOptions& options)
-      : spline(m.initial), progress(options, m.uses_flow()) {}
+      : spline(m.initial),
+        progress(options, m.uses_flow()),
+        landmarks_path(options.landmarks_path),
+        models_dir(options.models_dir) {}
 
   Spline spline;  // its blocks are the problems' parameters: never reallocated
   Footage footage;
@@ -40,6 +45,8 @@ struct SolveData {
   std::vector<UnseenAtKeys> unseen;  // at the last joint refinement's start, if known
   bool unseen_known = false;
   Progress progress;
+  const std::string landmarks_path, models_dir;  // the landmark term's file and networks
+  LandmarkEvidence landmarks;                    // empty unless landmarks > 0
 
   const Camera& camera() const { return fitted.camera; }
 };

@@ -12,7 +12,7 @@ namespace {
 
 const std::vector<const char*> kJointReportOrder = {"tracks", "flow",           "anchor", "still",
                                                     "floor",  "torque",         "depth",  "pose",
-                                                    "norm",   "background_pull"};
+                                                    "norm",   "background_pull", "landmarks"};
 
 // Visibility and pixel of every point at every frame (current pose).
 JointViews see_points(const SolveModel& m, const SolveData& d) {
@@ -68,10 +68,13 @@ void add_link_frame(const JointLinkFrame& at, const PullTargets& pull, TermIds& 
   add_pixel_group(at, track_items, s.track_sigma, false, ids["tracks"]);
   add_pixel_group(at, pull_items, s.track_sigma, false, ids["background_pull"]);
   add_pixel_group(at, flow_items, s.flow_sigma, true, ids["flow"]);
+  std::vector<ChainPixelItem> landmark_items;
+  collect_landmark_items(at, landmark_items);
+  add_pixel_group(at, landmark_items, s.landmark_sigma, false, ids["landmarks"]);
 }
 
 bool has_image_terms(TermIds& ids) {
-  for (const char* name : {"tracks", "flow", "still", "anchor", "background_pull"})
+  for (const char* name : {"tracks", "flow", "still", "anchor", "background_pull", "landmarks"})
     if (!ids[name].empty()) return true;
   return false;
 }

@@ -1,6 +1,8 @@
 // Writing the solve's report as JSON.
 #include "solve/report.hpp"
 
+#include <cmath>
+
 namespace kagami {
 
 namespace {
@@ -64,6 +66,18 @@ json solve_report_json(const SolveReport& rep) {
     }
   }
   if (rep.retracking) out["retrack_seconds"] = rep.retrack_seconds;
+  if (rep.landmarks) {
+    json px = json::array();
+    for (double x : rep.landmark_px) px.push_back(std::isfinite(x) ? json(x) : json(nullptr));
+    out["landmarks"] = {{"made", rep.landmarks_made},
+                        {"seconds", rep.landmark_seconds},
+                        {"frames_used", rep.landmark_stats.frames_used},
+                        {"swapped_sides", rep.landmark_stats.swapped_sides},
+                        {"outliers", rep.landmark_stats.outliers},
+                        {"key_offsets", rep.landmark_stats.key_offsets},
+                        {"unbound", rep.landmark_unbound},
+                        {"per_frame_px", px}};
+  }
   return out;
 }
 

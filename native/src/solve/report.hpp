@@ -3,10 +3,12 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <string>
 #include <vector>
 
 #include "kagami/settings.hpp"
 #include "solve/ceres_run.hpp"
+#include "solve/landmark_targets.hpp"
 #include "solve/unseen.hpp"
 
 namespace kagami {
@@ -24,6 +26,12 @@ struct SolveReport {
   long track_targets = 0;
   bool unseen_known = false;
   std::vector<UnseenAtKeys> unseen;
+  bool landmarks = false;  // the landmark term was on
+  LandmarkTargetStats landmark_stats;
+  std::vector<std::string> landmark_unbound;
+  bool landmarks_made = false;
+  double landmark_seconds = 0;
+  std::vector<double> landmark_px;  // per frame; NaN where none
 };
 
 nlohmann::json problem_report_json(const ProblemReport& rep);

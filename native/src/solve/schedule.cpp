@@ -11,9 +11,10 @@ namespace kagami {
 
 namespace {
 
-// The footage (at every pyramid level a stage needs) and, with flow, the point
-// tracks.
+// The body landmarks (with the landmark term), the footage (at every pyramid level a stage needs)
+// and, with flow, the point tracks.
 void read_evidence(const SolveModel& m, SolveData& d, SolveReport& rep) {
+  d.landmarks = landmark_evidence(m, d.landmarks_path, d.models_dir, d.progress);
   const int max_pyramid =
       std::max({m.pyramid.front(), m.uses_flow() ? m.track_level() : 0, m.retracking() ? 1 : 0});
   d.progress.report("footage", -1, -1, -1, -1, 0, 0);
@@ -143,6 +144,18 @@ void fill_track_report(const SolveModel& m, const SolveData& d, SolveReport& rep
   rep.unseen = d.unseen;
 }
 
+void fill_landmark_report(const SolveModel& m, const SolveData& d, SolveReport& rep) {
+  if (d.landmarks.empty()) return;
+  rep.landmarks = true;
+  rep.landmark_stats = d.landmarks.stats;
+  rep.landmark_unbound = d.landmarks.unbound;
+  rep.landmarks_made = d.landmarks.made;
+  rep.landmark_seconds = d.landmarks.seconds;
+  std::vector<Kinematics> poses;
+  for (const FrameView& v : d.views) poses.push_back(v.kin);
+  rep.landmark_px = landmark_agreement(m, d.landmarks, poses);
+}
+
 }  // namespace
 
 Motion run_schedule(const SolveModel& m, SolveData& d) {
@@ -163,6 +176,7 @@ Motion run_schedule(const SolveModel& m, SolveData& d) {
   rep.pyramid_levels = m.pyramid;
   rep.knot_spacing_frames = knot_spacing_frames(m.settings, m.shot.fps);
   fill_track_report(m, d, rep);
+  fill_landmark_report(m, d, rep);
   motion.report = solve_report_json(rep);
   return motion;
 }

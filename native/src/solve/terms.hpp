@@ -115,6 +115,8 @@ void collect_track_items(const JointPoint& p, std::vector<ChainPixelItem>& items
 void add_still_term(const JointPoint& p, BlockIds& ids);
 void collect_flow_item(const JointPoint& p, std::vector<ChainPixelItem>& items);
 void add_joint_anchor_term(const JointPoint& p, BlockIds& ids);
+// The body landmarks link c carries at this frame (solve/landmark_evidence.hpp).
+void collect_landmark_items(const JointLinkFrame& at, std::vector<ChainPixelItem>& items);
 // One block of pixel items at this frame (`to_next`: a flow, from f to f + 1).
 void add_pixel_group(const JointLinkFrame& at, std::vector<ChainPixelItem>& items, double sigma,
                      bool to_next, BlockIds& ids);
