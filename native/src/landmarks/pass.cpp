@@ -162,7 +162,7 @@ void keyed_crops(Pass& pass) {
     return;
   }
   const MotionSpline spline =
-      make_keyframe_spline(shot.body, shot.keyframes, shot.settings.tangents);
+      make_keyframe_spline(shot.body, shot.keyframes, resolve_settings(shot, "").tangents);
   const int first = std::max(shot.keyframes.front().frame, shot.frame_begin);
   const int last = std::min(shot.keyframes.back().frame, shot.frame_end);
   pass.key_first = first - shot.frame_begin;
