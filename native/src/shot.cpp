@@ -71,26 +71,6 @@ std::string quote_non_numbers(const std::string& text) {
   return out;
 }
 
-using json_read::describe;
-
-double finite_number(const json& value, const std::string& where) {
-  if (value.is_string() && (value == "NaN" || value == "Infinity" || value == "-Infinity")) {
-    throw ShotError(where + ": " + value.get<std::string>() + " is not a finite number");
-  }
-  if (!value.is_number()) throw ShotError(where + ": must be a number, got " + describe(value));
-  const double x = value.get<double>();
-  if (!std::isfinite(x)) throw ShotError(where + ": must be a finite number");
-  return x;
-}
-
-int whole_number(const json& value, const std::string& where) {
-  const double x = finite_number(value, where);
-  if (x != std::floor(x) || std::abs(x) > 1e9) {
-    throw ShotError(where + ": must be a whole number, got " + describe(value));
-  }
-  return static_cast<int>(x);
-}
-
 const json& field(const json& object, const char* key, const std::string& where) {
   if (!object.contains(key)) throw ShotError(where + "." + key + ": missing");
   return object.at(key);
