@@ -1,6 +1,6 @@
-// The converted BlazePose `full` landmark model (build/models, made by tools/landmark_model) in
-// OpenCV's DNN: on a stored crop of the walk sample it gives the landmarks the original TFLite
-// model gave, and those sit on the person's true joints.
+// The converted BlazePose `full` landmark model and the detector (build/models, made by
+// tools/landmark_model) in OpenCV's DNN: on a stored crop of the walk sample they give what the
+// original TFLite models gave, and the landmarks sit on the person's true joints.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,7 +13,8 @@
 namespace {
 
 const std::string kData = std::string(KAGAMI_SOURCE_DIR) + "/native/tests/data/";
-const std::string kModel = std::string(KAGAMI_BUILD_DIR) + "/models/pose_landmark_full.onnx";
+const std::string kModelDir = std::string(KAGAMI_BUILD_DIR) + "/models/";
+const std::string kModel = kModelDir + "pose_landmark_full.onnx";
 
 struct LandmarkRun {
   cv::Mat landmarks;  // 39 x 5: x, y (crop px), z, visibility logit, presence logit
@@ -71,6 +72,29 @@ TEST_F(LandmarkModel, MatchesTheTfliteReferenceOnAStoredCrop) {
   EXPECT_LT(worst_world, 1e-4) << "largest difference in a world landmark (m)";
   EXPECT_NEAR(run_.pose_score, expected_["pose_score"].get<double>(), 1e-4);
   EXPECT_GT(run_.pose_score, 0.9) << "the person is in the crop";
+}
+
+TEST_F(LandmarkModel, DetectorMatchesTheTfliteReferenceAndFindsThePerson) {
+  // The detector is the model with sparse (DENSIFY) weights, DEPTH_TO_SPACE and CONCATENATION.
+  cv::dnn::Net net = cv::dnn::readNetFromONNX(kModelDir + "pose_detection.onnx");
+  // RGB in [-1, 1]: (x - 127.5) / 127.5, the crop resized to 224x224.
+  net.setInput(cv::dnn::blobFromImage(crop_, 1.0 / 127.5, cv::Size(224, 224),
+                                      cv::Scalar(127.5, 127.5, 127.5), /*swapRB=*/true,
+                                      /*crop=*/false));
+  std::vector<cv::Mat> out;
+  net.forward(out, std::vector<cv::String>{"Identity", "Identity_1"});
+  const cv::Mat boxes = out[0].reshape(1, 2254), scores = out[1].reshape(1, 2254);
+  double worst = 0;
+  for (const auto& anchor : expected_["detector"]) {
+    const int i = anchor["anchor"];
+    worst = std::max(worst, std::abs(scores.at<float>(i, 0) - anchor["score_logit"].get<double>()));
+    for (int k = 0; k < 12; ++k)
+      worst = std::max(worst, std::abs(boxes.at<float>(i, k) - anchor["values"][k].get<double>()));
+  }
+  EXPECT_LT(worst, 0.01) << "largest difference at the reference's five strongest anchors";
+  double best = 0;
+  cv::minMaxLoc(scores, nullptr, &best);
+  EXPECT_GT(1.0 / (1.0 + std::exp(-best)), 0.5) << "the detector's best score (sigmoid)";
 }
 
 TEST_F(LandmarkModel, HipsKneesAndAnklesSitOnTheTrueJoints) {

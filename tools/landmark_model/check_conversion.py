@@ -138,7 +138,25 @@ def landmark_errors(lm, m, joints):
     return errors
 
 
-def write_test_data(out_dir, crop_rgb, m, joints, tfl_full):
+def detector_reference(crop_rgb, tfl_detector, count=5):
+    """The detector's strongest anchors on the crop resized to 224x224 (as cv::dnn's
+    blobFromImage resizes it): index, score logit and the 12 box/keypoint values of each."""
+    x = cv2.resize(crop_rgb, (224, 224), interpolation=cv2.INTER_LINEAR).astype(np.float32)
+    out = tfl_detector.run(x / 127.5 - 1.0)
+    scores = out["Identity_1"].reshape(-1)
+    best = np.argsort(-scores)[:count]
+    boxes = out["Identity"].reshape(-1, 12)
+    return [
+        {
+            "anchor": int(i),
+            "score_logit": round(float(scores[i]), 4),
+            "values": [round(float(v), 4) for v in boxes[i]],
+        }
+        for i in best
+    ]
+
+
+def write_test_data(out_dir, crop_rgb, m, joints, tfl_full, tfl_detector):
     ref = tfl_full.run(crop_rgb.astype(np.float32) / 255.0)
     lm = ref["Identity"].reshape(39, 5)
     crop_joints = {l: (m[:, :2] @ joints[l] + m[:, 2]).tolist() for l in JOINT_LANDMARKS.values()}
@@ -146,7 +164,7 @@ def write_test_data(out_dir, crop_rgb, m, joints, tfl_full):
     cv2.imwrite(os.path.join(out_dir, "walk_crop.png"), cv2.cvtColor(crop_rgb, cv2.COLOR_RGB2BGR))
     doc = {
         "source": "samples/walk/footage.mp4 frame 40 (1-based), 256x256 around the true joints",
-        "reference": "pose_landmark_full.tflite through the TFLite interpreter",
+        "reference": "pose_landmark_full.tflite and pose_detection.tflite, TFLite interpreter",
         "landmarks": [[round(float(v), 4) for v in row] for row in lm[:33]],
         "pose_score": float(ref["Identity_1"].reshape(-1)[0]),
         "world_landmarks": [
@@ -154,6 +172,7 @@ def write_test_data(out_dir, crop_rgb, m, joints, tfl_full):
         ],
         "true_joints_in_crop": crop_joints,
         "frame_to_crop": m.tolist(),
+        "detector": detector_reference(crop_rgb, tfl_detector),
     }
     with open(os.path.join(out_dir, "walk_crop.json"), "w") as f:
         json.dump(doc, f, indent=1)
@@ -215,6 +234,7 @@ def main():
             m,
             crops[i][2],
             TfliteModel(os.path.join(args.models, "tflite", "pose_landmark_full.tflite")),
+            TfliteModel(os.path.join(args.models, "tflite", "pose_detection.tflite")),
         )
     return 0
 
