@@ -16,6 +16,13 @@
 
 namespace fs = std::filesystem;
 
+// A build configured without the models (-DKAGAMI_LANDMARK_MODELS=OFF) skips these tests.
+#ifdef KAGAMI_NO_LANDMARK_MODELS
+#define SKIP_WITHOUT_MODELS() GTEST_SKIP() << "built without the landmark models"
+#else
+#define SKIP_WITHOUT_MODELS() (void)0
+#endif
+
 namespace {
 
 const std::string kTiny = std::string(KAGAMI_SOURCE_DIR) + "/samples/tiny/";
@@ -55,6 +62,7 @@ kagami::Shot person_then_blank(const fs::path& dir) {
 }  // namespace
 
 TEST(LandmarkPass, TinyLandmarksLieOnTheProjectedJoints) {
+  SKIP_WITHOUT_MODELS();
   const kagami::Shot shot = kagami::load_shot(kTiny + "shot.json");
   const kagami::Motion truth = tiny_truth(shot);
   kagami::LandmarkOptions options;
@@ -108,6 +116,7 @@ double mean_error(const kagami::Shot& shot, const kagami::Motion& truth,
 }
 
 TEST(LandmarkPass, KeysOffThePersonAreFollowedToIt) {
+  SKIP_WITHOUT_MODELS();
   // The tiny sample's first nine frames keyed 0.6 m to the side of where the person is (a
   // quarter of the crop): the network's own crops lead back to the person.
   nlohmann::json doc = kagami::read_json_file(kTiny + "shot.json");
@@ -127,6 +136,7 @@ TEST(LandmarkPass, KeysOffThePersonAreFollowedToIt) {
 }
 
 TEST(LandmarkPass, DetectorFindsThePerson) {
+  SKIP_WITHOUT_MODELS();
   const kagami::Shot shot = kagami::load_shot(kTiny + "shot.json");
   const kagami::Motion truth = tiny_truth(shot);
   const kagami::LandmarkModels models = kagami::find_landmark_models("", "full");
@@ -150,6 +160,7 @@ TEST(LandmarkPass, DetectorFindsThePerson) {
 }
 
 TEST(LandmarkPass, FramesWithoutAPersonGetNoLandmarks) {
+  SKIP_WITHOUT_MODELS();
   const fs::path dir = kagami_test::per_test_dir("kagami-landmark-blank-");
   const kagami::Shot shot = person_then_blank(dir);
   kagami::LandmarkOptions options;
@@ -186,6 +197,7 @@ TEST(LandmarkPass, FramesWithoutAPersonGetNoLandmarks) {
 }
 
 TEST(LandmarkPass, CancelStopsThePassAndNothingIsWritten) {
+  SKIP_WITHOUT_MODELS();
   const fs::path dir = kagami_test::per_test_dir("kagami-landmark-cancel-");
   const kagami::Shot shot = person_then_blank(dir);
   std::atomic<bool> cancel{false};
@@ -200,6 +212,7 @@ TEST(LandmarkPass, CancelStopsThePassAndNothingIsWritten) {
 }
 
 TEST(LandmarkPass, NetworksAreCutToTheOutputsThePassReads) {
+  SKIP_WITHOUT_MODELS();
   const kagami::LandmarkModels models = kagami::find_landmark_models("", "lite");
   std::ifstream in(models.landmark, std::ios::binary);
   const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());

@@ -30,8 +30,8 @@ constexpr int kChunk = 24;
 constexpr double kMinCropSize = 16;
 
 const char* const kModelsBuildStep =
-    "the build makes the model files (cmake --build build: it fetches @mediapipe/pose and "
-    "converts it, see docs/landmarks.md)";
+    "the build makes the model files (cmake --build build, target landmark_models: it fetches "
+    "@mediapipe/pose and converts it, see docs/landmarks.md)";
 
 bool file_exists(const std::string& path) {
   struct stat st;
