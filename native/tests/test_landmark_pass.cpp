@@ -135,6 +135,23 @@ TEST(LandmarkPass, KeysOffThePersonAreFollowedToIt) {
   EXPECT_LT(mean_error(shot, tiny_truth(shot), lm), 8.0);
 }
 
+TEST(LandmarkPass, FramesOutsideTheKeysAreTrackedFromTheirNeighbours) {
+  SKIP_WITHOUT_MODELS();
+  // Keys at 9 and 17 only: frames 1-8 are tracked backwards from 9, 18-24 forwards from 17.
+  nlohmann::json doc = kagami::read_json_file(kTiny + "shot.json");
+  doc["footage"] = kTiny + "footage.mp4";
+  doc["keyframes"] = {doc["keyframes"][1], doc["keyframes"][2]};
+  const kagami::Shot shot = kagami::shot_from_json(doc, kTiny + "middle.json");
+  const kagami::Landmarks lm = kagami::run_landmarks(shot, kagami::LandmarkOptions());
+  for (const kagami::LandmarkFrame& f : lm.frames) {
+    const bool keyed = f.frame >= 9 && f.frame <= 17;
+    EXPECT_EQ(f.source, keyed ? kagami::CropSource::Keys : kagami::CropSource::Previous)
+        << "frame " << f.frame;
+  }
+  // Measured 5.8 px (6.0 with every frame keyed).
+  EXPECT_LT(mean_error(shot, tiny_truth(shot), lm), 9.0);
+}
+
 TEST(LandmarkPass, DetectorFindsThePerson) {
   SKIP_WITHOUT_MODELS();
   const kagami::Shot shot = kagami::load_shot(kTiny + "shot.json");
