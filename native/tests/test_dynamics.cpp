@@ -17,16 +17,24 @@ using namespace kagami;
 using nlohmann::json;
 
 // Every allocation in the process goes through malloc (operator new and Eigen both call it), so
-// counting malloc calls while a flag is up detects any heap allocation by rnea.
+// counting malloc calls while a flag is up detects any heap allocation by rnea. AddressSanitizer
+// owns malloc: the sanitized build (KAGAMI_SANITIZE) does not count.
+#if defined(__SANITIZE_ADDRESS__)
+#define KAGAMI_TEST_COUNTS_ALLOCATIONS 0
+#else
+#define KAGAMI_TEST_COUNTS_ALLOCATIONS 1
+#endif
 namespace {
 std::atomic<bool> g_counting{false};
 std::atomic<long> g_allocations{0};
 }  // namespace
+#if KAGAMI_TEST_COUNTS_ALLOCATIONS
 extern "C" void* __libc_malloc(size_t);
 extern "C" void* malloc(size_t size) {
   if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1);
   return __libc_malloc(size);
 }
+#endif
 
 namespace {
 
@@ -146,6 +154,7 @@ TEST(Dynamics, MassMatrixIsSymmetricPositiveDefinite) {
 }
 
 TEST(Dynamics, NoHeapAllocationPerCall) {
+  if (!KAGAMI_TEST_COUNTS_ALLOCATIONS) GTEST_SKIP() << "malloc is AddressSanitizer's here";
   const Model m = default_body(1.75, 70);
   DynamicsData data(m);
   DynamicsDataT<ceres::Jet<double, 16>> jet_data(m);
@@ -358,11 +367,13 @@ TEST(Dynamics, SingleLinkTorqueEqualsFullRnea) {
   rnea_link(m, one, q, v, a, m.find("hand_r"));
   EXPECT_EQ(one.tau(0), 1e300);
   EXPECT_THROW(rnea_link(m, one, q, v, a, 17), std::invalid_argument);
-  g_allocations = 0;
-  g_counting = true;
-  rnea_link(m, one, q, v, a, 3);
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  if (KAGAMI_TEST_COUNTS_ALLOCATIONS) {
+    g_allocations = 0;
+    g_counting = true;
+    rnea_link(m, one, q, v, a, 3);
+    g_counting = false;
+    EXPECT_EQ(g_allocations.load(), 0);
+  }
 }
 
 TEST(FiniteDifference, ExpInvertsLogAndIsJetSafeAtZero) {
