@@ -1,6 +1,6 @@
-// The motion solver's entry point (paper §4, METHOD.md): the keyframe spline
-// alone, or the solve of solve/schedule.cpp on the shot's fixed description
-// (solve/model.hpp) and its working state (solve/data.hpp).
+// The motion solver's entry point (paper §4, METHOD.md): the keyframe spline alone, or the solve of
+// solve/schedule.cpp on the shot's fixed description (solve/model.hpp) and its working state
+// (solve/data.hpp).
 #include "kagami/solver.hpp"
 
 #include "solve/ceres_run.hpp"
@@ -13,8 +13,7 @@ namespace kagami {
 
 namespace {
 
-// The baseline every result is measured against: the artist's keys
-// interpolated.
+// The baseline every result is measured against: the artist's keys interpolated.
 Motion keyframe_spline_motion(const Shot& shot, const SolverSettings& settings) {
   const Clock::time_point start = Clock::now();
   const MotionSpline spline = make_keyframe_spline(shot.body, shot.keyframes, settings.tangents);

@@ -6,6 +6,7 @@
 #include <ceres/ceres.h>
 
 #include <Eigen/Core>
+#include <type_traits>
 #include <utility>
 
 #include "kagami/body.hpp"
@@ -45,145 +46,142 @@ struct LinkPosing {
   }
 };
 
-// Pixel of a posed point; false when it is not in front of the camera.
-template <class Posing, class T>
-bool posed_pixel(const Posing& posing, const Camera& camera, const LinkBase& base,
-                 const SegmentAt& seg, const Eigen::Vector3d& point, const T* const* b, T* u,
-                 T* v) {
-  return detail::pixel_of(camera, posing.camera_point(base, seg, point, b), u, v);
-}
+// A point of the link being solved at one frame: the point in the link's frame (its own surface
+// point, or a descendant's carried along rigidly while this level is solved), where the parent
+// puts the link then, and the spline segment at that frame.
+struct PosedPoint {
+  Eigen::Vector3d point;
+  LinkBase base;
+  SegmentAt seg;
 
-// Brightness constancy between frames a and b (METHOD.md §4.4): residual i_b(u', v') - i_a(u, v)
-// for one surface point, `point_a` / `point_b` the point in the link's frame at each frame (its
-// own surface point, or a descendant's carried along rigidly while this level is solved).
-template <class Posing>
-struct PairPhotometricTerm {
+  // The point's pixel; false when it is not in front of the camera.
+  template <class Posing, class T>
+  bool pixel(const Posing& posing, const Camera& camera, const T* const* b, T* u, T* v) const {
+    return detail::pixel_of(camera, posing.camera_point(base, seg, point, b), u, v);
+  }
+};
+
+// Two posed points: one point at frames a and b, or two points (a capsule's ends) at one frame.
+struct PosedPair {
+  PosedPoint a, b;
+
+  // Both pixels; false when either is not in front of the camera.
+  template <class Posing, class T>
+  bool pixels(const Posing& posing, const Camera& camera, const T* const* blocks, T* ua, T* va,
+              T* ub, T* vb) const {
+    return a.pixel(posing, camera, blocks, ua, va) && b.pixel(posing, camera, blocks, ub, vb);
+  }
+};
+
+// A term on one posed point's pixel: `Rule` turns the pixel into the residuals.
+template <class Posing, class Rule>
+struct OnePixelTerm {
   Posing posing;
-  Eigen::Vector3d point_a, point_b;
-  LinkBase base_a, base_b;
-  SegmentAt seg_a, seg_b;
+  PosedPoint at;
   const Camera* camera;
-  const ImageSampler *image_a, *image_b;
+  Rule rule;
 
   template <class T>
   bool residuals(const T* const* b, T* residual) const {
-    T u, v, ub, vb;
-    if (!posed_pixel(posing, *camera, base_a, seg_a, point_a, b, &u, &v) ||
-        !posed_pixel(posing, *camera, base_b, seg_b, point_b, b, &ub, &vb))
-      return false;
-    residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
+    T u, v;
+    if (!at.pixel(posing, *camera, b, &u, &v)) return false;
+    rule(u, v, residual);
     return true;
   }
 };
 
-// The same tied to a fixed intensity: residual i_b(u', v') - target, target being the point's
+// A term on the pixels of a posed pair (one point at two frames, or two points at one frame).
+template <class Posing, class Rule>
+struct TwoPixelTerm {
+  Posing posing;
+  PosedPair at;
+  const Camera* camera;
+  Rule rule;
+
+  template <class T>
+  bool residuals(const T* const* b, T* residual) const {
+    T u, v, ub, vb;
+    if (!at.pixels(posing, *camera, b, &u, &v, &ub, &vb)) return false;
+    rule(u, v, ub, vb, residual);
+    return true;
+  }
+};
+
+// Brightness constancy between frames a and b (METHOD.md §4.4): residual i_b(u', v') - i_a(u, v)
+// for one surface point.
+struct PhotometricRule {
+  const ImageSampler *image_a, *image_b;
+  template <class T>
+  void operator()(const T& u, const T& v, const T& ub, const T& vb, T* residual) const {
+    residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
+  }
+};
+template <class Posing>
+using PairPhotometricTerm = TwoPixelTerm<Posing, PhotometricRule>;
+
+// The same tied to a fixed intensity: residual i(u, v) - target, target being the point's
 // intensity in the nearest keyframe's image (the keyframe pose is the artist's, exact), which
 // keeps the frame-to-frame term from drifting; with the foreground likelihood as the image and
 // target 1, the foreground term.
-template <class Posing>
-struct AnchorPhotometricTerm {
-  Posing posing;
-  Eigen::Vector3d point_b;
-  LinkBase base_b;
-  SegmentAt seg_b;
-  const Camera* camera;
-  const ImageSampler* image_b;
+struct AnchorRule {
+  const ImageSampler* image;
   double target;
-
   template <class T>
-  bool residuals(const T* const* b, T* residual) const {
-    T u, v;
-    if (!posed_pixel(posing, *camera, base_b, seg_b, point_b, b, &u, &v)) return false;
-    residual[0] = image_b->sample(u, v) - T(target);
-    return true;
+  void operator()(const T& u, const T& v, T* residual) const {
+    residual[0] = image->sample(u, v) - T(target);
   }
 };
+template <class Posing>
+using AnchorPhotometricTerm = OnePixelTerm<Posing, AnchorRule>;
 
 // Point tracks from dense optical flow (chained from a keyframe, where the pose is exact): the
 // surface point's pixel against its tracked pixel, residual scale * (proj - target) (2 values).
-template <class Posing>
-struct TrackTerm {
-  Posing posing;
-  Eigen::Vector3d point_b;
-  LinkBase base_b;
-  SegmentAt seg_b;
-  const Camera* camera;
+struct TrackRule {
   double target_u, target_v, scale;
-
   template <class T>
-  bool residuals(const T* const* b, T* residual) const {
-    T u, v;
-    if (!posed_pixel(posing, *camera, base_b, seg_b, point_b, b, &u, &v)) return false;
+  void operator()(const T& u, const T& v, T* residual) const {
     residual[0] = T(scale) * (u - T(target_u));
     residual[1] = T(scale) * (v - T(target_v));
-    return true;
   }
 };
+template <class Posing>
+using TrackTerm = OnePixelTerm<Posing, TrackRule>;
 
 // Optical flow between consecutive frames as a 2-D velocity of a surface point: residual
-// scale * ((pixel_b - pixel_a) - flow), flow the displacement the dense flow gives at the
-// point's pixel in frame a (2 values).
-template <class Posing>
-struct PairFlowTerm {
-  Posing posing;
-  Eigen::Vector3d point_a, point_b;
-  LinkBase base_a, base_b;
-  SegmentAt seg_a, seg_b;
-  const Camera* camera;
+// scale * ((pixel_b - pixel_a) - flow), flow the displacement the dense flow gives at the point's
+// pixel in frame a (2 values).
+struct FlowRule {
   double flow_u, flow_v, scale;
-
   template <class T>
-  bool residuals(const T* const* b, T* residual) const {
-    T u, v, ub, vb;
-    if (!posed_pixel(posing, *camera, base_a, seg_a, point_a, b, &u, &v) ||
-        !posed_pixel(posing, *camera, base_b, seg_b, point_b, b, &ub, &vb))
-      return false;
+  void operator()(const T& u, const T& v, const T& ub, const T& vb, T* residual) const {
     residual[0] = T(scale) * (ub - u - T(flow_u));
     residual[1] = T(scale) * (vb - v - T(flow_v));
-    return true;
   }
 };
-
-namespace detail {
-// The distance of pixel (pu, pv) beyond a capsule from (au, av) to (bu, bv) of projected radius
-// `radius`: max(0, d - radius), d the distance to the projected axis.
-template <class T>
-T uncovered_distance(const T& au, const T& av, const T& bu, const T& bv, double pu, double pv,
-                     double radius) {
-  const T eu = bu - au, ev = bv - av;
-  const T len2 = eu * eu + ev * ev + T(1e-9);
-  T t = ((T(pu) - au) * eu + (T(pv) - av) * ev) / len2;
-  if (t < T(0)) t = T(0);
-  if (t > T(1)) t = T(1);
-  const T du = au + t * eu - T(pu), dv = av + t * ev - T(pv);
-  const T d = sqrt(du * du + dv * dv + T(1e-6)) - T(radius);
-  return d > T(0) ? d : T(0);
-}
-}  // namespace detail
-
-// The silhouette: a foreground pixel that no link of the model covers pulls the nearest link's
-// capsule over it. The capsule of a link (this one or a descendant carried rigidly) is given by
-// its joint and tip in this link's frame; residual = uncovered_distance (the radius from the
-// pixel's assignment).
 template <class Posing>
-struct SilhouetteTerm {
-  Posing posing;
-  Eigen::Vector3d a_b, b_b;  // the capsule's ends in the link's frame
-  LinkBase base_b;
-  SegmentAt seg_b;
-  const Camera* camera;
-  double pu, pv, radius;
+using PairFlowTerm = TwoPixelTerm<Posing, FlowRule>;
 
+// The silhouette: a foreground pixel (pu, pv) that no link of the model covers pulls the nearest
+// link's capsule over it. The capsule of a link (this one or a descendant carried rigidly) is
+// the posed pair of its joint and tip in this link's frame at one frame; residual max(0, d -
+// radius), d the pixel's distance to the projected axis, radius the capsule's projected radius
+// there (from the pixel's assignment).
+struct SilhouetteRule {
+  double pu, pv, radius;
   template <class T>
-  bool residuals(const T* const* b, T* residual) const {
-    T au, av, bu, bv;
-    if (!posed_pixel(posing, *camera, base_b, seg_b, a_b, b, &au, &av) ||
-        !posed_pixel(posing, *camera, base_b, seg_b, b_b, b, &bu, &bv))
-      return false;
-    residual[0] = detail::uncovered_distance(au, av, bu, bv, pu, pv, radius);
-    return true;
+  void operator()(const T& au, const T& av, const T& bu, const T& bv, T* residual) const {
+    const T eu = bu - au, ev = bv - av;
+    const T len2 = eu * eu + ev * ev + T(1e-9);
+    T t = ((T(pu) - au) * eu + (T(pv) - av) * ev) / len2;
+    if (t < T(0)) t = T(0);
+    if (t > T(1)) t = T(1);
+    const T du = au + t * eu - T(pu), dv = av + t * ev - T(pv);
+    const T d = sqrt(du * du + dv * dv + T(1e-6)) - T(radius);
+    residual[0] = d > T(0) ? d : T(0);
   }
 };
+template <class Posing>
+using SilhouetteTerm = TwoPixelTerm<Posing, SilhouetteRule>;
 
 // Monocular footage hardly sees depth: keeps a point of the link (its far end; for the root its
 // joint too) at the camera depth it has in the keyframe spline, so that the image terms move
@@ -191,14 +189,12 @@ struct SilhouetteTerm {
 template <class Posing>
 struct DepthPriorTerm {
   Posing posing;
-  Eigen::Vector3d point;
-  LinkBase base;
-  SegmentAt seg;
+  PosedPoint at;
   double weight, target_z;
 
   template <class T>
   bool residuals(const T* const* b, T* residual) const {
-    residual[0] = T(weight) * (posing.camera_point(base, seg, point, b)(2) - T(target_z));
+    residual[0] = T(weight) * (posing.camera_point(at.base, at.seg, at.point, b)(2) - T(target_z));
     return true;
   }
 };
@@ -222,15 +218,15 @@ struct PosedFunctor {
 
 // The cost function of a term with `kResiduals` residuals: the root's blocks are its position
 // segment (3 each) and rotation segment (4 each), a link's its rotation segment.
-template <int kResiduals, template <class> class Term>
-ceres::CostFunction* posed_cost(const Term<RootPosing>& term) {
-  return new ceres::AutoDiffCostFunction<PosedFunctor<Term<RootPosing>>, kResiduals, 3, 3, 3, 3, 4,
-                                         4, 4, 4>(new PosedFunctor<Term<RootPosing>>{term});
-}
-template <int kResiduals, template <class> class Term>
-ceres::CostFunction* posed_cost(const Term<LinkPosing>& term) {
-  return new ceres::AutoDiffCostFunction<PosedFunctor<Term<LinkPosing>>, kResiduals, 4, 4, 4, 4>(
-      new PosedFunctor<Term<LinkPosing>>{term});
+template <int kResiduals, class Term>
+ceres::CostFunction* posed_cost(const Term& term) {
+  if constexpr (std::is_same_v<decltype(Term::posing), RootPosing>) {
+    return new ceres::AutoDiffCostFunction<PosedFunctor<Term>, kResiduals, 3, 3, 3, 3, 4, 4, 4, 4>(
+        new PosedFunctor<Term>{term});
+  } else {
+    return new ceres::AutoDiffCostFunction<PosedFunctor<Term>, kResiduals, 4, 4, 4, 4>(
+        new PosedFunctor<Term>{term});
+  }
 }
 
 // The cost function of a term for `link`, posed as the root or as a non-root link; `fields` are

@@ -1,5 +1,4 @@
-// The solve's changing state: views of the current spline and what is made from
-// the footage.
+// The solve's changing state: views of the current spline and what is made from the footage.
 #include "solve/data.hpp"
 
 namespace kagami {

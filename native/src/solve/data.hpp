@@ -1,7 +1,6 @@
-// What changes while a solve runs (Pinocchio's Data): the spline's parameters,
-// the footage and the images of the fitted level, the per-frame views of the
-// current motion, the point tracks and the progress. Everything a problem
-// builder reads besides the SolveModel.
+// What changes while a solve runs (Pinocchio's Data): the spline's parameters, the footage and the
+// images of the fitted level, the per-frame views of the current motion, the point tracks and the
+// progress. Everything a problem builder reads besides the SolveModel.
 #pragma once
 
 #include <vector>
@@ -19,8 +18,7 @@
 
 namespace kagami {
 
-// Per frame: the pose, its kinematics and the link-id z-buffer at the fitted
-// pyramid level.
+// Per frame: the pose, its kinematics and the link-id z-buffer at the fitted pyramid level.
 struct FrameView {
   Pose pose;
   Kinematics kin;
@@ -46,11 +44,10 @@ struct SolveData {
 
 // The views of every frame from the current spline.
 void compute_views(const SolveModel& m, SolveData& d);
-// Where link l's parent puts it at frame index fi (the current views), with the
-// camera.
+// Where link l's parent puts it at frame index fi (the current views), with the camera.
 LinkBase link_base_at(const SolveModel& m, const SolveData& d, int l, int fi);
-// The background pull's masks, made on first use (a retrack runs the joint
-// refinement twice: they depend on the footage alone).
+// The background pull's masks, made on first use (a retrack runs the joint refinement twice: they
+// depend on the footage alone).
 const BackgroundPull& background_pull(const SolveModel& m, SolveData& d);
 
 }  // namespace kagami

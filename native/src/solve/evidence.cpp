@@ -1,5 +1,4 @@
-// What the footage shows: images of the fitted level, background, masks, pull
-// targets.
+// What the footage shows: images of the fitted level, background, masks, pull targets.
 #include "solve/evidence.hpp"
 
 #include <algorithm>
@@ -15,8 +14,8 @@ void check(const std::atomic<bool>* cancel) {
   if (cancel && cancel->load()) throw Cancelled();
 }
 
-// The foreground likelihood of every frame: how far a pixel is from the
-// background, 1 - exp(-(i - b)^2 / tau^2), blurred to widen the basin.
+// The foreground likelihood of every frame: how far a pixel is from the background, 1 - exp(-(i -
+// b)^2 / tau^2), blurred to widen the basin.
 std::vector<std::unique_ptr<ImageSampler>> foreground_likelihood(const std::vector<cv::Mat>& level,
                                                                  const SolverSettings& s,
                                                                  const std::atomic<bool>* cancel) {

@@ -1,8 +1,7 @@
-// The joint refinement (joint_iterations > 0): every link's spline at once,
-// each point's pixel a function of its whole chain from the root, on the point
-// tracks, the frame-to-frame flow, the still points, the background pull and
-// (joint_anchor) the keyframes' appearance, with the floor, torque, depth, pose
-// and norm terms.
+// The joint refinement (joint_iterations > 0): every link's spline at once, each point's pixel a
+// function of its whole chain from the root, on the point tracks, the frame-to-frame flow, the
+// still points, the background pull and (joint_anchor) the keyframes' appearance, with the floor,
+// torque, depth, pose and norm terms.
 #include "solve/problems.hpp"
 #include "solve/terms.hpp"
 
@@ -36,8 +35,8 @@ JointViews see_points(const SolveModel& m, const SolveData& d) {
   return out;
 }
 
-// Links in view between two keys but hidden at both: no track reaches them
-// there (the report's unseen_at_keys).
+// Links in view between two keys but hidden at both: no track reaches them there (the report's
+// unseen_at_keys).
 void note_unseen(const SolveModel& m, const JointViews& views, SolveData& d) {
   const int frames = m.frames();
   std::vector<std::string> names;
@@ -52,8 +51,7 @@ void note_unseen(const SolveModel& m, const JointViews& views, SolveData& d) {
   d.unseen_known = true;
 }
 
-// Link c at frame f: every point's per-point terms in turn, then the link's
-// pixel groups.
+// Link c at frame f: every point's per-point terms in turn, then the link's pixel groups.
 void add_link_frame(const JointLinkFrame& at, const PullTargets& pull, TermIds& ids) {
   const SolverSettings& s = at.m.settings;
   std::vector<ChainPixelItem> track_items, flow_items, pull_items;
@@ -136,11 +134,7 @@ ProblemReport solve_joint(const SolveModel& m, SolveData& d) {
   add_floor_term(m, d, p.problem, p.ids["floor"]);
   for (int l = 0; l < m.body.size(); ++l) {
     if (m.body.links[l].joint == JointType::Fixed) continue;
-    const LinkProblem t{m, d, p.problem, l};
-    add_torque_term(t, p.ids["torque"]);
-    add_depth_prior_term(t, p.ids["depth"]);
-    add_pose_prior_term(t, p.ids["pose"]);
-    add_norm_term(t, p.ids["norm"]);
+    add_link_terms(LinkProblem{m, d, p.problem, l}, p.ids);
   }
   ProblemReport rep;
   rep.joint = true;

@@ -1,6 +1,5 @@
-// One tree level of the level-by-level pass (paper §4.4): its links' splines
-// fitted with their ancestors held at the current motion, each link seeing the
-// points it carries.
+// One tree level of the level-by-level pass (paper §4.4): its links' splines fitted with their
+// ancestors held at the current motion, each link seeing the points it carries.
 #include "solve/problems.hpp"
 #include "solve/terms.hpp"
 
@@ -8,8 +7,8 @@ namespace kagami {
 
 namespace {
 
-// The level pass's terms in the order they are added for each link (the report
-// sums them in kLevelReportOrder's).
+// The level pass's own terms in the order they are added for each link, before the terms both
+// passes fit (the report sums them in kLevelReportOrder's).
 struct LevelTermAdder {
   const char* name;
   void (*add)(const LevelLink&, BlockIds&);
@@ -22,22 +21,11 @@ const LevelTermAdder kLevelTerms[] = {
     {"tracks", add_track_term},
     {"anchor", add_anchor_term},
 };
-struct LinkTermAdder {
-  const char* name;
-  void (*add)(const LinkProblem&, BlockIds&);
-};
-const LinkTermAdder kLinkTerms[] = {
-    {"torque", add_torque_term},
-    {"depth", add_depth_prior_term},
-    {"pose", add_pose_prior_term},
-    {"norm", add_norm_term},
-};
 const std::vector<const char*> kLevelReportOrder = {
     "photometric", "foreground", "anchor", "torque", "tracks",
     "flow",        "silhouette", "pose",   "depth",  "norm"};
 
-// Visibility, the point in l's frame and its pixel, per frame, of every point l
-// carries.
+// Visibility, the point in l's frame and its pixel, per frame, of every point l carries.
 void see_carried_points(LevelLink& t) {
   const SolveModel& m = t.m;
   const int frames = m.frames();
@@ -75,7 +63,7 @@ ProblemReport solve_level(const SolveModel& m, SolveData& d, int pyramid, int sw
     t.point_weight = p.point_weight;
     see_carried_points(t);
     for (const LevelTermAdder& term : kLevelTerms) term.add(t, p.ids[term.name]);
-    for (const LinkTermAdder& term : kLinkTerms) term.add(t, p.ids[term.name]);
+    add_link_terms(t, p.ids);
   }
   ProblemReport rep;
   rep.pyramid = pyramid;

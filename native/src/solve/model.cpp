@@ -1,5 +1,4 @@
-// Building the solve's fixed description once: spline, points, levels, torque
-// bodies, floor ends.
+// Building the solve's fixed description once: spline, points, levels, torque bodies, floor ends.
 #include "solve/model.hpp"
 
 #include <algorithm>
@@ -33,8 +32,8 @@ std::vector<TorqueModel> torque_models_of(const Model& body) {
   return out;
 }
 
-// The leaf links that touch the floor at some keyframe (their joint or tip
-// within 5 cm of the lowest joint or tip of all keyframe poses).
+// The leaf links that touch the floor at some keyframe (their joint or tip within 5 cm of the
+// lowest joint or tip of all keyframe poses).
 std::vector<FloorEnd> floor_ends_of(const SolveModel& m) {
   const Model& body = m.body;
   double floor = std::numeric_limits<double>::infinity();
@@ -58,8 +57,8 @@ std::vector<FloorEnd> floor_ends_of(const SolveModel& m) {
   return out;
 }
 
-// Per link: which links the pyramid and the floor single out (floor ends, what
-// carries one, the trunk).
+// Per link: which links the pyramid and the floor single out (floor ends, what carries one, the
+// trunk).
 void classify_links(SolveModel& m) {
   const Model& body = m.body;
   m.on_floor.assign(body.size(), 0);

@@ -1,7 +1,6 @@
-// What a solve is about and never changes while it runs (Pinocchio's Model):
-// the shot, its body, the settings, the surface points, the tree's levels, the
-// reduced bodies of the torque term, the key set and the keyframe spline's own
-// motion. Built once by make_solve_model.
+// What a solve is about and never changes while it runs (Pinocchio's Model): the shot, its body,
+// the settings, the surface points, the tree's levels, the reduced bodies of the torque term, the
+// key set and the keyframe spline's own motion. Built once by make_solve_model.
 #pragma once
 
 #include <array>
@@ -18,18 +17,17 @@
 
 namespace kagami {
 
-// A link's joint torque depends only on its ancestors' and its subtree's
-// motion: per link, the body reduced to those links (the root keeps the whole
-// body, without gravity: its wrench is penalised for the effort of the motion,
-// not for carrying the body's weight).
+// A link's joint torque depends only on its ancestors' and its subtree's motion: per link, the body
+// reduced to those links (the root keeps the whole body, without gravity: its wrench is penalised
+// for the effort of the motion, not for carrying the body's weight).
 struct TorqueModel {
   Model model;
   std::vector<int> links;  // original index of each reduced link
   int link = 0;            // the link itself in the reduced model
 };
 
-// A leaf link that touches the floor at some keyframe, with the lowest height
-// its joint and its tip reach at the keys.
+// A leaf link that touches the floor at some keyframe, with the lowest height its joint and its tip
+// reach at the keys.
 struct FloorEnd {
   int link = 0;
   std::array<double, 2> low;
@@ -60,35 +58,29 @@ struct SolveModel {
   int frames() const { return end - begin + 1; }
   int point_count() const { return point_offset.back(); }
   bool is_key(int f) const;
-  // The optical flow is computed for the point tracks and the frame-to-frame
-  // flow term.
+  // The optical flow is computed for the point tracks and the frame-to-frame flow term.
   bool uses_flow() const { return settings.tracks > 0 || settings.flow > 0; }
   bool retracking() const {
     return settings.retrack && settings.joint_iterations > 0 && uses_flow();
   }
   // The paper's level-by-level pass runs unless max_iterations is 0.
   bool level_pass() const { return settings.max_iterations > 0; }
-  // The pyramid level of the flow: track_pyramid, or coarser until the image is
-  // at most track_max_width wide (with the default 1000: 640 stays, 1280 ->
-  // 640, 1920 -> 960).
+  // The pyramid level of the flow: track_pyramid, or coarser until the image is at most
+  // track_max_width wide (with the default 1000: 640 stays, 1280 -> 640, 1920 -> 960).
   int track_level() const;
-  // The background pull's masks' level: the first at most 500 px wide (640:
-  // half size; 1920: a quarter), which keeps the colour images they are made
-  // from small on long HD shots.
+  // The background pull's masks' level: the first at most 500 px wide (640: half size; 1920: a
+  // quarter), which keeps the colour images they are made from small on long HD shots.
   int pull_level() const;
-  // The finest level colour images are kept at (-1: none): the silhouette's and
-  // the pull's.
+  // The finest level colour images are kept at (-1: none): the silhouette's and the pull's.
   int colour_level() const;
-  // The frames strictly between the first and the last key that are not keys
-  // themselves.
+  // The frames strictly between the first and the last key that are not keys themselves.
   std::vector<int> frames_between_keys() const;
-  // Points carried by link l at its level, each as (owner link, point index):
-  // its own and (subtree_points) its descendants', these thinned evenly to at
-  // most carried_points.
+  // Points carried by link l at its level, each as (owner link, point index): its own and
+  // (subtree_points) its descendants', these thinned evenly to at most carried_points.
   std::vector<std::pair<int, int>> carried_points(int l) const;
-  // The keyframes whose images anchor frame f, with weights: the nearest one
-  // (anchor_keys 1, weight 1), or the nearest before and after (anchor_keys 2,
-  // weights falling linearly from 1 at the key to 0 at the other key).
+  // The keyframes whose images anchor frame f, with weights: the nearest one (anchor_keys 1, weight
+  // 1), or the nearest before and after (anchor_keys 2, weights falling linearly from 1 at the key
+  // to 0 at the other key).
   std::vector<std::pair<int, double>> anchors_of(int f) const;
 };
 

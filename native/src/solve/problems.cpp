@@ -3,6 +3,8 @@
 
 #include <algorithm>
 
+#include "solve/terms.hpp"
+
 namespace kagami {
 
 ProblemSetup::ProblemSetup(const SolveModel& m, SolveData& d, const std::vector<const char*>& terms)
@@ -11,13 +13,20 @@ ProblemSetup::ProblemSetup(const SolveModel& m, SolveData& d, const std::vector<
   compute_views(m, d);
 }
 
+void add_link_terms(const LinkProblem& t, TermIds& ids) {
+  add_torque_term(t, ids["torque"]);
+  add_depth_prior_term(t, ids["depth"]);
+  add_pose_prior_term(t, ids["pose"]);
+  add_norm_term(t, ids["norm"]);
+}
+
 void finish_problem(ProblemSetup& p, const SolveModel& m, SolveData& d, int iterations, bool fit,
                     ProblemReport& rep) {
   rep.residuals = residual_counts(p.problem, p.ids);
   rep.initial = term_costs(p.problem, p.ids, m.settings.threads);
   if (!fit) {
-    // Nothing from the footage to refine against (image terms off): the priors
-    // alone would only pull the motion away from what the level pass fitted.
+    // Nothing from the footage to refine against (image terms off): the priors alone would only
+    // pull the motion away from what the level pass fitted.
     rep.final_costs = rep.initial;
     rep.iterations = 0;
     rep.termination = "skipped: no image terms";

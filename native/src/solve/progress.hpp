@@ -1,5 +1,5 @@
-// Progress and cancellation of a solve: where on the 0-1 bar each stage is, and
-// the one place that asks the caller's cancel flag.
+// Progress and cancellation of a solve: where on the 0-1 bar each stage is, and the one place that
+// asks the caller's cancel flag.
 #pragma once
 
 #include "kagami/solver.hpp"
@@ -20,12 +20,10 @@ class Progress {
   // Checks for cancellation, then reports (when asked to).
   void report(const char* stage, int pyramid, int sweep, int level, int iteration, double cost,
               double fraction) const;
-  // Where the level-by-level solve starts on the progress bar: after the
-  // footage (10 %) and, with point tracks, their optical flow (about a third of
-  // a default solve).
+  // Where the level-by-level solve starts on the progress bar: after the footage (10 %) and, with
+  // point tracks, their optical flow (about a third of a default solve).
   double solve_start() const { return uses_flow_ ? 0.35 : 0.1; }
-  // The progress bar's position once `units` of the solve's total_units are
-  // done.
+  // The progress bar's position once `units` of the solve's total_units are done.
   double solve_fraction(double units) const;
 
   int total_units = 1;  // Levenberg-Marquardt iterations (+ 1 per problem) of the whole solve

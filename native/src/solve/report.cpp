@@ -54,8 +54,7 @@ json solve_report_json(const SolveReport& rep) {
               {"levels", levels}};
   if (rep.uses_flow) {
     out["track_level"] = rep.track_level;
-    // DIS's finest scale for each stretch between keys (and the range's ends),
-    // in order.
+    // DIS's finest scale for each stretch between keys (and the range's ends), in order.
     out["track_finest_scales"] = rep.track_finest_scales;
     if (rep.tracks) {
       out["tracks_dropped_at_keys"] = rep.tracks_dropped_at_keys;

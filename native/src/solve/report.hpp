@@ -1,5 +1,5 @@
-// The solve's report: a plain struct filled by the schedule, written as JSON
-// (the motion file's "report", docs/solver.md) here and nowhere else.
+// The solve's report: a plain struct filled by the schedule, written as JSON (the motion file's
+// "report", docs/solver.md) here and nowhere else.
 #pragma once
 
 #include <nlohmann/json.hpp>

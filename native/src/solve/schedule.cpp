@@ -11,8 +11,7 @@ namespace kagami {
 
 namespace {
 
-// The footage (at every pyramid level a stage needs) and, with flow, the point
-// tracks.
+// The footage (at every pyramid level a stage needs) and, with flow, the point tracks.
 void read_evidence(const SolveModel& m, SolveData& d, SolveReport& rep) {
   const int max_pyramid =
       std::max({m.pyramid.front(), m.uses_flow() ? m.track_level() : 0, m.retracking() ? 1 : 0});
@@ -39,9 +38,8 @@ int total_units(const SolveModel& m) {
     total += static_cast<int>(m.pyramid.size()) * s.sweeps * solved_levels * (s.max_iterations + 1);
   }
   if (s.joint_iterations > 0) total += s.joint_iterations + 1;
-  // With retrack, its second tracking pass counts as much as the joint
-  // refinement, and without a level-by-level pass so does the first joint
-  // refinement it starts from.
+  // With retrack, its second tracking pass counts as much as the joint refinement, and without a
+  // level-by-level pass so does the first joint refinement it starts from.
   if (m.retracking()) total += (m.level_pass() ? 1 : 2) * (s.joint_iterations + 1);
   return total;
 }
@@ -51,9 +49,9 @@ void add_problem(SolveReport& rep, const ProblemReport& problem) {
   rep.problems.push_back(problem);
 }
 
-// The paper's pass: coarse to fine, every sweep, every tree level from the
-// pelvis outwards. Without it (max_iterations 0) the joint refinement starts
-// from the keyframe spline, on the finest pyramid level's camera and images.
+// The paper's pass: coarse to fine, every sweep, every tree level from the pelvis outwards. Without
+// it (max_iterations 0) the joint refinement starts from the keyframe spline, on the finest pyramid
+// level's camera and images.
 void level_pass(const SolveModel& m, SolveData& d, SolveReport& rep) {
   const std::atomic<bool>* cancel = d.progress.cancel_flag();
   if (!m.level_pass()) {
@@ -71,11 +69,10 @@ void level_pass(const SolveModel& m, SolveData& d, SolveReport& rep) {
   }
 }
 
-// With retrack, the tracks again at full size, their optical flow started from
-// the flow the motion so far predicts (a fast limb the first flow lost is
-// searched for where that motion put it); the joint refinement fits these. The
-// motion so far is the level pass's or, without one, a first joint refinement's
-// on the first tracks.
+// With retrack, the tracks again at full size, their optical flow started from the flow the motion
+// so far predicts (a fast limb the first flow lost is searched for where that motion put it); the
+// joint refinement fits these. The motion so far is the level pass's or, without one, a first joint
+// refinement's on the first tracks.
 void retrack(const SolveModel& m, SolveData& d, SolveReport& rep) {
   if (!m.level_pass()) add_problem(rep, solve_joint(m, d));
   compute_views(m, d);
@@ -87,8 +84,7 @@ void retrack(const SolveModel& m, SolveData& d, SolveReport& rep) {
   rep.retrack_seconds = seconds_since(t_retrack);
 }
 
-// Mean |delta intensity| of the visible surface points between f and its
-// neighbour.
+// Mean |delta intensity| of the visible surface points between f and its neighbour.
 double frame_error(const SolveModel& m, const SolveData& d, int f) {
   const int g = f > m.begin ? f - 1 : f + 1;
   if (g < m.begin || g > m.end) return std::numeric_limits<double>::quiet_NaN();
@@ -112,8 +108,7 @@ double frame_error(const SolveModel& m, const SolveData& d, int f) {
   return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
 }
 
-// The motion of the final spline, with each frame's photometric error on the
-// finest fitted level.
+// The motion of the final spline, with each frame's photometric error on the finest fitted level.
 Motion final_motion(const SolveModel& m, SolveData& d) {
   d.progress.report("finish", -1, -1, -1, -1, 0, 0.99);
   compute_views(m, d);

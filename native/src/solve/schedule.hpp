@@ -1,6 +1,6 @@
-// The schedule of a solve: the footage and its tracks, then the level-by-level
-// pass (pyramid x sweep x tree level), the joint refinement (after a retrack
-// when asked), and the motion with its report.
+// The schedule of a solve: the footage and its tracks, then the level-by-level pass (pyramid x
+// sweep x tree level), the joint refinement (after a retrack when asked), and the motion with its
+// report.
 #pragma once
 
 #include "kagami/motion.hpp"

@@ -9,8 +9,7 @@ namespace kagami {
 
 namespace {
 
-// Knots: the keyframes, the ends of the range, and (knot_spacing > 0) free
-// knots between.
+// Knots: the keyframes, the ends of the range, and (knot_spacing > 0) free knots between.
 std::vector<int> solver_knots(const Shot& shot, int spacing, std::vector<char>* is_key) {
   std::set<int> keys;
   for (const Keyframe& k : shot.keyframes) keys.insert(k.frame);

@@ -1,6 +1,5 @@
-// The solver's spline: the keyframe spline's control points as Ceres parameter
-// blocks, with free knots between the keys (knot_spacing), evaluated on doubles
-// between solves.
+// The solver's spline: the keyframe spline's control points as Ceres parameter blocks, with free
+// knots between the keys (knot_spacing), evaluated on doubles between solves.
 #pragma once
 
 #include <vector>
@@ -13,9 +12,8 @@
 
 namespace kagami {
 
-// One track of the solver's spline, its control points as Ceres parameter
-// blocks: per knot a value block and tangent blocks (one shared block when the
-// tangents are tied, i.e. C1).
+// One track of the solver's spline, its control points as Ceres parameter blocks: per knot a value
+// block and tangent blocks (one shared block when the tangents are tied, i.e. C1).
 struct Track {
   int dim = 0;
   bool tied = true;
@@ -33,8 +31,7 @@ struct Spline {
   std::vector<Track> rotation;
 
   int knot_count() const { return static_cast<int>(knots.size()); }
-  // Segment [knots[k], knots[k+1]] holding frame (the one starting at it when
-  // on a knot).
+  // Segment [knots[k], knots[k+1]] holding frame (the one starting at it when on a knot).
   int segment(int frame) const;
   // Segment k evaluated at frame f.
   SegmentAt segment_at(int k, int f) const {
@@ -43,14 +40,13 @@ struct Spline {
   void evaluate(const Track& t, int frame, double* out) const;
   Pose pose(const Model& model, int frame) const;
   MotionSpline motion_spline() const;
-  // The parameter blocks of link l's segment k: (the root's position segment,
-  // then) its rotation segment p0, m0, p1, m1.
+  // The parameter blocks of link l's segment k: (the root's position segment, then) its rotation
+  // segment p0, m0, p1, m1.
   std::vector<double*> link_blocks(const Model& body, int l, int k);
 };
 
-// The solver's spline started from the keyframe spline `initial`: knots at the
-// keys, the ends of the range and (knot_spacing) free knots between; tangents
-// tied unless the paper's rule.
+// The solver's spline started from the keyframe spline `initial`: knots at the keys, the ends of
+// the range and (knot_spacing) free knots between; tangents tied unless the paper's rule.
 Spline solver_spline(const Shot& shot, const SolverSettings& settings, const MotionSpline& initial);
 
 }  // namespace kagami

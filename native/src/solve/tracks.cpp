@@ -1,5 +1,5 @@
-// Point tracks from dense optical flow: the flows segment by segment, then the
-// tracks from the keys, checked against the next key.
+// Point tracks from dense optical flow: the flows segment by segment, then the tracks from the
+// keys, checked against the next key.
 #include "solve/tracks.hpp"
 
 #include <algorithm>
@@ -15,10 +15,9 @@ namespace kagami {
 
 namespace {
 
-// The frames' grey images at the flow's level and, for frame pair (i, i + 1),
-// the box the flow is computed in: the keyframe spline's joints and tips at
-// both frames, widened by a third of the box's size + 16 px (the spline can be
-// that far off between keys).
+// The frames' grey images at the flow's level and, for frame pair (i, i + 1), the box the flow is
+// computed in: the keyframe spline's joints and tips at both frames, widened by a third of the
+// box's size + 16 px (the spline can be that far off between keys).
 struct FlowInput {
   std::vector<cv::Mat> grey;
   std::vector<cv::Rect> rect;
@@ -29,9 +28,8 @@ FlowInput flow_input(const SolveModel& m, const Footage& footage, int level, con
   const int n = m.frames();
   FlowInput in;
   in.grey.resize(n);
-  // Blurred first (track_blur): rendered and real footage is grainy, and on
-  // low-contrast parts (a bare foot on tiles) the noise alone breaks the
-  // forward-backward check within a frame.
+  // Blurred first (track_blur): rendered and real footage is grainy, and on low-contrast parts (a
+  // bare foot on tiles) the noise alone breaks the forward-backward check within a frame.
   for (int i = 0; i < n; ++i) {
     footage.image(level, m.begin + i).convertTo(in.grey[i], CV_8U, 255.0);
     if (m.settings.track_blur > 0)
@@ -55,9 +53,9 @@ FlowInput flow_input(const SolveModel& m, const Footage& footage, int level, con
   return in;
 }
 
-// The optical flow a motion predicts from pose `from` to pose `to` inside `box`
-// (pixels of `camera`): a body pixel moves with the front-most link there, the
-// background stays (the camera does not move).
+// The optical flow a motion predicts from pose `from` to pose `to` inside `box` (pixels of
+// `camera`): a body pixel moves with the front-most link there, the background stays (the camera
+// does not move).
 cv::Mat predicted_flow(const Model& body, const Camera& camera, const Kinematics& from,
                        const Kinematics& to, const cv::Rect& box) {
   LinkIdBuffer ids;
@@ -84,8 +82,8 @@ cv::Mat predicted_flow(const Model& body, const Camera& camera, const Kinematics
   return flow;
 }
 
-// One stretch's flows, frame pairs [a, b): forward[i] (i -> i + 1) or
-// backward[i + 1] (i + 1 -> i), for one thread.
+// One stretch's flows, frame pairs [a, b): forward[i] (i -> i + 1) or backward[i + 1] (i + 1 -> i),
+// for one thread.
 struct StretchFlows {
   const SolveModel& m;
   const Progress& progress;
@@ -103,18 +101,17 @@ struct StretchFlows {
 void StretchFlows::run(int a, int b, bool fwd) {
   const int n = m.frames();
   cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
-  // Sparser patches and fewer descent steps than the preset: as accurate on the
-  // samples' tracks, a third faster.
+  // Sparser patches and fewer descent steps than the preset: as accurate on the samples' tracks, a
+  // third faster.
   dis->setPatchStride(4);
   dis->setGradientDescentIterations(12);
   dis->setFinestScale(finest);
-  // Less smoothing than OpenCV's 20 keeps a thin limb's flow apart from what is
-  // behind it.
+  // Less smoothing than OpenCV's 20 keeps a thin limb's flow apart from what is behind it.
   dis->setVariationalRefinementAlpha(static_cast<float>(m.settings.track_smoothness));
   for (int i = a; i < b && !stopped.load(); ++i) {
     if (progress.cancelled()) stopped = true;
-    // Progress from the calling thread only, and without check_cancel's throw
-    // (the other thread must be joined first).
+    // Progress from the calling thread only, and without check_cancel's throw (the other thread
+    // must be joined first).
     if (fwd && progress.reporting()) {
       SolveProgress p;
       p.stage = "tracks";
@@ -130,8 +127,8 @@ void StretchFlows::run(int a, int b, bool fwd) {
     const cv::Mat ia = in.grey[i](r).clone(), ib = in.grey[i + 1](r).clone();
     cv::Mat& out = fwd ? forward[i] : backward[i + 1];
     try {
-      // A predicted flow of the box's size starts DIS's search (OpenCV uses a
-      // flow passed in as the initial approximation).
+      // A predicted flow of the box's size starts DIS's search (OpenCV uses a flow passed in as the
+      // initial approximation).
       if (predicted) {
         out = fwd ? predicted_flow(m.body, camera, (*predicted)[i], (*predicted)[i + 1], r)
                   : predicted_flow(m.body, camera, (*predicted)[i + 1], (*predicted)[i], r);
@@ -147,9 +144,8 @@ void StretchFlows::run(int a, int b, bool fwd) {
   }
 }
 
-// Follows every model point visible at keyframe `key` frame by frame towards
-// `stop` (one step past it is never taken) while the forward and backward flows
-// agree.
+// Follows every model point visible at keyframe `key` frame by frame towards `stop` (one step past
+// it is never taken) while the forward and backward flows agree.
 void follow_tracks(const SolveModel& m, const Spline& spline, int key, int stop,
                    const std::vector<cv::Rect>& rect, const std::vector<cv::Mat>& forward,
                    const std::vector<cv::Mat>& backward, PointTracks& out) {
@@ -182,10 +178,9 @@ void follow_tracks(const SolveModel& m, const Spline& spline, int key, int stop,
         const Eigen::Vector2d q = p + flow_at(there, p.x() - o.x(), p.y() - o.y());
         if (!inside(q)) break;
         const Eigen::Vector2d back = q + flow_at(back_flow, q.x() - o.x(), q.y() - o.y());
-        // A fast step may be off by more than a slow one (DIS's error grows
-        // with the displacement, and a plain limb's flow is set by its edges):
-        // the tolerance grows with the step. A track that still strays is
-        // dropped at the next key (track_key_check).
+        // A fast step may be off by more than a slow one (DIS's error grows with the displacement,
+        // and a plain limb's flow is set by its edges): the tolerance grows with the step. A track
+        // that still strays is dropped at the next key (track_key_check).
         if ((back - p).norm() >
             std::max(s.track_consistency, s.track_consistency_relative * (q - p).norm()))
           break;
@@ -199,14 +194,12 @@ void follow_tracks(const SolveModel& m, const Spline& spline, int key, int stop,
   }
 }
 
-// The tracks from keyframe `key` that reach keyframe `stop` are checked against
-// the artist's pose there: a track that lands farther than track_key_check
-// times the person's height from its point's pixel followed something else on
-// the way (most often an occluder that covered the point at the key or passed
-// over it, its edge carrying the track along) and is dropped, every step of it.
-// Whether the pose hides the point there is not asked: on a small body the
-// z-buffer gives many points near a joint to the next link. Returns how many
-// were dropped.
+// The tracks from keyframe `key` that reach keyframe `stop` are checked against the artist's pose
+// there: a track that lands farther than track_key_check times the person's height from its point's
+// pixel followed something else on the way (most often an occluder that covered the point at the
+// key or passed over it, its edge carrying the track along) and is dropped, every step of it.
+// Whether the pose hides the point there is not asked: on a small body the z-buffer gives many
+// points near a joint to the next link. Returns how many were dropped.
 int check_tracks_at_key(const SolveModel& m, int key, int stop, PointTracks& out) {
   const Kinematics& kin = m.initial_kin[stop - m.begin];  // the keyframe's pose: the artist's
   const std::array<double, 4> box = image_box(m.body, kin, out.camera);
@@ -229,10 +222,10 @@ int check_tracks_at_key(const SolveModel& m, int key, int stop, PointTracks& out
   return dropped;
 }
 
-// DIS's finest scale for the stretch of pairs [a, b): track_finest_scale, or
-// for "auto" 0 where the person is short in the image (far away, or small
-// footage): at half size a limb there is narrower than DIS's 8-pixel patches,
-// and the search that small costs no more than a near person's at half size.
+// DIS's finest scale for the stretch of pairs [a, b): track_finest_scale, or for "auto" 0 where the
+// person is short in the image (far away, or small footage): at half size a limb there is narrower
+// than DIS's 8-pixel patches, and the search that small costs no more than a near person's at half
+// size.
 int finest_scale(const SolverSettings& s, const FlowInput& in, int a, int b) {
   if (s.track_finest_scale >= 0) return s.track_finest_scale;
   const double tallest =
@@ -283,19 +276,18 @@ void compute_tracks(const SolveModel& m, const Footage& footage, const Spline& s
                     const Progress& progress, const std::vector<Kinematics>* predicted,
                     PointTracks& out) {
   const SolverSettings& s = m.settings;
-  // With retrack the first tracks (for the level pass) are made at half size,
-  // if the flow's level is the full one: the second pass makes the full-size
-  // ones.
+  // With retrack the first tracks (for the level pass) are made at half size, if the flow's level
+  // is the full one: the second pass makes the full-size ones.
   const int wanted = m.retracking() && !predicted ? std::max(m.track_level(), 1) : m.track_level();
   const int level = std::min<int>(wanted, static_cast<int>(footage.levels.size()) - 1);
   out.camera = pyramid_camera(m.shot.camera, level);
   const int n = m.frames();
   const FlowInput in = flow_input(m, footage, level, out.camera);
   out.targets.assign(n, std::vector<std::array<TrackTarget, 2>>(m.point_count()));
-  // Segment by segment between the keys (and the ends of the range), so that
-  // only one segment's flows are held at a time: its forward and backward flows
-  // in two threads (DIS itself is mostly serial), then the tracks from the key
-  // at its start (forwards) and from the key at its end (backwards).
+  // Segment by segment between the keys (and the ends of the range), so that only one segment's
+  // flows are held at a time: its forward and backward flows in two threads (DIS itself is mostly
+  // serial), then the tracks from the key at its start (forwards) and from the key at its end
+  // (backwards).
   std::vector<int> stops = {m.begin, m.end};
   stops.insert(stops.end(), m.key_frames.begin(), m.key_frames.end());
   std::sort(stops.begin(), stops.end());

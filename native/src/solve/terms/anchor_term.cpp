@@ -1,8 +1,6 @@
-// Appearance tied to the nearest keyframes' images (anchor > 0): a point
-// visible at the frame and at the key keeps the intensity it has in the key's
-// image (Tukey loss), weighted by how near the key is (anchor_keys). The joint
-// refinement fits it through each point's chain with joint_anchor.
-#include "solve/costs.hpp"
+// Appearance tied to the nearest keyframes' images (anchor > 0): a point visible at the frame and
+// at the key keeps the intensity it has in the key's image (Tukey loss), weighted by how near the
+// key is (anchor_keys). The joint refinement fits it through each point's chain with joint_anchor.
 #include "solve/terms.hpp"
 
 namespace kagami {
@@ -10,12 +8,8 @@ namespace kagami {
 void add_anchor_term(const LevelLink& t, BlockIds& ids) {
   const SolverSettings& s = t.m.settings;
   if (s.anchor <= 0) return;
-  const Spline& spline = t.d.spline;
   const FittedImages& images = t.d.fitted;
-  for (int f = t.m.begin; f <= t.m.end; ++f) {
-    const int fb = f - t.m.begin;
-    const int k = spline.segment(f);
-    const auto b = t.blocks(k);
+  t.for_each_frame(false, [&](int f, int fb, int k, const std::vector<double*>& b) {
     for (const auto& [key, w] : t.m.anchors_of(f)) {
       if (w <= 0) continue;
       const int fk = key - t.m.begin;
@@ -23,15 +17,14 @@ void add_anchor_term(const LevelLink& t, BlockIds& ids) {
         if (!t.visible[fk][c] || !t.visible[fb][c]) continue;
         const double target = images.image(fk).sample(t.pixel[fk][c].x(), t.pixel[fk][c].y());
         ceres::CostFunction* cost = posed_link_cost<1, AnchorPhotometricTerm>(
-            t.link(), t.local[fb][c], t.base_at(fb), spline.segment_at(k, f), &t.d.camera(),
-            &images.image(fb), target);
+            t.link(), t.posed(c, fb, k, f), &t.d.camera(), AnchorRule{&images.image(fb), target});
         ceres::LossFunction* loss =
             new ceres::ScaledLoss(new ceres::TukeyLoss(s.tukey_sigma),
                                   s.anchor * w * t.point_weight, ceres::TAKE_OWNERSHIP);
         ids.push_back(t.problem.AddResidualBlock(cost, loss, b));
       }
     }
-  }
+  });
 }
 
 void add_joint_anchor_term(const JointPoint& p, BlockIds& ids) {

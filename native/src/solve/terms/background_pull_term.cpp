@@ -1,10 +1,8 @@
-// The background pull (background_pull > 0, joint refinement): at a frame that
-// is not a key, a point of an arm, the neck or the head whose pixel the footage
-// shows as trusted background is pulled to the nearest foreground pixel the
-// model leaves uncovered, when that pixel is between background_pull_min and
-// background_pull_reach times the person's image height away. Not the legs
-// (their shadows are foreground too), the root or the trunk, unless
-// background_pull_legs.
+// The background pull (background_pull > 0, joint refinement): at a frame that is not a key, a
+// point of an arm, the neck or the head whose pixel the footage shows as trusted background is
+// pulled to the nearest foreground pixel the model leaves uncovered, when that pixel is between
+// background_pull_min and background_pull_reach times the person's image height away. Not the legs
+// (their shadows are foreground too), the root or the trunk, unless background_pull_legs.
 #include <algorithm>
 #include <cmath>
 
@@ -19,8 +17,7 @@ PullTargets pull_targets(const SolveModel& m, SolveData& d, int f) {
   if (s.background_pull <= 0) return out;
   out.masks = &background_pull(m, d);
   if (m.is_key(f)) return out;
-  // Full-resolution px: background_pull_min and _reach times the person's
-  // height.
+  // Full-resolution px: background_pull_min and _reach times the person's height.
   const Kinematics& kin = d.views[f - m.begin].kin;
   const std::array<double, 4> box = image_box(m.body, kin, m.shot.camera);
   const double height = std::max(0.0, box[3] - box[1]);

@@ -1,7 +1,7 @@
-// The depth priors: monocular footage hardly sees depth, so between the first
-// and the last key camera depths stay at the keyframe spline's. Before the
-// first key and after the last the spline stands still while the person may
-// not, so there the depth is left to the footage and the torque term.
+// The depth priors: monocular footage hardly sees depth, so between the first and the last key
+// camera depths stay at the keyframe spline's. Before the first key and after the last the spline
+// stands still while the person may not, so there the depth is left to the footage and the torque
+// term.
 #include <cmath>
 
 #include "solve/costs.hpp"
@@ -11,8 +11,8 @@ namespace kagami {
 
 namespace {
 
-// depth_prior: the root's joint and far end, and (unless depth_prior_root_only)
-// every link's far end, or with depth_prior_trunk the trunk links' too.
+// depth_prior: the root's joint and far end, and (unless depth_prior_root_only) every link's far
+// end, or with depth_prior_trunk the trunk links' too.
 void add_depth_prior(const LinkProblem& t, BlockIds& ids) {
   const Link& link = t.link();
   const double w = std::sqrt(t.m.settings.depth_prior);
@@ -29,25 +29,25 @@ void add_depth_prior(const LinkProblem& t, BlockIds& ids) {
     if (t.root()) {
       const double joint_z = (Rc * kin0.joint[t.l] + tc).z();
       ids.push_back(t.problem.AddResidualBlock(
-          posed_link_cost<1, DepthPriorTerm>(link, Eigen::Vector3d::Zero(), t.base_at(fb), seg, w,
-                                             joint_z),
+          posed_link_cost<1, DepthPriorTerm>(
+              link, PosedPoint{Eigen::Vector3d::Zero(), t.base_at(fb), seg}, w, joint_z),
           nullptr, b));
     }
     if (t.root() || link.tip.norm() > 1e-6) {
-      ids.push_back(t.problem.AddResidualBlock(
-          posed_link_cost<1, DepthPriorTerm>(link, link.tip, t.base_at(fb), seg, w, tip_z), nullptr,
-          b));
+      ids.push_back(
+          t.problem.AddResidualBlock(posed_link_cost<1, DepthPriorTerm>(
+                                         link, PosedPoint{link.tip, t.base_at(fb), seg}, w, tip_z),
+                                     nullptr, b));
     }
   }
 }
 
-// depth_prior_limbs: the other links but the legs (the arms, neck and head):
-// the far end's camera depth *relative to the link's joint* stays at the
-// keyframe spline's. A link nearly square to the viewing ray shows almost the
-// same length in the image whichever way it leans along the ray, so fitting its
-// image leaves that lean to noise; the parent's own depth is left free. Not the
-// legs: their lean is what the footage (with the floor and still terms) does
-// show — a leg turns in depth above a planted foot.
+// depth_prior_limbs: the other links but the legs (the arms, neck and head): the far end's camera
+// depth *relative to the link's joint* stays at the keyframe spline's. A link nearly square to the
+// viewing ray shows almost the same length in the image whichever way it leans along the ray, so
+// fitting its image leaves that lean to noise; the parent's own depth is left free. Not the legs:
+// their lean is what the footage (with the floor and still terms) does show — a leg turns in depth
+// above a planted foot.
 void add_limb_depth_prior(const LinkProblem& t, BlockIds& ids) {
   const Link& link = t.link();
   const double w = std::sqrt(t.m.settings.depth_prior_limbs);
@@ -59,8 +59,9 @@ void add_limb_depth_prior(const LinkProblem& t, BlockIds& ids) {
     const double lean = (Rc * (kin0.tip[t.l] - kin0.joint[t.l])).z();
     const LinkBase base = t.base_at(fb);
     ids.push_back(t.problem.AddResidualBlock(
-        posed_link_cost<1, DepthPriorTerm>(link, link.tip, base, t.d.spline.segment_at(k, f), w,
-                                           base.translation.z() + lean),
+        posed_link_cost<1, DepthPriorTerm>(link,
+                                           PosedPoint{link.tip, base, t.d.spline.segment_at(k, f)},
+                                           w, base.translation.z() + lean),
         nullptr, t.blocks(k)));
   }
 }

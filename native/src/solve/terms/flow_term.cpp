@@ -1,7 +1,5 @@
-// Frame-to-frame optical flow (flow > 0): the 2-D velocity of every visible
-// point against the displacement the pair's dense flow gives where its two
-// directions agree (Cauchy loss).
-#include "solve/costs.hpp"
+// Frame-to-frame optical flow (flow > 0): the 2-D velocity of every visible point against the
+// displacement the pair's dense flow gives where its two directions agree (Cauchy loss).
 #include "solve/terms.hpp"
 #include "solve/tracks.hpp"
 
@@ -11,14 +9,10 @@ void add_flow_term(const LevelLink& t, BlockIds& ids) {
   const SolverSettings& s = t.m.settings;
   const PointTracks& tracks = t.d.tracks;
   if (s.flow <= 0 || tracks.pair_flows.empty()) return;
-  const Spline& spline = t.d.spline;
   const Camera& camera = t.d.camera();
   const double to_full = t.m.shot.camera.fx / camera.fx;
   const double to_track = tracks.camera.fx / camera.fx;
-  for (int f = t.m.begin + 1; f <= t.m.end; ++f) {
-    const int fa = f - 1 - t.m.begin, fb = f - t.m.begin;
-    const int k = spline.segment(f - 1);
-    const auto b = t.blocks(k);
+  t.for_each_pair([&](int f, int fa, int fb, int k, const std::vector<double*>& b) {
     for (size_t c = 0; c < t.carried.size(); ++c) {
       if (!t.visible[fa][c]) continue;
       const Eigen::Vector2d pt =
@@ -27,13 +21,13 @@ void add_flow_term(const LevelLink& t, BlockIds& ids) {
       if (!tracks.pair_flows[fa].at(pt, 4 * s.track_consistency, &d)) continue;
       d /= to_track;  // fitted-level pixels
       ceres::CostFunction* cost = posed_link_cost<2, PairFlowTerm>(
-          t.link(), t.local[fa][c], t.local[fb][c], t.base_at(fa), t.base_at(fb),
-          spline.segment_at(k, f - 1), spline.segment_at(k, f), &camera, d.x(), d.y(), to_full);
+          t.link(), PosedPair{t.posed(c, fa, k, f - 1), t.posed(c, fb, k, f)}, &camera,
+          FlowRule{d.x(), d.y(), to_full});
       ceres::LossFunction* loss = new ceres::ScaledLoss(
           new ceres::CauchyLoss(s.flow_sigma), s.flow * t.point_weight, ceres::TAKE_OWNERSHIP);
       ids.push_back(t.problem.AddResidualBlock(cost, loss, b));
     }
-  }
+  });
 }
 
 void collect_flow_item(const JointPoint& p, std::vector<ChainPixelItem>& items) {

@@ -1,6 +1,5 @@
-// Free quaternion knots stay near unit length (the track is normalised on
-// evaluation, so its scale is otherwise free); the artist's keyframe values
-// never move, only handles and free knots do.
+// Free quaternion knots stay near unit length (the track is normalised on evaluation, so its scale
+// is otherwise free); the artist's keyframe values never move, only handles and free knots do.
 #include <cmath>
 
 #include "solve/costs.hpp"

@@ -1,5 +1,5 @@
-// The pose prior (pose_prior > 0, ball joints): each joint's rotation kept near
-// the directions its keyframes use, between the keys.
+// The pose prior (pose_prior > 0, ball joints): each joint's rotation kept near the directions its
+// keyframes use, between the keys.
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
@@ -11,8 +11,8 @@ namespace kagami {
 
 namespace {
 
-// The two directions of the quaternion vector part link l's keyframe values use
-// least, with their mean and spread. False when there is none to add.
+// The two directions of the quaternion vector part link l's keyframe values use least, with their
+// mean and spread. False when there is none to add.
 bool pose_prior_of(const LinkProblem& t, PosePriorCost* out) {
   const SolverSettings& s = t.m.settings;
   if (s.pose_prior <= 0 || t.link().joint != JointType::Ball) return false;

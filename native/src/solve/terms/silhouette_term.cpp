@@ -1,9 +1,8 @@
-// The silhouette (silhouette > 0): every foreground pixel the model at its
-// current pose leaves uncovered is assigned to the nearest link capsule (within
-// silhouette_reach) and pulls it over itself (Cauchy loss).
+// The silhouette (silhouette > 0): every foreground pixel the model at its current pose leaves
+// uncovered is assigned to the nearest link capsule (within silhouette_reach) and pulls it over
+// itself (Cauchy loss).
 #include <algorithm>
 
-#include "solve/costs.hpp"
 #include "solve/terms.hpp"
 
 namespace kagami {
@@ -57,30 +56,26 @@ std::vector<std::vector<Uncovered>> uncovered_pixels(const SolveModel& m, const 
 void add_silhouette_term(const LevelLink& t, BlockIds& ids) {
   const SolverSettings& s = t.m.settings;
   if (s.silhouette <= 0) return;
-  const Spline& spline = t.d.spline;
-  for (int f = t.m.begin; f <= t.m.end; ++f) {
-    const int fb = f - t.m.begin;
-    const std::vector<Uncovered>& pixels = (*t.uncovered)[fb];
-    if (pixels.empty()) continue;
-    const int k = spline.segment(f);
-    const auto b = t.blocks(k);
+  t.for_each_frame(false, [&](int f, int fb, int k, const std::vector<double*>& b) {
     const FrameView& v = t.d.views[fb];
     const Eigen::Matrix3d& Rl = v.kin.rotation[t.l];
     const Eigen::Vector3d& pl = v.kin.joint[t.l];
-    for (const Uncovered& px : pixels) {
-      // The capsules of the links this level carries: its own, and its
-      // subtree's with subtree_points.
+    const LinkBase base = t.base_at(fb);
+    const SegmentAt seg = t.d.spline.segment_at(k, f);
+    for (const Uncovered& px : (*t.uncovered)[fb]) {
+      // The capsules of the links this level carries: its own, and its subtree's with
+      // subtree_points.
       if (s.subtree_points ? !t.m.body.in_subtree(px.link, t.l) : px.link != t.l) continue;
       const Eigen::Vector3d ea = Rl.transpose() * (v.kin.joint[px.link] - pl);
       const Eigen::Vector3d eb = Rl.transpose() * (v.kin.tip[px.link] - pl);
-      ceres::CostFunction* cost = posed_link_cost<1, SilhouetteTerm>(
-          t.link(), ea, eb, t.base_at(fb), spline.segment_at(k, f), &t.d.camera(), px.u, px.v,
-          px.radius);
+      ceres::CostFunction* cost =
+          posed_link_cost<1, SilhouetteTerm>(t.link(), PosedPair{{ea, base, seg}, {eb, base, seg}},
+                                             &t.d.camera(), SilhouetteRule{px.u, px.v, px.radius});
       ceres::LossFunction* loss = new ceres::ScaledLoss(new ceres::CauchyLoss(s.silhouette_sigma),
                                                         s.silhouette, ceres::TAKE_OWNERSHIP);
       ids.push_back(t.problem.AddResidualBlock(cost, loss, b));
     }
-  }
+  });
 }
 
 }  // namespace kagami

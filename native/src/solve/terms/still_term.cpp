@@ -1,10 +1,8 @@
-// Still points (still > 0, joint refinement): where a point's track stands
-// still in the image between f and f + 1, the point is kept still in space
-// (weight exp(-(motion / still_speed)^2), motion the track's image motion as
-// m/frame at the point's depth) — only on the links that reach the floor at the
-// keys with still_floor_only, and only where the model agrees with the track at
-// both frames: a track that slid onto the background stands still while the
-// person moves on.
+// Still points (still > 0, joint refinement): where a point's track stands still in the image
+// between f and f + 1, the point is kept still in space (weight exp(-(motion / still_speed)^2),
+// motion the track's image motion as m/frame at the point's depth) — only on the links that reach
+// the floor at the keys with still_floor_only, and only where the model agrees with the track at
+// both frames: a track that slid onto the background stands still while the person moves on.
 #include <cmath>
 
 #include "solve/terms.hpp"
@@ -13,8 +11,7 @@ namespace kagami {
 
 namespace {
 
-// The model's pixel of the point at frame index fi is within still_reach of the
-// track's.
+// The model's pixel of the point at frame index fi is within still_reach of the track's.
 bool near_track(const JointPoint& p, int fi, const TrackTarget& t) {
   const JointLinkFrame& at = p.at;
   const Camera& track_camera = at.d.tracks.camera;

@@ -1,6 +1,6 @@
-// The torque term (paper eq. 16, weight alpha): link l's joint torques by
-// inverse dynamics over every frame triple, on the body reduced to l's
-// ancestors and subtree, divided by the link's scale.
+// The torque term (paper eq. 16, weight alpha): link l's joint torques by inverse dynamics over
+// every frame triple, on the body reduced to l's ancestors and subtree, divided by the link's
+// scale.
 #include <cmath>
 
 #include "solve/costs.hpp"
@@ -10,8 +10,7 @@ namespace kagami {
 
 namespace {
 
-// The three frames' segments of link l (and of the root's position), each block
-// once.
+// The three frames' segments of link l (and of the root's position), each block once.
 void add_triple_segments(const LinkProblem& t, int f, LinkTorqueCost* fn, ChainBlocks& cb) {
   Spline& spline = t.d.spline;
   Track& rot = spline.rotation[t.l];

@@ -1,8 +1,7 @@
-// Point tracks (tracks > 0): a point's pixel against where the flow carried it
-// from a keyframe (Cauchy loss), weighted 1 / (1 + steps / track_halflife). Not
-// gated by visibility at the current pose: the track was checked by the flow
-// both ways, and a wrong pose must not hide the points that would correct it.
-#include "solve/costs.hpp"
+// Point tracks (tracks > 0): a point's pixel against where the flow carried it from a keyframe
+// (Cauchy loss), weighted 1 / (1 + steps / track_halflife). Not gated by visibility at the current
+// pose: the track was checked by the flow both ways, and a wrong pose must not hide the points that
+// would correct it.
 #include "solve/terms.hpp"
 #include "solve/tracks.hpp"
 
@@ -12,14 +11,9 @@ void add_track_term(const LevelLink& t, BlockIds& ids) {
   const SolverSettings& s = t.m.settings;
   const PointTracks& tracks = t.d.tracks;
   if (s.tracks <= 0 || tracks.targets.empty()) return;
-  const Spline& spline = t.d.spline;
   const Camera& camera = t.d.camera();
   const double to_full = t.m.shot.camera.fx / camera.fx;  // fitted-level px -> full px
-  for (int f = t.m.begin; f <= t.m.end; ++f) {
-    if (t.m.is_key(f)) continue;
-    const int fb = f - t.m.begin;
-    const int k = spline.segment(f);
-    const auto b = t.blocks(k);
+  t.for_each_frame(true, [&](int f, int fb, int k, const std::vector<double*>& b) {
     for (size_t c = 0; c < t.carried.size(); ++c) {
       const auto [d, i] = t.carried[c];
       for (const TrackTarget& target : tracks.targets[fb][t.m.point_offset[d] + i]) {
@@ -27,14 +21,13 @@ void add_track_term(const LevelLink& t, BlockIds& ids) {
         const Eigen::Vector2d px = pixel_in(tracks.camera, camera, target.u, target.v);
         const double weight = s.tracks * t.point_weight / (1.0 + target.steps / s.track_halflife);
         ceres::CostFunction* cost = posed_link_cost<2, TrackTerm>(
-            t.link(), t.local[fb][c], t.base_at(fb), spline.segment_at(k, f), &camera, px.x(),
-            px.y(), to_full);
+            t.link(), t.posed(c, fb, k, f), &camera, TrackRule{px.x(), px.y(), to_full});
         ceres::LossFunction* loss = new ceres::ScaledLoss(new ceres::CauchyLoss(s.track_sigma),
                                                           weight, ceres::TAKE_OWNERSHIP);
         ids.push_back(t.problem.AddResidualBlock(cost, loss, b));
       }
     }
-  }
+  });
 }
 
 void collect_track_items(const JointPoint& p, std::vector<ChainPixelItem>& items) {
