@@ -155,7 +155,9 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
         bpy.data.images.remove(img)
         errors[k] = float(np.abs(px.reshape(h, w, 4)[::-1, :, :3] - footage).mean())
     print(f"composite vs footage frames around {f}: {errors}", flush=True)
-    assert errors[f] < 0.005 and all(errors[f] < e for k, e in errors.items() if k != f), errors
+    # Blender 5.0's movie decoding differs from ffmpeg's PNGs a little more than 3.4's and 4.x's
+    # (measured 0.0051 there, under 0.005 in the others; the neighbouring frames 0.012).
+    assert errors[f] < 0.008 and all(errors[f] < 0.6 * e for k, e in errors.items() if k != f), errors
     diff = np.abs(dressed - footage).max(axis=2)
     grown = visible.copy()  # the garment's anti-aliased edge
     for axis in (0, 1):

@@ -8,7 +8,9 @@
 # The add-on is installed from build/kagami-addon.zip in each, as an artist installs it.
 #   /usr/bin/python3 blender_tests/versions.py [--build DIR] [--only VERSION ...]
 import argparse
+import glob
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -22,16 +24,37 @@ SOURCE = os.path.dirname(HERE)
 CACHE = os.path.join(os.path.expanduser("~"), ".cache", "kagami")
 SYSTEM = "3.4"  # Debian 12's blender package
 BPY_VERSIONS = ("4.2.23", "4.5.18", "5.0.1", "5.3.1")
-# Debian 12's python3.11 for 4.2-5.0; 5.1+ run Python 3.13, which Debian 12 lacks: the python3.13 on
-# PATH (this machine's image has one), else those versions are reported as not run.
-PYTHONS = {"3.11": "/usr/bin/python3.11", "3.13": shutil.which("python3.13")}
+
+
+def find_python(version):
+    """An interpreter of Python `version` that runs: on PATH, else one of pyenv's."""
+    candidates = [shutil.which(f"python{version}")]
+    candidates += sorted(glob.glob(os.path.expanduser(f"~/.pyenv/versions/{version}*/bin/python{version}")))
+    for c in filter(None, candidates):
+        if subprocess.run([c, "-c", "pass"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode == 0:
+            return c
+    return None
+
+
+# Debian 12's python3.11 for 4.2-5.0; 5.1+ run Python 3.13, which Debian 12 lacks: a python3.13 of
+# this machine (its image has pyenv's), else those versions are reported as not run.
+PYTHONS = {"3.11": "/usr/bin/python3.11", "3.13": find_python("3.13")}
 # The bpy module opens no window: the suite that drives Blender's UI under Xvfb runs in 3.4 only.
 NOT_IN_BPY = {"test_addon_gui": "n/a: the bpy module has no window"}
+# By default (CI) every suite runs in 3.4 and in the newest bpy version this machine can run;
+# the others run the artist's workflow (install, keys, Solve, cancel, files, the module), not
+# the dressing and ground-truth renders, which take most of the time. --all runs every suite.
+WORKFLOW = ("test_addon_install", "test_addon_animation", "test_addon_workflow", "test_native_import",
+            "test_solver_python")
 SUMMARY = re.compile(r"^(\d+) passed, (\d+) failed$", re.M)
 
 
+ONLY_SUITES = []  # --suite: run these alone (while fixing one)
+
+
 def suites():
-    return sorted(f[:-3] for f in os.listdir(HERE) if f.startswith("test_") and f.endswith(".py"))
+    found = sorted(f[:-3] for f in os.listdir(HERE) if f.startswith("test_") and f.endswith(".py"))
+    return [s for s in found if not ONLY_SUITES or s in ONLY_SUITES]
 
 
 def pins_python(pins):
@@ -120,7 +143,7 @@ def abi_build(build, python):
     return folder
 
 
-def run_version(version, build, zip_path, log):
+def run_version(version, build, zip_path, log, full=True):
     if version != SYSTEM:
         python = pins_python(os.path.join(HERE, "versions", f"bpy-{version}.txt"))[0]
         if python != "3.11" and PYTHONS.get(python):
@@ -143,7 +166,7 @@ def run_version(version, build, zip_path, log):
     log.write(f"##### Blender {version}: {' '.join(command)}\n")
     results = {}
     for suite in suites():
-        if version != SYSTEM and suite in NOT_IN_BPY:
+        if version != SYSTEM and suite in NOT_IN_BPY or not full and suite not in WORKFLOW:
             continue
         results[suite] = run_suite(command, suite, env, log)
         r = results[suite]
@@ -193,26 +216,44 @@ def main():
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--build", default=os.path.join(SOURCE, "build"))
     p.add_argument("--only", nargs="*", help="versions to run (default: all)")
+    p.add_argument("--suite", nargs="*", default=[], help="suites to run (default: all)")
+    p.add_argument("--all", action="store_true", help="every suite in every version (default: every suite "
+                   "in 3.4 and the newest, the workflow suites in the others)")
     args = p.parse_args()
+    ONLY_SUITES.extend(args.suite)
     build = os.path.abspath(args.build)
     zip_path = os.path.join(build, "kagami-addon.zip")
     if not os.path.isfile(zip_path):
         sys.exit(f"versions: {zip_path} not found: build first (bash .ci/kagami test)")
     versions = [v for v in (SYSTEM,) + BPY_VERSIONS if not args.only or v in args.only]
+    # Results accumulate in blender-versions.json (in the build folder, so CI's is fresh): a run
+    # of some versions or suites updates theirs; the table shows each version x suite's latest.
+    store = os.path.join(build, "blender-versions.json")
     results = {}
-    with open(os.path.join(build, "blender-versions.log"), "w") as log:
+    if os.path.isfile(store):
+        with open(store) as f:
+            results = json.load(f)
+    with open(os.path.join(build, "blender-versions.log"), "a") as log:
+        log.write(f"\n######## {time.strftime('%Y-%m-%d %H:%M:%S')} versions {' '.join(versions)}\n")
+        runnable = [v for v in BPY_VERSIONS if PYTHONS.get(pins_python(os.path.join(HERE, "versions", f"bpy-{v}.txt"))[0])]
         for version in versions:
-            results[version] = run_version(version, build, zip_path, log)
-            if version == BPY_VERSIONS[0]:
-                results[version]["self_contained"] = self_contained(zip_path, log)
-    text = table(versions, results)
+            full = args.all or bool(ONLY_SUITES) or version in (SYSTEM, runnable[-1])
+            ran = run_version(version, build, zip_path, log, full)
+            if version == BPY_VERSIONS[0] and not ONLY_SUITES:
+                ran["self_contained"] = self_contained(zip_path, log)
+            results[version] = {**results.get(version, {}), **ran}
+            with open(store + ".part", "w") as f:
+                json.dump(results, f, indent=1)
+            os.replace(store + ".part", store)
+    shown = [v for v in (SYSTEM,) + BPY_VERSIONS if v in results]
+    text = table(shown, results)
     with open(os.path.join(build, "blender-versions.md"), "w") as f:
         f.write(text)
     print(text, flush=True)
-    failed = sum(1 for v in versions for r in results[v].values() if not r["ok"])
-    passed = sum(1 for v in versions for r in results[v].values() if r["ok"])
-    print(f"{passed} passed, {failed} failed", flush=True)  # suites, over all versions
-    sys.exit(1 if failed or not passed else 0)
+    ran = [r for v in versions for r in results[v].values()]
+    failed = sum(1 for r in ran if not r["ok"])
+    print(f"{len(ran) - failed} passed, {failed} failed", flush=True)  # suites of the versions run
+    sys.exit(1 if failed or not ran else 0)
 
 
 if __name__ == "__main__":

@@ -10,9 +10,9 @@
 import bpy
 
 MIN_VERSION = (3, 4, 0)
-NEWEST_TESTED = (5, 0)  # the newest major.minor whose test suites pass; see docs/blender-versions.md
+NEWEST_TESTED = (5, 3)  # the newest major.minor whose test suites pass; see docs/blender-versions.md
 LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # 4.4+
-COMPOSITOR_NODE_GROUP = hasattr(bpy.types.Scene, "compositing_node_group")  # 5.0+
+COMPOSITOR_NODE_GROUP = "compositing_node_group" in bpy.types.Scene.bl_rna.properties  # 5.0+
 NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
 
 

@@ -28,7 +28,7 @@ import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 
 import kagami  # noqa: E402
-from kagami.blender import composite, dress  # noqa: E402
+from kagami.blender import compat, composite, dress  # noqa: E402
 from kagami.blender import solve as solve_glue  # noqa: E402
 from kagami.core import dress as dress_core  # noqa: E402
 from kagami.core import shot_io  # noqa: E402
@@ -173,7 +173,7 @@ def render_video(scene, output):
         os.makedirs(os.path.dirname(r.filepath) or ".", exist_ok=True)
     else:
         os.makedirs(output, exist_ok=True)
-        r.image_settings.file_format = "PNG"
+        compat.set_file_format(r.image_settings, "PNG")
         r.image_settings.color_mode = "RGB"
         r.filepath = os.path.join(os.path.abspath(output), "")
     r.use_file_extension = True

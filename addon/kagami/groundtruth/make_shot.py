@@ -35,6 +35,7 @@ import numpy as np  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 from kagami.blender import camera as camera_glue  # noqa: E402
+from kagami.blender import compat  # noqa: E402
 from kagami.blender import composite  # noqa: E402
 from kagami.blender import rig as rig_glue  # noqa: E402
 from kagami.core import bvh as bvh_io  # noqa: E402
@@ -349,7 +350,7 @@ def add_occluder(scene, kind, camera_eye, target, frames, seed):
         p = base + side * s
         occ.location = (p[0], p[1], 0.0)
         occ.keyframe_insert("location", frame=f0 + frac * span)
-    for fc in occ.animation_data.action.fcurves:
+    for fc in compat.fcurves(occ.animation_data.action):
         for kp in fc.keyframe_points:
             kp.interpolation = "LINEAR"
     return occ
