@@ -25,6 +25,7 @@ from mathutils import Vector
 
 from kagami import native
 from kagami.blender import camera as camera_glue
+from kagami.blender import compat
 from kagami.blender import composite
 from kagami.blender import materials
 from kagami.blender import rig as rig_glue
@@ -339,7 +340,7 @@ def add_occluder(scene, kind, camera_eye, target, frames, seed):
         p = base + side * s
         occ.location = (p[0], p[1], 0.0)
         occ.keyframe_insert("location", frame=f0 + frac * span)
-    for fc in occ.animation_data.action.fcurves:
+    for fc in compat.fcurves(occ.animation_data.action):
         for kp in fc.keyframe_points:
             kp.interpolation = "LINEAR"
     return occ

@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 
 import kagami
-from kagami.blender import composite, dress
+from kagami.blender import compat, composite, dress
 from kagami.blender import solve as solve_glue
 from kagami.core import dress as dress_core
 from kagami.core import atomic_write, shot_io
@@ -154,7 +154,7 @@ def render_video(scene, output):
             _render_animation(scene, output)
     else:
         os.makedirs(output, exist_ok=True)
-        r.image_settings.file_format = "PNG"
+        compat.set_file_format(r.image_settings, "PNG")
         r.image_settings.color_mode = "RGB"
         with tempfile.TemporaryDirectory(prefix=".kagami-frames-", dir=output) as tmp:
             r.filepath = os.path.join(tmp, "")
