@@ -54,10 +54,15 @@ struct PosedPoint {
   LinkBase base;
   SegmentAt seg;
 
+  static constexpr int kPixels = 1;
   // The point's pixel; false when it is not in front of the camera.
   template <class Posing, class T>
   bool pixel(const Posing& posing, const Camera& camera, const T* const* b, T* u, T* v) const {
     return detail::pixel_of(camera, posing.camera_point(base, seg, point, b), u, v);
+  }
+  template <class Posing, class T>
+  bool pixels(const Posing& posing, const Camera& camera, const T* const* b, T* px) const {
+    return pixel(posing, camera, b, &px[0], &px[1]);
   }
 };
 
@@ -65,44 +70,29 @@ struct PosedPoint {
 struct PosedPair {
   PosedPoint a, b;
 
-  // Both pixels; false when either is not in front of the camera.
+  static constexpr int kPixels = 2;
+  // Both pixels (a's, then b's); false when either is not in front of the camera.
   template <class Posing, class T>
-  bool pixels(const Posing& posing, const Camera& camera, const T* const* blocks, T* ua, T* va,
-              T* ub, T* vb) const {
-    return a.pixel(posing, camera, blocks, ua, va) && b.pixel(posing, camera, blocks, ub, vb);
+  bool pixels(const Posing& posing, const Camera& camera, const T* const* blocks, T* px) const {
+    return a.pixel(posing, camera, blocks, &px[0], &px[1]) &&
+           b.pixel(posing, camera, blocks, &px[2], &px[3]);
   }
 };
 
-// A term on one posed point's pixel: `Rule` turns the pixel into the residuals.
-template <class Posing, class Rule>
-struct OnePixelTerm {
+// A term on the pixels of a posed point or pair (`Where`: PosedPoint, PosedPair): `Rule` turns
+// them (u, v for each) into the residuals.
+template <class Posing, class Where, class Rule>
+struct PixelTerm {
   Posing posing;
-  PosedPoint at;
+  Where at;
   const Camera* camera;
   Rule rule;
 
   template <class T>
   bool residuals(const T* const* b, T* residual) const {
-    T u, v;
-    if (!at.pixel(posing, *camera, b, &u, &v)) return false;
-    rule(u, v, residual);
-    return true;
-  }
-};
-
-// A term on the pixels of a posed pair (one point at two frames, or two points at one frame).
-template <class Posing, class Rule>
-struct TwoPixelTerm {
-  Posing posing;
-  PosedPair at;
-  const Camera* camera;
-  Rule rule;
-
-  template <class T>
-  bool residuals(const T* const* b, T* residual) const {
-    T u, v, ub, vb;
-    if (!at.pixels(posing, *camera, b, &u, &v, &ub, &vb)) return false;
-    rule(u, v, ub, vb, residual);
+    T px[2 * Where::kPixels];
+    if (!at.pixels(posing, *camera, b, px)) return false;
+    rule(px, residual);
     return true;
   }
 };
@@ -112,12 +102,12 @@ struct TwoPixelTerm {
 struct PhotometricRule {
   const ImageSampler *image_a, *image_b;
   template <class T>
-  void operator()(const T& u, const T& v, const T& ub, const T& vb, T* residual) const {
-    residual[0] = image_b->sample(ub, vb) - image_a->sample(u, v);
+  void operator()(const T* px, T* residual) const {
+    residual[0] = image_b->sample(px[2], px[3]) - image_a->sample(px[0], px[1]);
   }
 };
 template <class Posing>
-using PairPhotometricTerm = TwoPixelTerm<Posing, PhotometricRule>;
+using PairPhotometricTerm = PixelTerm<Posing, PosedPair, PhotometricRule>;
 
 // The same tied to a fixed intensity: residual i(u, v) - target, target being the point's
 // intensity in the nearest keyframe's image (the keyframe pose is the artist's, exact), which
@@ -127,39 +117,39 @@ struct AnchorRule {
   const ImageSampler* image;
   double target;
   template <class T>
-  void operator()(const T& u, const T& v, T* residual) const {
-    residual[0] = image->sample(u, v) - T(target);
+  void operator()(const T* px, T* residual) const {
+    residual[0] = image->sample(px[0], px[1]) - T(target);
   }
 };
 template <class Posing>
-using AnchorPhotometricTerm = OnePixelTerm<Posing, AnchorRule>;
+using AnchorPhotometricTerm = PixelTerm<Posing, PosedPoint, AnchorRule>;
 
 // Point tracks from dense optical flow (chained from a keyframe, where the pose is exact): the
 // surface point's pixel against its tracked pixel, residual scale * (proj - target) (2 values).
 struct TrackRule {
   double target_u, target_v, scale;
   template <class T>
-  void operator()(const T& u, const T& v, T* residual) const {
-    residual[0] = T(scale) * (u - T(target_u));
-    residual[1] = T(scale) * (v - T(target_v));
+  void operator()(const T* px, T* residual) const {
+    residual[0] = T(scale) * (px[0] - T(target_u));
+    residual[1] = T(scale) * (px[1] - T(target_v));
   }
 };
 template <class Posing>
-using TrackTerm = OnePixelTerm<Posing, TrackRule>;
+using TrackTerm = PixelTerm<Posing, PosedPoint, TrackRule>;
 
-// Optical flow between consecutive frames as a 2-D velocity of a surface point: residual
-// scale * ((pixel_b - pixel_a) - flow), flow the displacement the dense flow gives at the point's
-// pixel in frame a (2 values).
+// Optical flow between consecutive frames as a 2-D velocity of a surface point: the track rule
+// on the pair's displacement, residual scale * ((pixel_b - pixel_a) - flow), flow the
+// displacement the dense flow gives at the point's pixel in frame a (2 values).
 struct FlowRule {
-  double flow_u, flow_v, scale;
+  TrackRule displacement;
   template <class T>
-  void operator()(const T& u, const T& v, const T& ub, const T& vb, T* residual) const {
-    residual[0] = T(scale) * (ub - u - T(flow_u));
-    residual[1] = T(scale) * (vb - v - T(flow_v));
+  void operator()(const T* px, T* residual) const {
+    const T moved[2] = {px[2] - px[0], px[3] - px[1]};
+    displacement(moved, residual);
   }
 };
 template <class Posing>
-using PairFlowTerm = TwoPixelTerm<Posing, FlowRule>;
+using PairFlowTerm = PixelTerm<Posing, PosedPair, FlowRule>;
 
 // The silhouette: a foreground pixel (pu, pv) that no link of the model covers pulls the nearest
 // link's capsule over it. The capsule of a link (this one or a descendant carried rigidly) is
@@ -169,7 +159,8 @@ using PairFlowTerm = TwoPixelTerm<Posing, FlowRule>;
 struct SilhouetteRule {
   double pu, pv, radius;
   template <class T>
-  void operator()(const T& au, const T& av, const T& bu, const T& bv, T* residual) const {
+  void operator()(const T* px, T* residual) const {
+    const T &au = px[0], &av = px[1], &bu = px[2], &bv = px[3];
     const T eu = bu - au, ev = bv - av;
     const T len2 = eu * eu + ev * ev + T(1e-9);
     T t = ((T(pu) - au) * eu + (T(pv) - av) * ev) / len2;
@@ -181,7 +172,7 @@ struct SilhouetteRule {
   }
 };
 template <class Posing>
-using SilhouetteTerm = TwoPixelTerm<Posing, SilhouetteRule>;
+using SilhouetteTerm = PixelTerm<Posing, PosedPair, SilhouetteRule>;
 
 // Monocular footage hardly sees depth: keeps a point of the link (its far end; for the root its
 // joint too) at the camera depth it has in the keyframe spline, so that the image terms move

@@ -22,7 +22,7 @@ void add_flow_term(const LevelLink& t, BlockIds& ids) {
       d /= to_track;  // fitted-level pixels
       ceres::CostFunction* cost = posed_link_cost<2, PairFlowTerm>(
           t.link(), PosedPair{t.posed(c, fa, k, f - 1), t.posed(c, fb, k, f)}, &camera,
-          FlowRule{d.x(), d.y(), to_full});
+          FlowRule{{d.x(), d.y(), to_full}});
       ceres::LossFunction* loss = new ceres::ScaledLoss(
           new ceres::CauchyLoss(s.flow_sigma), s.flow * t.point_weight, ceres::TAKE_OWNERSHIP);
       ids.push_back(t.problem.AddResidualBlock(cost, loss, b));
