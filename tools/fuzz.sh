@@ -2,7 +2,8 @@
 # Fuzzes the readers of the files Kagami's tools take (shot, motion, body JSON) with libFuzzer,
 # under AddressSanitizer and UndefinedBehaviorSanitizer, from seeds made of the samples.
 #   bash tools/fuzz.sh [SECONDS | -runs=N] [TARGET ...]   (default: 60 s each; targets shot motion body)
-# Builds build-fuzz with clang (KAGAMI_FUZZ=ON); the corpus grows in build-fuzz/corpus/TARGET,
+# Builds build-fuzz with clang (KAGAMI_FUZZ=ON); the corpus grows in build-fuzz/corpus/TARGET
+# (KAGAMI_FUZZ_FRESH=1: a fresh one from the seeds each run),
 # a crash, hang, leak or stray exception is written to build-fuzz/findings/ and ends the run
 # with a non-zero status. Prints one line per target: executions, seconds, corpus size, findings.
 set -euo pipefail
@@ -55,6 +56,8 @@ PY
 status=0
 for t in "${targets[@]}"; do
   corpus="$build/corpus/$t" findings="$build/findings"
+  # KAGAMI_FUZZ_FRESH=1 (CI): start from the seeds alone, not replaying a grown corpus first.
+  if [ "${KAGAMI_FUZZ_FRESH:-0}" = 1 ]; then corpus="$build/corpus-fresh/$t"; rm -rf "$corpus"; fi
   mkdir -p "$corpus" "$findings"
   regressions=()
   [ -d "$here/native/tests/data/fuzz/$t" ] && regressions=("$here/native/tests/data/fuzz/$t")
