@@ -414,7 +414,11 @@ TEST(Solver, CancelStopsWithinASecond) {
   const double took =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - asked).count();
   EXPECT_GE(calls, 5);
+#if defined(__SANITIZE_ADDRESS__)
+  EXPECT_LT(took, 5.0);  // the sanitized build (KAGAMI_SANITIZE) runs several times slower
+#else
   EXPECT_LT(took, 1.0);
+#endif
 }
 
 TEST(Solver, InterpolateOnlyIsTheKeyframeSpline) {
