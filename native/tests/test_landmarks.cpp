@@ -259,7 +259,8 @@ TEST(LandmarkCommandLine, BadShotAndUnreadableFootageGetOneLine) {
   std::string err;
   EXPECT_EQ(run("unreadable.json", &err), 1);
   EXPECT_EQ(err, (dir / "unreadable.json").string() + ": footage: '" +
-                     (dir / "notes.txt").string() + "' is not a video OpenCV can read\n");
+                     (dir / "notes.txt").string() +
+                     "' is not a video OpenCV can read (damaged, truncated or not a video)\n");
   EXPECT_EQ(run("bad.json", &err), 1);
   EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
   EXPECT_NE(err.find("keyframes"), std::string::npos) << err;
