@@ -114,7 +114,7 @@ def from_ctest(build, zip_path):
             ok = case.get("status") == "run" and case.find("failure") is None
             out = case.findtext("system-out") or ""
             found = SUMMARY.findall(out)
-            passed, failed = (int(found[-1][0]), int(found[-1][1])) if found else (0, 0)
+            passed, failed = (int(found[-1][0]), int(found[-1][1])) if found else (None, None)
             results[name[len("blender."):]] = {"ok": ok, "passed": passed, "failed": failed,
                                                "seconds": float(case.get("time", 0))}
     return results or None
@@ -195,7 +195,8 @@ def cell(version, suite, results):
     r = results[version].get(suite)
     if r is None:
         return NOT_IN_BPY.get(suite, "not run") if version != SYSTEM else "not run"
-    return f"{'pass' if r['ok'] else '**FAIL**'} {r['passed']}/{r['passed'] + r['failed']}, {r['seconds']:.0f} s"
+    count = "" if r["passed"] is None else f" {r['passed']}/{r['passed'] + r['failed']}"  # ctest kept no output
+    return f"{'pass' if r['ok'] else '**FAIL**'}{count}, {r['seconds']:.0f} s"
 
 
 def table(versions, results):
