@@ -17,7 +17,7 @@ def parse(argv):
     while i < len(argv):
         arg = argv[i]
         if arg == "--":
-            rest = argv[i + 1:]
+            rest = argv[i + 1 :]
             break
         if arg == "--python":
             script, i = argv[i + 1], i + 1

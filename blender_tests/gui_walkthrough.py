@@ -16,7 +16,7 @@ import bpy
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import harness  # noqa: E402
 
-argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
 parser = argparse.ArgumentParser()
 parser.add_argument("--out", required=True)
 parser.add_argument("--screenshots", action="store_true")
@@ -25,7 +25,8 @@ parser.add_argument("--timeout", type=float, default=900.0)
 parser.add_argument("--result", default=None, help="where the checks go (default OUT/gui_result.json)")
 ARGS = parser.parse_args(argv)
 SAMPLE = ARGS.sample or next(
-    d for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
+    d
+    for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
     if os.path.isfile(os.path.join(d, "shot.json"))
 )
 SHOT = os.path.join(SAMPLE, "shot.json")
@@ -67,9 +68,10 @@ def _screenshot(name):
         bpy.ops.screen.screenshot(filepath=path)
     # PNG screenshots of a 1600x1000 window weigh over 1 MB each: keep a JPEG when ffmpeg is here
     jpeg = os.path.join(ARGS.out, name + ".jpg")
-    if shutil.which("ffmpeg") and subprocess.run(
-        ["ffmpeg", "-y", "-loglevel", "error", "-i", path, "-q:v", "3", jpeg]
-    ).returncode == 0:
+    if (
+        shutil.which("ffmpeg")
+        and subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-i", path, "-q:v", "3", jpeg]).returncode == 0
+    ):
         os.remove(path)
         path = jpeg
     RESULT["screenshots"].append(path)
@@ -90,8 +92,12 @@ def _state():
 
     rig = _rig()
     return json.dumps(
-        [{a.name: fcurves.snapshot(a) for a in bpy.data.actions}, rig.animation_data.action.name,
-         {pb.name: pb.rotation_mode for pb in rig.pose.bones}, sorted(rig.keys())],
+        [
+            {a.name: fcurves.snapshot(a) for a in bpy.data.actions},
+            rig.animation_data.action.name,
+            {pb.name: pb.rotation_mode for pb in rig.pose.bones},
+            sorted(rig.keys()),
+        ],
         default=str,
     )
 
@@ -187,8 +193,11 @@ def step_keys():
         rig_module.set_pose(rig, key)
         for pb in rig.pose.bones:
             pb.bone.select = True
-            channel = "rotation_euler" if pb.rotation_mode not in ("QUATERNION", "AXIS_ANGLE") else (
-                "rotation_quaternion" if pb.rotation_mode == "QUATERNION" else "rotation_axis_angle")
+            channel = (
+                "rotation_euler"
+                if pb.rotation_mode not in ("QUATERNION", "AXIS_ANGLE")
+                else ("rotation_quaternion" if pb.rotation_mode == "QUATERNION" else "rotation_axis_angle")
+            )
             pb.keyframe_insert(channel, frame=key["frame"])
             if pb.parent is None:
                 pb.keyframe_insert("location", frame=key["frame"])
@@ -221,8 +230,13 @@ def step_solve_wait():
         return ("again", 0.2)
     rig = _rig()
     RESULT["solve_seconds"] = time.time() - RESULT["solve_started"]
-    RESULT["checks"]["modal_solve_applied"] = rig.animation_data.action.name == "KagamiBody.solved" and solve_operator.last_outcome == "applied"
-    RESULT["checks"]["keys_unchanged_after_modal_solve"] = json.loads(_state())[0][RESULT["artist_action"]] == json.loads(RESULT["state_before_solve"])[0][RESULT["artist_action"]]
+    RESULT["checks"]["modal_solve_applied"] = (
+        rig.animation_data.action.name == "KagamiBody.solved" and solve_operator.last_outcome == "applied"
+    )
+    RESULT["checks"]["keys_unchanged_after_modal_solve"] = (
+        json.loads(_state())[0][RESULT["artist_action"]]
+        == json.loads(RESULT["state_before_solve"])[0][RESULT["artist_action"]]
+    )
     shot = _shot_json()
     mid = (shot["frames"][0] + shot["frames"][1]) // 2
     bpy.context.scene.frame_set(mid)
@@ -292,7 +306,10 @@ def step_dress_cancel_check():
     done, pending = _dressing()
     RESULT["checks"]["esc_stopped_the_dressing"] = dress_operator.running == 0 and not done and not pending
     RESULT["checks"]["nothing_left_after_dress_esc"] = RESULT["data_before_dress"] == [
-        len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+        len(bpy.data.objects),
+        len(bpy.data.meshes),
+        len(bpy.data.collections),
+    ]
     return 0.5
 
 
@@ -317,8 +334,11 @@ def step_dress_wait():
     done, pending = _dressing()
     from kagami.blender import dress
 
-    RESULT["checks"]["modal_dress_applied"] = set(done) == {"skin", "collision", "garment", "hair"} and not pending and all(
-        m.point_cache.is_baked for _, m in dress.cloth_modifiers(_rig()))
+    RESULT["checks"]["modal_dress_applied"] = (
+        set(done) == {"skin", "collision", "garment", "hair"}
+        and not pending
+        and all(m.point_cache.is_baked for _, m in dress.cloth_modifiers(_rig()))
+    )
     scene = bpy.context.scene
     scene.frame_set(scene.frame_start + DRESS_FRAMES // 2)
     _redraw()
@@ -333,8 +353,11 @@ def step_dress_undo():
 
 def step_dress_undo_check():
     done, pending = _dressing()
-    RESULT["checks"]["undo_takes_the_dressing_back"] = not done and not pending and RESULT["data_before_dress"] == [
-        len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+    RESULT["checks"]["undo_takes_the_dressing_back"] = (
+        not done
+        and not pending
+        and RESULT["data_before_dress"] == [len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.collections)]
+    )
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = RESULT["frame_range"]
     return 0.5
@@ -358,7 +381,9 @@ def step_cancel_press():
 def step_cancel_check():
     from kagami.operators import solve as solve_operator
 
-    RESULT["checks"]["esc_stopped_the_solve"] = solve_operator.running == 0 and solve_operator.last_outcome == "cancelled"
+    RESULT["checks"]["esc_stopped_the_solve"] = (
+        solve_operator.running == 0 and solve_operator.last_outcome == "cancelled"
+    )
     RESULT["checks"]["scene_unchanged_after_esc"] = _state() == RESULT["state_before_cancel"]
     return 0.5
 
@@ -378,14 +403,35 @@ def step_undo_check():
     return None
 
 
-STEPS = [step_setup, step_footage, step_timeline, *panel_shot("KAGAMI_PT_footage", "01-footage"),
-         step_body, *panel_shot("KAGAMI_PT_body", "02-body"), step_keys, *panel_shot("KAGAMI_PT_solve", "03-keys"),
-         step_solve_start, step_solve_wait, *panel_shot("KAGAMI_PT_solve", "05-solved"),
-         step_graph, step_graph_view, step_graph_shot,
-         step_dress_cancel_start, step_dress_cancel_press, step_dress_cancel_check,
-         step_dress_start, step_dress_wait, *panel_shot("KAGAMI_PT_dress", "08-dressed"),
-         step_dress_undo, step_dress_undo_check,
-         step_cancel_start, step_cancel_press, step_cancel_check, step_undo, step_undo_check]
+STEPS = [
+    step_setup,
+    step_footage,
+    step_timeline,
+    *panel_shot("KAGAMI_PT_footage", "01-footage"),
+    step_body,
+    *panel_shot("KAGAMI_PT_body", "02-body"),
+    step_keys,
+    *panel_shot("KAGAMI_PT_solve", "03-keys"),
+    step_solve_start,
+    step_solve_wait,
+    *panel_shot("KAGAMI_PT_solve", "05-solved"),
+    step_graph,
+    step_graph_view,
+    step_graph_shot,
+    step_dress_cancel_start,
+    step_dress_cancel_press,
+    step_dress_cancel_check,
+    step_dress_start,
+    step_dress_wait,
+    *panel_shot("KAGAMI_PT_dress", "08-dressed"),
+    step_dress_undo,
+    step_dress_undo_check,
+    step_cancel_start,
+    step_cancel_press,
+    step_cancel_check,
+    step_undo,
+    step_undo_check,
+]
 
 
 def _tick():

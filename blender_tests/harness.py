@@ -51,8 +51,9 @@ def install_addon():
             repos.new(name=TEST_REPOSITORY, module=TEST_REPOSITORY, custom_directory=scripts, source="USER")
         repo = next(r for r in repos if r.module == TEST_REPOSITORY)
         repo.use_custom_directory, repo.custom_directory = True, scripts
-        result = bpy.ops.extensions.package_install_files(filepath=ADDON_ZIP, repo=TEST_REPOSITORY,
-                                                          enable_on_install=False)
+        result = bpy.ops.extensions.package_install_files(
+            filepath=ADDON_ZIP, repo=TEST_REPOSITORY, enable_on_install=False
+        )
         installed = os.path.join(scripts, "kagami")
     else:
         addons = os.path.join(scripts, "addons")
@@ -84,8 +85,9 @@ def enabled():
 
 def forget_addon_modules():
     """Drop the add-on's modules (and their kagami.* aliases) so the next enable imports afresh."""
-    for name in [m for m in sys.modules if m.split(".")[0] == "kagami" or m == ADDON_MODULE
-                 or m.startswith(ADDON_MODULE + ".")]:
+    for name in [
+        m for m in sys.modules if m.split(".")[0] == "kagami" or m == ADDON_MODULE or m.startswith(ADDON_MODULE + ".")
+    ]:
         del sys.modules[name]
 
 
@@ -101,7 +103,7 @@ class _KagamiAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         return importlib.util.spec_from_loader(fullname, self)
 
     def create_module(self, spec):
-        return importlib.import_module(ADDON_MODULE + spec.name[len("kagami"):])
+        return importlib.import_module(ADDON_MODULE + spec.name[len("kagami") :])
 
     def exec_module(self, module):
         pass

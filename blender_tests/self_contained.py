@@ -20,8 +20,10 @@ import zipfile
 
 SOURCE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHOT = os.path.join(SOURCE, "samples", "walk", "shot.json")
-ALLOWED = re.compile(r"^(linux-vdso|ld-linux-x86-64|libc|libm|libdl|libpthread|librt|libresolv|libutil|libmvec|"
-                     r"libstdc\+\+|libgcc_s)\.so")
+ALLOWED = re.compile(
+    r"^(linux-vdso|ld-linux-x86-64|libc|libm|libdl|libpthread|librt|libresolv|libutil|libmvec|"
+    r"libstdc\+\+|libgcc_s)\.so"
+)
 MS_BIND = 4096
 MAPPED = re.compile(r"\s(/\S+\.so[.\d]*)$")
 
@@ -33,8 +35,10 @@ def mapped_libraries():
 
 def host_libraries(python):
     """The system libraries the bpy module's process maps on its own (before Kagami loads)."""
-    code = ("import bpy, json, re; r = re.compile(r'\\s(/\\S+\\.so[.\\d]*)$');"
-            "print(json.dumps(sorted({m.group(1) for m in (r.search(l.strip()) for l in open('/proc/self/maps')) if m})))")
+    code = (
+        "import bpy, json, re; r = re.compile(r'\\s(/\\S+\\.so[.\\d]*)$');"
+        "print(json.dumps(sorted({m.group(1) for m in (r.search(l.strip()) for l in open('/proc/self/maps')) if m})))"
+    )
     out = subprocess.run([python, "-c", code], capture_output=True, text=True, check=True).stdout
     return {os.path.realpath(p) for p in json.loads(out.strip().splitlines()[-1])}
 
@@ -63,11 +67,15 @@ def outside(zip_path, python):
     hide = sorted(set(hide))
     with open(os.path.join(work, "hide.json"), "w") as f:
         json.dump(hide, f)
-    print(f"self-contained: {len(os.listdir(lib)) - 1} libraries in the zip; hiding this machine's copies of "
-          f"{len(hide)}; {len(shared)} the bpy process loads itself: {', '.join(os.path.basename(s) for s in shared)}",
-          flush=True)
-    run = subprocess.run(["unshare", "--mount", "--propagation", "private", python, os.path.abspath(__file__),
-                          "--inside", work], timeout=600)
+    print(
+        f"self-contained: {len(os.listdir(lib)) - 1} libraries in the zip; hiding this machine's copies of "
+        f"{len(hide)}; {len(shared)} the bpy process loads itself: {', '.join(os.path.basename(s) for s in shared)}",
+        flush=True,
+    )
+    run = subprocess.run(
+        ["unshare", "--mount", "--propagation", "private", python, os.path.abspath(__file__), "--inside", work],
+        timeout=600,
+    )
     return run.returncode
 
 
@@ -110,13 +118,16 @@ def inside(work):
     seconds = time.monotonic() - start
     if len(motion["frames"]) != 75:
         failures.append(f"the solve gave {len(motion['frames'])} frames, not 75")
-    loaded = sorted(p for p in mapped_libraries() - before
-                    if not p.startswith(work) and not ALLOWED.match(os.path.basename(p)))
+    loaded = sorted(
+        p for p in mapped_libraries() - before if not p.startswith(work) and not ALLOWED.match(os.path.basename(p))
+    )
     failures += [f"loaded from outside the zip: {p}" for p in loaded]
     from_zip = [p for p in mapped_libraries() if p.startswith(lib)]
-    print(f"self-contained: {len(hide)} libraries hidden; module {os.path.basename(module)} loaded "
-          f"{len(from_zip)} libraries from the zip; solved {SHOT} ({len(motion['frames'])} frames) in {seconds:.1f} s",
-          flush=True)
+    print(
+        f"self-contained: {len(hide)} libraries hidden; module {os.path.basename(module)} loaded "
+        f"{len(from_zip)} libraries from the zip; solved {SHOT} ({len(motion['frames'])} frames) in {seconds:.1f} s",
+        flush=True,
+    )
     for f in failures:
         print(f"self-contained: FAIL {f}", flush=True)
     print(f"{0 if failures else 1} passed, {1 if failures else 0} failed", flush=True)

@@ -47,7 +47,10 @@ def _quat_close(a, b, tol=1e-5):
 
 
 def _assert_pose_close(got, want, tol=1e-5):
-    assert np.allclose(got["root_position"], want["root_position"], atol=tol), (got["root_position"], want["root_position"])
+    assert np.allclose(got["root_position"], want["root_position"], atol=tol), (
+        got["root_position"],
+        want["root_position"],
+    )
     assert _quat_close(got["root_rotation"], want["root_rotation"], tol)
     for name, q in want["rotations"].items():
         assert _quat_close(got["rotations"][name], q, tol), (name, got["rotations"][name], q)
@@ -64,7 +67,9 @@ def _key_artist_poses(rig, rng, frames):
         pose = _random_pose(rig, rng)
         rig_module.set_pose(rig, pose)
         for pb in rig.pose.bones:
-            channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(pb.rotation_mode, "rotation_euler")
+            channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
+                pb.rotation_mode, "rotation_euler"
+            )
             pb.keyframe_insert(channel, frame=frame)
             pb.keyframe_insert("location", frame=frame)
         poses[frame] = pose
@@ -103,7 +108,12 @@ def _hermite(track, t):
     s = (t - t0) / h
     p0, p1 = np.array(track["value"][k]), np.array(track["value"][k + 1])
     m0, m1 = np.array(track["tangent_out"][k]) * h, np.array(track["tangent_in"][k + 1]) * h
-    return (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * m1
+    return (
+        (2 * s**3 - 3 * s**2 + 1) * p0
+        + (s**3 - 2 * s**2 + s) * m0
+        + (-2 * s**3 + 3 * s**2) * p1
+        + (s**3 - s**2) * m1
+    )
 
 
 def _random_track(rng, knots, dim, base):
@@ -132,7 +142,10 @@ def _spline_motion(rig, rng):
         pose = {
             "root_position": list(_hermite(spline["root_position"], f)),
             "root_rotation": list(pose_math.quat_normalize(_hermite(spline["rotations"][body["links"][0]["name"]], f))),
-            "rotations": {l["name"]: list(pose_math.quat_normalize(_hermite(spline["rotations"][l["name"]], f))) for l in body["links"][1:]},
+            "rotations": {
+                l["name"]: list(pose_math.quat_normalize(_hermite(spline["rotations"][l["name"]], f)))
+                for l in body["links"][1:]
+            },
         }
         frames.append({"frame": f, **pose, "error": 0.01 * f})
     return {"format": "kagami-motion/1", "fps": 30, "frames": frames, "spline": spline, "report": {}}
@@ -140,6 +153,7 @@ def _spline_motion(rig, rng):
 
 def test_spline_becomes_exact_bezier_curves_and_keys_stay_untouched():
     from kagami.blender import compat
+
     rig = _setup()
     from kagami.blender import fcurves
     from kagami.blender import rig as rig_module

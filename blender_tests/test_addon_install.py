@@ -12,9 +12,23 @@ import harness  # noqa: E402
 
 PANELS = ("KAGAMI_PT_footage", "KAGAMI_PT_body", "KAGAMI_PT_solve", "KAGAMI_PT_dress", "KAGAMI_PT_files")
 OPERATORS = (
-    "import_footage", "set_camera_intrinsics", "camera_from_shot", "create_body", "body_from_shot",
-    "set_link_length", "store_body", "update_overlay", "remove_overlay", "solve", "show_action",
-    "export_shot", "import_motion", "export_motion", "dress", "undress", "setup_composite",
+    "import_footage",
+    "set_camera_intrinsics",
+    "camera_from_shot",
+    "create_body",
+    "body_from_shot",
+    "set_link_length",
+    "store_body",
+    "update_overlay",
+    "remove_overlay",
+    "solve",
+    "show_action",
+    "export_shot",
+    "import_motion",
+    "export_motion",
+    "dress",
+    "undress",
+    "setup_composite",
 )
 STATE = {}
 
@@ -27,8 +41,12 @@ def _menu_hooks():
     """Names of the draw functions appended to the menus F3 searches and File > Import/Export."""
     names = []
     for menu in ("VIEW3D_MT_object", "VIEW3D_MT_pose", "TOPBAR_MT_file_import", "TOPBAR_MT_file_export"):
-        draw_funcs = getattr(bpy.types, menu).draw._draw_funcs if hasattr(getattr(bpy.types, menu).draw, "_draw_funcs") else []
-        names += [f"{menu}:{f.__module__}.{f.__name__}" for f in draw_funcs if f.__module__.startswith(harness.ADDON_MODULE)]
+        draw_funcs = (
+            getattr(bpy.types, menu).draw._draw_funcs if hasattr(getattr(bpy.types, menu).draw, "_draw_funcs") else []
+        )
+        names += [
+            f"{menu}:{f.__module__}.{f.__name__}" for f in draw_funcs if f.__module__.startswith(harness.ADDON_MODULE)
+        ]
     return names
 
 

@@ -63,13 +63,19 @@ def _shot(folder):
     keys = []
     for i, key in enumerate(shot["keyframes"]):
         bend = 0.3 + 0.2 * i
-        keys.append({
-            "frame": key["frame"],
-            "root_position": [key["root_position"][0], key["root_position"][1], 0.96],
-            "root_rotation": key["root_rotation"],
-            "rotations": {"ltibia": _about_x(-bend), "rtibia": _about_x(-0.8 + bend),
-                          "lradius": _about_x(bend), "lfemur": _about_x(0.2 * (i % 2))},
-        })
+        keys.append(
+            {
+                "frame": key["frame"],
+                "root_position": [key["root_position"][0], key["root_position"][1], 0.96],
+                "root_rotation": key["root_rotation"],
+                "rotations": {
+                    "ltibia": _about_x(-bend),
+                    "rtibia": _about_x(-0.8 + bend),
+                    "lradius": _about_x(bend),
+                    "lfemur": _about_x(0.2 * (i % 2)),
+                },
+            }
+        )
     shot["keyframes"] = keys
     path = os.path.join(folder, "shot.json")
     with open(path, "w", encoding="utf-8") as f:
@@ -79,8 +85,13 @@ def _shot(folder):
 
 def _fcurve_snapshot(action):
     from kagami.blender import compat
-    return {(fc.data_path, fc.array_index): [tuple(k.co) + tuple(k.handle_left) + tuple(k.handle_right)
-                                             for k in fc.keyframe_points] for fc in compat.fcurves(action)}
+
+    return {
+        (fc.data_path, fc.array_index): [
+            tuple(k.co) + tuple(k.handle_left) + tuple(k.handle_right) for k in fc.keyframe_points
+        ]
+        for fc in compat.fcurves(action)
+    }
 
 
 def test_a_mocap_style_body_is_rigged_keyed_and_solved():

@@ -14,7 +14,8 @@ sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 
 SAMPLE = os.environ.get("KAGAMI_SAMPLE") or next(
-    d for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
+    d
+    for d in (os.path.join(harness.SOURCE_DIR, "samples", n) for n in ("walk", "tiny"))
     if os.path.isfile(os.path.join(d, "shot.json"))
 )
 SHOT = os.path.join(SAMPLE, "shot.json")
@@ -44,7 +45,9 @@ def _key_poses(rig, keyframes):
         bpy.context.scene.frame_set(key["frame"])
         rig_module.set_pose(rig, key)
         for pb in rig.pose.bones:
-            channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(pb.rotation_mode, "rotation_euler")
+            channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
+                pb.rotation_mode, "rotation_euler"
+            )
             assert pb.keyframe_insert(channel, frame=key["frame"])
             if pb.name == root:
                 assert pb.keyframe_insert("location", frame=key["frame"])
@@ -66,8 +69,9 @@ def _scene_state(rig):
 
 
 def _score(motion_path):
-    out = subprocess.run([EVAL, "--shot", SHOT, "--truth", TRUTH, motion_path, "--json"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [EVAL, "--shot", SHOT, "--truth", TRUTH, motion_path, "--json"], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)[motion_path]
 
@@ -90,7 +94,10 @@ def test_1_footage_camera_body():
     assert bpy.ops.kagami.import_footage(filepath=os.path.join(SAMPLE, shot["footage"])) == {"FINISHED"}
     cam = shot["camera"]
     # the scene follows the footage: range, fps, resolution; a camera shows it as background
-    assert (scene.frame_start, scene.frame_end) == (shot["first_frame"], shot["first_frame"] + len(json.load(open(TRUTH))["frames"]) - 1)
+    assert (scene.frame_start, scene.frame_end) == (
+        shot["first_frame"],
+        shot["first_frame"] + len(json.load(open(TRUTH))["frames"]) - 1,
+    )
     assert abs(scene.render.fps / scene.render.fps_base - shot["fps"]) < 1e-6
     assert (scene.render.resolution_x, scene.render.resolution_y) == (cam["width"], cam["height"])
     bg = scene.camera.data.background_images[0]
@@ -121,7 +128,9 @@ def test_1_footage_camera_body():
     assert abs(np.linalg.norm(fitted[forearm]["tip"]) - new_length) < 1e-4
     assert abs(fitted[forearm]["radii"][0] - 0.05) < 1e-6
     moved = np.array(rig.data.bones["hand_l"].head_local) - old_hand
-    assert np.allclose(moved, np.array(rig.data.bones[forearm].tail_local) - old_tip, atol=1e-5), "the hand follows the forearm's tip"
+    assert np.allclose(
+        moved, np.array(rig.data.bones[forearm].tail_local) - old_tip, atol=1e-5
+    ), "the hand follows the forearm's tip"
     cylinder = next(o for o in overlay.overlay_objects(rig) if o["kagami_link"] == forearm)
     ys = [v.co.y for v in cylinder.data.vertices]
     assert abs(max(ys) - new_length) < 1e-4, "the overlay cylinder follows the fitted length"
@@ -179,14 +188,19 @@ def test_2_keys_solve_beats_keys_alone():
     solved_path = os.path.join(OUT, "solved.json")
     assert bpy.ops.kagami.export_motion(filepath=solved_path, which="SOLVED") == {"FINISHED"}
     keys_score, solved_score, interp_score = _score(keys_path), _score(solved_path), _score(interp_path)
-    print(f"SCORE on {os.path.basename(SAMPLE)}: keys alone (Blender's interpolation) MPJPE {keys_score['mpjpe_mm']:.1f} mm, "
-          f"2-D {keys_score['error_2d_px']:.2f} px; solver's keyframe spline {interp_score['mpjpe_mm']:.1f} mm, "
-          f"{interp_score['error_2d_px']:.2f} px; solved {solved_score['mpjpe_mm']:.1f} mm, {solved_score['error_2d_px']:.2f} px",
-          flush=True)
+    print(
+        f"SCORE on {os.path.basename(SAMPLE)}: keys alone (Blender's interpolation) MPJPE {keys_score['mpjpe_mm']:.1f} mm, "
+        f"2-D {keys_score['error_2d_px']:.2f} px; solver's keyframe spline {interp_score['mpjpe_mm']:.1f} mm, "
+        f"{interp_score['error_2d_px']:.2f} px; solved {solved_score['mpjpe_mm']:.1f} mm, {solved_score['error_2d_px']:.2f} px",
+        flush=True,
+    )
     # clearly better: at least 30% lower 3-D error (21.0 against 41.8 mm when last measured) and
     # 10% lower 2-D error than the keys alone
     assert solved_score["mpjpe_mm"] < 0.7 * keys_score["mpjpe_mm"], (keys_score["mpjpe_mm"], solved_score["mpjpe_mm"])
-    assert solved_score["error_2d_px"] < 0.9 * keys_score["error_2d_px"], (keys_score["error_2d_px"], solved_score["error_2d_px"])
+    assert solved_score["error_2d_px"] < 0.9 * keys_score["error_2d_px"], (
+        keys_score["error_2d_px"],
+        solved_score["error_2d_px"],
+    )
     # a cancelled solve leaves everything exactly as it was
     state = _scene_state(rig)
     assert bpy.ops.kagami.solve(cancel_at_fraction=0.0) == {"CANCELLED"}
@@ -202,8 +216,11 @@ def test_2_keys_solve_beats_keys_alone():
 
     def outside_keys(action):
         curve = compat.find_fcurve(action, root_location)
-        return [(tuple(k.co), tuple(k.handle_left), tuple(k.handle_right)) for k in curve.keyframe_points
-                if k.co[0] < begin or k.co[0] > end]
+        return [
+            (tuple(k.co), tuple(k.handle_left), tuple(k.handle_right))
+            for k in curve.keyframe_points
+            if k.co[0] < begin or k.co[0] > end
+        ]
 
     kept = outside_keys(solved)
     assert kept, "the full solve has keys before the sub-range"
@@ -233,7 +250,9 @@ def test_3_export_shot_matches_the_sample():
     with open(path, encoding="utf-8") as f:
         exported = json.load(f)
     assert exported["format"] == "kagami-shot/1" and exported["frames"] == shot["frames"]
-    assert os.path.samefile(os.path.join(os.path.dirname(path), exported["footage"]), os.path.join(SAMPLE, shot["footage"]))
+    assert os.path.samefile(
+        os.path.join(os.path.dirname(path), exported["footage"]), os.path.join(SAMPLE, shot["footage"])
+    )
     assert exported["body"] == shot["body"]
     assert [k["frame"] for k in exported["keyframes"]] == [k["frame"] for k in shot["keyframes"]]
     for got, want in zip(exported["keyframes"], shot["keyframes"]):
@@ -279,6 +298,7 @@ def test_3_export_shot_matches_the_sample():
 
 def test_4_each_failure_is_one_clear_message():
     from kagami.blender import compat
+
     shot = _shot()
     # no footage
     harness.empty_scene()

@@ -96,6 +96,7 @@ def test_1_garment_and_hair_stay_on_the_body():
 
 def _render(scene, path):
     from kagami.blender import compat
+
     scene.render.filepath = path
     compat.set_file_format(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
@@ -146,8 +147,23 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
     errors = {}
     for k in (k for k in (f - 1, f, f + 1) if k >= 1):
         png = os.path.join(OUT, f"footage_{k}.png")
-        subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-i", os.path.join(SAMPLE, "footage.mp4"), "-vf",
-                        f"select=eq(n\\,{k - 1})", "-vsync", "0", png], check=True, timeout=60)
+        subprocess.run(
+            [
+                "ffmpeg",
+                "-y",
+                "-loglevel",
+                "error",
+                "-i",
+                os.path.join(SAMPLE, "footage.mp4"),
+                "-vf",
+                f"select=eq(n\\,{k - 1})",
+                "-vsync",
+                "0",
+                png,
+            ],
+            check=True,
+            timeout=60,
+        )
         img = bpy.data.images.load(png, check_existing=False)
         w, h = img.size
         px = np.empty(w * h * 4, dtype=np.float32)
@@ -183,15 +199,21 @@ def test_3_esc_keeps_the_earlier_dressing():
     assert bpy.ops.kagami.dress(cancel_at_fraction=0.4) == {"CANCELLED"}
     assert {role: obj.name for role, obj in dress.dressing_objects(rig).items()} == earlier
     assert not dress.dressing_objects(rig, pending=True)
-    assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)) == (objects, meshes, materials), \
-        "the cancelled dressing left data"
+    assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.materials)) == (
+        objects,
+        meshes,
+        materials,
+    ), "the cancelled dressing left data"
     assert scene.frame_current == 5
     assert _actions() == before
     assert all(m.point_cache.is_baked for _, m in dress.cloth_modifiers(rig))
     assert bpy.ops.kagami.undress() == {"FINISHED"}
     assert not dress.dressing_objects(rig)
-    assert not [o for o in bpy.data.objects if o.name.startswith("Kagami") and o.name != rig.name and o.type == "MESH"
-                and o.get(dress.ROLE)]
+    assert not [
+        o
+        for o in bpy.data.objects
+        if o.name.startswith("Kagami") and o.name != rig.name and o.type == "MESH" and o.get(dress.ROLE)
+    ]
     assert _actions() == before
 
 
@@ -212,16 +234,20 @@ def test_6_every_garment_and_hairstyle_fits_the_shot_body_and_a_created_one():
         _, joints, tips = pose_math.world_frames(body, pose_math.identity_pose(body))
         top = max(joints[:, 2].max(), tips[:, 2].max())
         for garment in dress_core.GARMENTS:
-            for hair in (dress_core.HAIRS if garment == "suit" else ("short02",)):
+            for hair in dress_core.HAIRS if garment == "suit" else ("short02",):
                 objs = dress.dress(bpy.context, rig, garment=garment, hair=hair, simulate=False)
                 skin = _world_vertices(objs["skin"])
-                assert abs(skin[:, 2].max() - top) < 0.08, f"{source}: the skin's top {skin[:, 2].max():.2f} != {top:.2f}"
+                assert (
+                    abs(skin[:, 2].max() - top) < 0.08
+                ), f"{source}: the skin's top {skin[:, 2].max():.2f} != {top:.2f}"
                 for role in ("garment", "hair"):
                     v = _world_vertices(objs[role])
                     d = dress_core.nearest_distance(v, skin)
                     where = f"{source} body, {garment} + {hair}, {role}"
                     assert np.all(np.isfinite(v)), where
-                    assert np.percentile(d, 95) < (0.12 if role == "hair" else 0.06), f"{where}: p95 {np.percentile(d, 95):.3f} m"
+                    assert np.percentile(d, 95) < (
+                        0.12 if role == "hair" else 0.06
+                    ), f"{where}: p95 {np.percentile(d, 95):.3f} m"
                     assert v[:, 2].max() < top + 0.06, f"{where}: reaches {v[:, 2].max():.2f} m, the head {top:.2f}"
                 dress.discard(rig)
     assert not [c for c in bpy.data.collections if c.name.startswith("Kagami Dressing")]
@@ -254,14 +280,51 @@ def test_5_command_line_composite_and_comparison():
     report = os.path.join(OUT, "report.json")
     masks = os.path.join(OUT, "masks.npz")
     interp = os.path.join(OUT, "interpolated.json")
-    solve = subprocess.run([os.path.join(harness.BUILD_DIR, "kagami-solve"), SHOT, "-o", interp, "--interpolate-only"],
-                           capture_output=True, text=True, timeout=120)
+    solve = subprocess.run(
+        [os.path.join(harness.BUILD_DIR, "kagami-solve"), SHOT, "-o", interp, "--interpolate-only"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert solve.returncode == 0, solve.stderr
-    cmd = harness.blender_command() + ["-b", "--factory-startup", "-noaudio", "--python-exit-code", "1", "--python", tool,
-           "--"]
-    out = subprocess.run(cmd + [SHOT, interp, "-o", video, "--frames", "1", "6", "--samples", "2", "--masks", masks,
-                                "--truth", TRUTH, "--report", report, "--garment", "casual", "--hair", "none"],
-                         capture_output=True, text=True, timeout=600, env=env)
+    cmd = harness.blender_command() + [
+        "-b",
+        "--factory-startup",
+        "-noaudio",
+        "--python-exit-code",
+        "1",
+        "--python",
+        tool,
+        "--",
+    ]
+    out = subprocess.run(
+        cmd
+        + [
+            SHOT,
+            interp,
+            "-o",
+            video,
+            "--frames",
+            "1",
+            "6",
+            "--samples",
+            "2",
+            "--masks",
+            masks,
+            "--truth",
+            TRUTH,
+            "--report",
+            report,
+            "--garment",
+            "casual",
+            "--hair",
+            "none",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env=env,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert os.path.getsize(video) > 1000
     with open(report, encoding="utf-8") as f:
@@ -275,13 +338,15 @@ def test_5_command_line_composite_and_comparison():
     m = np.load(masks)
     assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
     cmd = [os.path.join(harness.BUILD_DIR, "kagami-composite")]
-    bad = subprocess.run(cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video],
-                         capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video], capture_output=True, text=True, timeout=120
+    )
     assert bad.returncode == 2
     lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
     assert len(lines) == 1 and "missing.json" in lines[0] and "cannot read" in lines[0], bad.stderr
-    bad = subprocess.run(cmd + [SHOT, os.path.join(OUT, "no_motion.json"), "-o", video],
-                         capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        cmd + [SHOT, os.path.join(OUT, "no_motion.json"), "-o", video], capture_output=True, text=True, timeout=120
+    )
     lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
     assert bad.returncode == 2 and len(lines) == 1 and "no_motion.json" in lines[0], bad.stderr
     short = os.path.join(OUT, "short_motion.json")  # a motion that ends before the range does
@@ -290,8 +355,9 @@ def test_5_command_line_composite_and_comparison():
     motion["frames"] = motion["frames"][:3]
     with open(short, "w", encoding="utf-8") as f:
         json.dump(motion, f)
-    bad = subprocess.run(cmd + [SHOT, short, "-o", video, "--frames", "1", "6"], capture_output=True, text=True,
-                         timeout=120)
+    bad = subprocess.run(
+        cmd + [SHOT, short, "-o", video, "--frames", "1", "6"], capture_output=True, text=True, timeout=120
+    )
     lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
     assert bad.returncode == 2 and len(lines) == 1 and "no pose for frame 4" in lines[0], bad.stderr
 

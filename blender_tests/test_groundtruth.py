@@ -43,8 +43,11 @@ def random_pose(body, rng):
     def rq():
         return pose_math.quat_normalize(rng.normal(size=4)).tolist()
 
-    return {"root_position": rng.normal(size=3).tolist(), "root_rotation": rq(),
-            "rotations": {l["name"]: rq() for l in body["links"][1:]}}
+    return {
+        "root_position": rng.normal(size=3).tolist(),
+        "root_rotation": rq(),
+        "rotations": {l["name"]: rq() for l in body["links"][1:]},
+    }
 
 
 def max_fk_difference(a, b):
@@ -65,10 +68,12 @@ def test_quaternion_matrix_round_trip():
 
 
 def test_forward_kinematics_follows_the_contract_by_hand():
-    body = {"links": [
-        {"name": "a", "parent": None, "offset": [0, 0, 0], "tip": [0, 0, 1], "radius": 0.1},
-        {"name": "b", "parent": "a", "offset": [0, 0, 1], "tip": [1, 0, 0], "radius": 0.1},
-    ]}
+    body = {
+        "links": [
+            {"name": "a", "parent": None, "offset": [0, 0, 0], "tip": [0, 0, 1], "radius": 0.1},
+            {"name": "b", "parent": "a", "offset": [0, 0, 1], "tip": [1, 0, 0], "radius": 0.1},
+        ]
+    }
     quarter_z = pose_math.quat_from_axis_angle([0, 0, 1], math.pi / 2)
     quarter_x = pose_math.quat_from_axis_angle([1, 0, 0], math.pi / 2)
     pose = {"root_position": [1, 2, 3], "root_rotation": quarter_x.tolist(), "rotations": {"b": quarter_z.tolist()}}
@@ -210,10 +215,18 @@ def test_arm_raises_change_the_shoulders_and_lower_back_only():
     bvh = bvh_io.read_bvh(BVH)
     before = bvh.motion.copy()
     make_shot.add_arm_raises(bvh)
-    changed = {(j.name, ch) for j in bvh.joints for k, ch in enumerate(j.channels)
-               if not np.allclose(bvh.motion[:, j.channel_index + k], before[:, j.channel_index + k])}
-    assert changed == {("LeftShoulder", "Zrotation"), ("LeftShoulder", "Xrotation"),
-                       ("RightShoulder", "Xrotation"), ("lowerback", "Xrotation")}, changed
+    changed = {
+        (j.name, ch)
+        for j in bvh.joints
+        for k, ch in enumerate(j.channels)
+        if not np.allclose(bvh.motion[:, j.channel_index + k], before[:, j.channel_index + k])
+    }
+    assert changed == {
+        ("LeftShoulder", "Zrotation"),
+        ("LeftShoulder", "Xrotation"),
+        ("RightShoulder", "Xrotation"),
+        ("lowerback", "Xrotation"),
+    }, changed
     # Half a period in (0.85 s), the left arm is raised by the whole 100 degrees.
     j = bvh.joint("LeftShoulder")
     k = int(round(0.85 / bvh.frame_time))
@@ -243,11 +256,34 @@ def test_make_shot_rejects_bad_options():
 # ----------------------------------------------------------------------------- render
 def test_render_truth_round_trip_and_silhouette():
     out = tempfile.mkdtemp(prefix="kagami-gt-")
-    args = make_shot.parse_args([
-        "--bvh", BVH, "--out", out, "--frames", "620", "628", "--step", "4", "--width", "160", "--height", "120",
-        "--samples", "4", "--background", "none", "--png-only", "--key-every", "2", "--key-noise-deg", "4",
-        "--assets", ASSETS,
-    ])
+    args = make_shot.parse_args(
+        [
+            "--bvh",
+            BVH,
+            "--out",
+            out,
+            "--frames",
+            "620",
+            "628",
+            "--step",
+            "4",
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--samples",
+            "4",
+            "--background",
+            "none",
+            "--png-only",
+            "--key-every",
+            "2",
+            "--key-noise-deg",
+            "4",
+            "--assets",
+            ASSETS,
+        ]
+    )
     shot, truth = make_shot.make_shot(args)
     names = [o.name for o in bpy.context.scene.objects]
     assert "kagami_hair_short02" in names and "kagami_male_casualsuit02" in names, names
@@ -285,7 +321,7 @@ def test_render_truth_round_trip_and_silhouette():
         count += len(inside)
         # every joint is at least next to the silhouette
         for x, y in px:
-            assert alpha[max(0, y - 1):y + 2, max(0, x - 1):x + 2].max() > 0.5, (t["frame"], x, y)
+            assert alpha[max(0, y - 1) : y + 2, max(0, x - 1) : x + 2].max() > 0.5, (t["frame"], x, y)
         # negative control: the same joints shifted 0.6 m sideways in the camera frame miss the body
         m = np.asarray(cam["world_to_camera"])
         shifted = np.array(list(t["joints"].values())) + m[0, :3] * 0.6
@@ -297,11 +333,41 @@ def test_render_truth_round_trip_and_silhouette():
 
 def test_harder_clip_options_build_what_they_say():
     out = tempfile.mkdtemp(prefix="kagami-gt-opts-")
-    args = make_shot.parse_args([
-        "--bvh", BVH, "--out", out, "--frames", "640", "656", "--step", "4", "--width", "80", "--height", "60",
-        "--samples", "1", "--png-only", "--occluder", "pole", "--background", "clutter", "--light-change",
-        "--clothes", "paint", "--hair", "paint", "--camera-azimuth", "90", "--camera-height", "2.0", "--assets", ASSETS,
-    ])
+    args = make_shot.parse_args(
+        [
+            "--bvh",
+            BVH,
+            "--out",
+            out,
+            "--frames",
+            "640",
+            "656",
+            "--step",
+            "4",
+            "--width",
+            "80",
+            "--height",
+            "60",
+            "--samples",
+            "1",
+            "--png-only",
+            "--occluder",
+            "pole",
+            "--background",
+            "clutter",
+            "--light-change",
+            "--clothes",
+            "paint",
+            "--hair",
+            "paint",
+            "--camera-azimuth",
+            "90",
+            "--camera-height",
+            "2.0",
+            "--assets",
+            ASSETS,
+        ]
+    )
     shot, truth = make_shot.make_shot(args)
     scene = bpy.context.scene
     cam = shot["camera"]
@@ -344,9 +410,23 @@ def test_committed_samples_are_consistent():
         ffprobe = shutil.which("ffprobe")
         if ffprobe and shot["footage"].endswith(".mp4"):
             probe = subprocess.run(
-                [ffprobe, "-v", "error", "-count_frames", "-select_streams", "v:0", "-show_entries",
-                 "stream=nb_read_frames,width,height", "-of", "json", os.path.join(d, shot["footage"])],
-                check=True, capture_output=True, text=True)
+                [
+                    ffprobe,
+                    "-v",
+                    "error",
+                    "-count_frames",
+                    "-select_streams",
+                    "v:0",
+                    "-show_entries",
+                    "stream=nb_read_frames,width,height",
+                    "-of",
+                    "json",
+                    os.path.join(d, shot["footage"]),
+                ],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             stream = json.loads(probe.stdout)["streams"][0]
             assert int(stream["nb_read_frames"]) == len(frames), (name, stream)
             assert (stream["width"], stream["height"]) == (shot["camera"]["width"], shot["camera"]["height"])

@@ -49,8 +49,7 @@ def test_cancel_stops_the_job_within_a_second_and_writes_nothing():
     folder = tempfile.mkdtemp(prefix="kagami-pytest-")
     motion_path = os.path.join(folder, "motion.json")
     # Enough work that the solve is still running when cancelled.
-    job = native().SolveJob(TINY, settings={"sweeps": 3, "max_iterations": 50},
-                            motion_path=motion_path)
+    job = native().SolveJob(TINY, settings={"sweeps": 3, "max_iterations": 50}, motion_path=motion_path)
     job.start()
     deadline = time.time() + 30
     while job.poll()["state"] == "running" and job.poll()["level"] < 1:
@@ -75,8 +74,7 @@ def test_cancel_stops_the_job_within_a_second_and_writes_nothing():
 def test_job_runs_to_the_end_with_progress():
     folder = tempfile.mkdtemp(prefix="kagami-pytest-")
     motion_path = os.path.join(folder, "motion.json")
-    job = native().SolveJob(TINY, settings={"sweeps": 1, "max_iterations": 2},
-                            motion_path=motion_path)
+    job = native().SolveJob(TINY, settings={"sweeps": 1, "max_iterations": 2}, motion_path=motion_path)
     job.start()
     fractions = []
     while job.poll()["state"] == "running":

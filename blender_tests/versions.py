@@ -44,8 +44,13 @@ NOT_IN_BPY = {"test_addon_gui": "n/a: the bpy module has no window"}
 # By default (CI) every suite runs in 3.4 and in the newest bpy version this machine can run;
 # the others run the artist's workflow (install, keys, Solve, cancel, files, the module), not
 # the dressing and ground-truth renders, which take most of the time. --all runs every suite.
-WORKFLOW = ("test_addon_install", "test_addon_animation", "test_addon_workflow", "test_native_import",
-            "test_solver_python")
+WORKFLOW = (
+    "test_addon_install",
+    "test_addon_animation",
+    "test_addon_workflow",
+    "test_native_import",
+    "test_solver_python",
+)
 SUMMARY = re.compile(r"^(\d+) passed, (\d+) failed$", re.M)
 
 
@@ -81,8 +86,22 @@ def venv_python(version):
     print(f"versions: installing bpy {version} into {venv}", flush=True)
     subprocess.run(["rm", "-rf", venv], check=True)
     subprocess.run([base, "-m", "venv", venv], check=True)
-    subprocess.run([python, "-m", "pip", "install", "-q", "--no-deps", "--require-hashes",
-                    "--cache-dir", os.path.join(CACHE, "pip"), "-r", pins], check=True)
+    subprocess.run(
+        [
+            python,
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--no-deps",
+            "--require-hashes",
+            "--cache-dir",
+            os.path.join(CACHE, "pip"),
+            "-r",
+            pins,
+        ],
+        check=True,
+    )
     with open(stamp, "w") as f:
         f.write(digest + "\n")
     return python
@@ -90,9 +109,23 @@ def venv_python(version):
 
 def run_suite(command, suite, env, log):
     start = time.monotonic()
-    proc = subprocess.run(command + ["--background", "--factory-startup", "-noaudio", "--python-exit-code", "1",
-                                     "--python", os.path.join(HERE, suite + ".py")],
-                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=1800)
+    proc = subprocess.run(
+        command
+        + [
+            "--background",
+            "--factory-startup",
+            "-noaudio",
+            "--python-exit-code",
+            "1",
+            "--python",
+            os.path.join(HERE, suite + ".py"),
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        timeout=1800,
+    )
     seconds = time.monotonic() - start
     log.write(f"===== {suite} (exit {proc.returncode}, {seconds:.0f} s)\n{proc.stdout}\n")
     log.flush()
@@ -115,8 +148,12 @@ def from_ctest(build, zip_path):
             out = case.findtext("system-out") or ""
             found = SUMMARY.findall(out)
             passed, failed = (int(found[-1][0]), int(found[-1][1])) if found else (None, None)
-            results[name[len("blender."):]] = {"ok": ok, "passed": passed, "failed": failed,
-                                               "seconds": float(case.get("time", 0))}
+            results[name[len("blender.") :]] = {
+                "ok": ok,
+                "passed": passed,
+                "failed": failed,
+                "seconds": float(case.get("time", 0)),
+            }
     return results or None
 
 
@@ -129,15 +166,53 @@ def abi_build(build, python):
     folder = os.path.join(build, f"abi-{tag}")
     pybind11 = os.path.join(CACHE, "pybind11-2.13.6")
     if not os.path.isdir(os.path.join(pybind11, "pybind11")):
-        subprocess.run([PYTHONS[python], "-m", "pip", "install", "-q", "--no-deps", "--require-hashes",
-                        "--cache-dir", os.path.join(CACHE, "pip"), "--target", pybind11,
-                        "-r", os.path.join(HERE, "versions", "pybind11.txt")], check=True)
-    subprocess.run(["cmake", "-S", SOURCE, "-B", folder, "-DCMAKE_BUILD_TYPE=Release",
-                    f"-DPython_EXECUTABLE={PYTHONS[python]}",
-                    f"-Dpybind11_DIR={os.path.join(pybind11, 'pybind11', 'share', 'cmake', 'pybind11')}"],
-                   check=True, stdout=subprocess.DEVNULL)
-    subprocess.run(["cmake", "--build", folder, "-j", str(os.cpu_count() or 2), "--target", "addon_zip",
-                    "kagami-solve", "kagami-eval"], check=True, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                PYTHONS[python],
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--no-deps",
+                "--require-hashes",
+                "--cache-dir",
+                os.path.join(CACHE, "pip"),
+                "--target",
+                pybind11,
+                "-r",
+                os.path.join(HERE, "versions", "pybind11.txt"),
+            ],
+            check=True,
+        )
+    subprocess.run(
+        [
+            "cmake",
+            "-S",
+            SOURCE,
+            "-B",
+            folder,
+            "-DCMAKE_BUILD_TYPE=Release",
+            f"-DPython_EXECUTABLE={PYTHONS[python]}",
+            f"-Dpybind11_DIR={os.path.join(pybind11, 'pybind11', 'share', 'cmake', 'pybind11')}",
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    subprocess.run(
+        [
+            "cmake",
+            "--build",
+            folder,
+            "-j",
+            str(os.cpu_count() or 2),
+            "--target",
+            "addon_zip",
+            "kagami-solve",
+            "kagami-eval",
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     name = f"kagami-addon-{tag}-linux-x86_64.zip"
     shutil.copyfile(os.path.join(folder, name), os.path.join(build, name))
     return folder
@@ -153,13 +228,17 @@ def run_version(version, build, zip_path, log, full=True):
     if version == SYSTEM:
         cached = from_ctest(build, zip_path)
         if cached is not None:
-            log.write(f"##### Blender {SYSTEM}: results of the ctest run ({os.path.join(build, 'ctest-results.xml')})\n")
+            log.write(
+                f"##### Blender {SYSTEM}: results of the ctest run ({os.path.join(build, 'ctest-results.xml')})\n"
+            )
             return cached
         command = ["blender"]
     else:
         python = venv_python(version)
         if python is None:
-            log.write(f"##### Blender {version}: not run, no python{pins_python(os.path.join(HERE, 'versions', f'bpy-{version}.txt'))[0]}\n")
+            log.write(
+                f"##### Blender {version}: not run, no python{pins_python(os.path.join(HERE, 'versions', f'bpy-{version}.txt'))[0]}\n"
+            )
             print(f"versions: Blender {version}: not run (this machine has no Python for it)", flush=True)
             return {}
         command = [python, os.path.join(HERE, "bpy_runner.py")]
@@ -170,8 +249,11 @@ def run_version(version, build, zip_path, log, full=True):
             continue
         results[suite] = run_suite(command, suite, env, log)
         r = results[suite]
-        print(f"versions: Blender {version} {suite}: {'pass' if r['ok'] else 'FAIL'} "
-              f"({r['passed']} passed, {r['failed']} failed, {r['seconds']:.0f} s)", flush=True)
+        print(
+            f"versions: Blender {version} {suite}: {'pass' if r['ok'] else 'FAIL'} "
+            f"({r['passed']} passed, {r['failed']} failed, {r['seconds']:.0f} s)",
+            flush=True,
+        )
     return results
 
 
@@ -181,14 +263,26 @@ def self_contained(zip_path, log):
     python = venv_python(BPY_VERSIONS[0])
     abi_zip = zip_path.replace("kagami-addon.zip", "kagami-addon-py311-linux-x86_64.zip")
     start = time.monotonic()
-    proc = subprocess.run([sys.executable, os.path.join(HERE, "self_contained.py"), abi_zip, python],
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=900)
+    proc = subprocess.run(
+        [sys.executable, os.path.join(HERE, "self_contained.py"), abi_zip, python],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        timeout=900,
+    )
     seconds = time.monotonic() - start
     log.write(f"===== self_contained.py (exit {proc.returncode}, {seconds:.0f} s)\n{proc.stdout}\n")
-    notes = [line[len("self-contained: "):] for line in proc.stdout.splitlines() if line.startswith("self-contained: ")]
+    notes = [
+        line[len("self-contained: ") :] for line in proc.stdout.splitlines() if line.startswith("self-contained: ")
+    ]
     print("\n".join(f"versions: {n}" for n in notes), flush=True)
-    return {"ok": proc.returncode == 0, "passed": int(proc.returncode == 0), "failed": int(proc.returncode != 0),
-            "seconds": seconds, "notes": notes}
+    return {
+        "ok": proc.returncode == 0,
+        "passed": int(proc.returncode == 0),
+        "failed": int(proc.returncode != 0),
+        "seconds": seconds,
+        "notes": notes,
+    }
 
 
 def cell(version, suite, results):
@@ -206,9 +300,11 @@ def table(versions, results):
         rows.append(f"| {suite} | " + " | ".join(cell(v, suite, results) for v in versions) + " |")
     totals = [f"{sum(r['seconds'] for r in results[v].values()):.0f} s" for v in versions]
     if any("self_contained" in results[v] for v in versions):
-        rows.append("| self_contained (zip's module, this machine's copies of its libraries hidden) | "
-                    + " | ".join(cell(v, "self_contained", results) if "self_contained" in results[v] else ""
-                                 for v in versions) + " |")
+        rows.append(
+            "| self_contained (zip's module, this machine's copies of its libraries hidden) | "
+            + " | ".join(cell(v, "self_contained", results) if "self_contained" in results[v] else "" for v in versions)
+            + " |"
+        )
     rows.append("| total time | " + " | ".join(totals) + " |")
     return "\n".join(rows) + "\n"
 
@@ -218,8 +314,12 @@ def main():
     p.add_argument("--build", default=os.path.join(SOURCE, "build"))
     p.add_argument("--only", nargs="*", help="versions to run (default: all)")
     p.add_argument("--suite", nargs="*", default=[], help="suites to run (default: all)")
-    p.add_argument("--all", action="store_true", help="every suite in every version (default: every suite "
-                   "in 3.4 and the newest, the workflow suites in the others)")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="every suite in every version (default: every suite "
+        "in 3.4 and the newest, the workflow suites in the others)",
+    )
     args = p.parse_args()
     ONLY_SUITES.extend(args.suite)
     build = os.path.abspath(args.build)
@@ -236,7 +336,9 @@ def main():
             results = json.load(f)
     with open(os.path.join(build, "blender-versions.log"), "a") as log:
         log.write(f"\n######## {time.strftime('%Y-%m-%d %H:%M:%S')} versions {' '.join(versions)}\n")
-        runnable = [v for v in BPY_VERSIONS if PYTHONS.get(pins_python(os.path.join(HERE, "versions", f"bpy-{v}.txt"))[0])]
+        runnable = [
+            v for v in BPY_VERSIONS if PYTHONS.get(pins_python(os.path.join(HERE, "versions", f"bpy-{v}.txt"))[0])
+        ]
         for version in versions:
             full = args.all or bool(ONLY_SUITES) or version in (SYSTEM, runnable[-1])
             ran = run_version(version, build, zip_path, log, full)

@@ -36,9 +36,23 @@ def motion_complete(path, frames=24):
 
 
 def video_complete(path, frames=24):
-    out = subprocess.run(["ffprobe", "-v", "error", "-count_frames", "-select_streams", "v:0",
-                          "-show_entries", "stream=nb_read_frames", "-of", "csv=p=0", path],
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [
+            "ffprobe",
+            "-v",
+            "error",
+            "-count_frames",
+            "-select_streams",
+            "v:0",
+            "-show_entries",
+            "stream=nb_read_frames",
+            "-of",
+            "csv=p=0",
+            path,
+        ],
+        capture_output=True,
+        text=True,
+    )
     return out.returncode == 0 and out.stdout.strip() == str(frames)
 
 
@@ -64,37 +78,58 @@ def tools(build, work):
         "import json, sys, types; pkg = types.ModuleType('kagami'); pkg.__path__ = [%r]; "
         "sys.modules['kagami'] = pkg; from kagami.core import shot_io; "
         "shot = json.load(open(%r)); shot['keyframes'] = shot['keyframes'][:1] * %d; "
-        "shot_io.write_json(sys.argv[1], shot)" % (os.path.join(SOURCE, "addon", "kagami"),
-                                                   os.path.join(TINY, "shot.json"), big_keys))
+        "shot_io.write_json(sys.argv[1], shot)"
+        % (os.path.join(SOURCE, "addon", "kagami"), os.path.join(TINY, "shot.json"), big_keys)
+    )
     return {
-        "solve": Tool("solve", lambda t: solve + ["-o", t[0], "--quiet"], ["motion.json"],
-                      lambda t: motion_complete(t[0])),
-        "overlay": Tool("overlay",
-                        lambda t: [os.path.join(build, "kagami-overlay"),
-                                   os.path.join(TINY, "shot.json"), reference, "-o", t[0]],
-                        ["overlay.mp4"], lambda t: video_complete(t[0])),
-        "shot_io": Tool("shot_io", lambda t: [sys.executable, "-c", shot_writer, t[0]],
-                        ["shot.json"], lambda t: shot_complete(t[0], big_keys)),
-        "composite": Tool("composite",
-                          lambda t: [os.path.join(build, "kagami-composite"),
-                                     os.path.join(TINY, "shot.json"), reference, "-o", t[0],
-                                     "--samples", "1", "--frames", "1", "4", "--report", t[1]],
-                          ["composite.mp4", "report.json"],
-                          lambda t: video_complete(t[0], 4) and json.load(open(t[1]))),
+        "solve": Tool(
+            "solve", lambda t: solve + ["-o", t[0], "--quiet"], ["motion.json"], lambda t: motion_complete(t[0])
+        ),
+        "overlay": Tool(
+            "overlay",
+            lambda t: [os.path.join(build, "kagami-overlay"), os.path.join(TINY, "shot.json"), reference, "-o", t[0]],
+            ["overlay.mp4"],
+            lambda t: video_complete(t[0]),
+        ),
+        "shot_io": Tool(
+            "shot_io",
+            lambda t: [sys.executable, "-c", shot_writer, t[0]],
+            ["shot.json"],
+            lambda t: shot_complete(t[0], big_keys),
+        ),
+        "composite": Tool(
+            "composite",
+            lambda t: [
+                os.path.join(build, "kagami-composite"),
+                os.path.join(TINY, "shot.json"),
+                reference,
+                "-o",
+                t[0],
+                "--samples",
+                "1",
+                "--frames",
+                "1",
+                "4",
+                "--report",
+                t[1],
+            ],
+            ["composite.mp4", "report.json"],
+            lambda t: video_complete(t[0], 4) and json.load(open(t[1])),
+        ),
     }
 
 
 def run(command, timeout=None):
-    return subprocess.run(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                          timeout=timeout, start_new_session=True)
+    return subprocess.run(
+        command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout, start_new_session=True
+    )
 
 
 def kill_at(command, delay):
     """Starts the command in its own process group and kills the group after `delay` s.
     Returns the seconds it took when it finished first, else None."""
     t0 = time.time()
-    p = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True)
+    p = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         p.wait(timeout=delay)
         return time.time() - t0
@@ -113,8 +148,7 @@ def try_tool(tool, work, kills, rng):
         raise SystemExit(f"kill-test {tool.name}: the tool did not complete when left alone")
     duration = time.time() - t0
     previous = {t: open(t, "rb").read() for t in targets}
-    counts = {"previous intact": 0, "new complete": 0, "none (no previous)": 0,
-              "PREVIOUS LOST": 0, "HALF-WRITTEN": 0}
+    counts = {"previous intact": 0, "new complete": 0, "none (no previous)": 0, "PREVIOUS LOST": 0, "HALF-WRITTEN": 0}
     leftovers, finished, delays, killed, k = 0, 0, [], 0, 0
     while killed < kills and k < 3 * kills:  # runs that finish before their kill do not count
         k += 1
@@ -151,11 +185,14 @@ def try_tool(tool, work, kills, rng):
                 shutil.rmtree(part)
             else:
                 os.remove(part)
-    print(f"kill-test {tool.name}: {killed} kills in {k} runs ({finished} finished first; "
-          f"{(k + 1) // 2} with a previous file; {len(targets)} target file(s) each) at "
-          f"{min(delays):.2f}-{max(delays):.2f} s into a run of {duration:.2f} s: "
-          + ", ".join(f"{n} {c}" for c, n in counts.items())
-          + f"; temporary files left beside by the kills: {leftovers}", flush=True)
+    print(
+        f"kill-test {tool.name}: {killed} kills in {k} runs ({finished} finished first; "
+        f"{(k + 1) // 2} with a previous file; {len(targets)} target file(s) each) at "
+        f"{min(delays):.2f}-{max(delays):.2f} s into a run of {duration:.2f} s: "
+        + ", ".join(f"{n} {c}" for c, n in counts.items())
+        + f"; temporary files left beside by the kills: {leftovers}",
+        flush=True,
+    )
     return counts["HALF-WRITTEN"] == 0 and counts["PREVIOUS LOST"] == 0 and killed >= kills
 
 
@@ -171,8 +208,19 @@ def main():
     os.makedirs(work, exist_ok=True)
     try:
         reference = os.path.join(work, "reference-motion.json")
-        if run([os.path.join(a.build, "kagami-solve"), os.path.join(TINY, "shot.json"), "-o",
-                reference, "--quiet", "--interpolate-only"]).returncode != 0:
+        if (
+            run(
+                [
+                    os.path.join(a.build, "kagami-solve"),
+                    os.path.join(TINY, "shot.json"),
+                    "-o",
+                    reference,
+                    "--quiet",
+                    "--interpolate-only",
+                ]
+            ).returncode
+            != 0
+        ):
             raise SystemExit("kill-test: kagami-solve --interpolate-only failed on samples/tiny")
         rng = random.Random(a.seed)
         available = tools(os.path.abspath(a.build), work)

@@ -7,6 +7,13 @@ import runpy
 import sys
 
 SOURCE_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.argv = [sys.argv[0], "--", "--out", os.path.join(SOURCE_DIR, "docs", "images"), "--screenshots",
-            "--result", os.path.join(os.environ.get("TMPDIR", "/tmp"), "kagami_screenshots_result.json")]
+sys.argv = [
+    sys.argv[0],
+    "--",
+    "--out",
+    os.path.join(SOURCE_DIR, "docs", "images"),
+    "--screenshots",
+    "--result",
+    os.path.join(os.environ.get("TMPDIR", "/tmp"), "kagami_screenshots_result.json"),
+]
 runpy.run_path(os.path.join(SOURCE_DIR, "blender_tests", "gui_walkthrough.py"), run_name="__main__")

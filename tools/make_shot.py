@@ -52,36 +52,72 @@ def parse_args(argv):
     )
     p.add_argument("--bvh", required=True, help="BVH file (CMU skeleton)")
     p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"),
-                   help="BVH frame range, 0-based inclusive (default: the whole file)")
+    p.add_argument(
+        "--frames",
+        type=int,
+        nargs=2,
+        metavar=("A", "B"),
+        help="BVH frame range, 0-based inclusive (default: the whole file)",
+    )
     p.add_argument("--step", type=int, default=4, help="BVH frames per footage frame (default 4)")
-    p.add_argument("--key-every", type=int, default=10, help="a keyframe every K footage frames, first and last included")
-    p.add_argument("--key-noise-deg", type=float, default=0.0,
-                   help="rotate every keyed rotation by this angle about a random axis (artist's imperfect keys)")
+    p.add_argument(
+        "--key-every", type=int, default=10, help="a keyframe every K footage frames, first and last included"
+    )
+    p.add_argument(
+        "--key-noise-deg",
+        type=float,
+        default=0.0,
+        help="rotate every keyed rotation by this angle about a random axis (artist's imperfect keys)",
+    )
     p.add_argument("--key-noise-mm", type=float, default=0.0, help="random offset of the keyed root position (mm)")
     p.add_argument("--width", type=int, default=640)
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--focal-px", type=float, default=None, help="focal length in pixels (default 1.15 × width)")
     p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel")
     p.add_argument("--seed", type=int, default=1, help="seed of clothes, noise, occluder and Cycles")
-    p.add_argument("--camera-distance", type=float, default=None, help="m from the motion's centre (default: fit the motion)")
+    p.add_argument(
+        "--camera-distance", type=float, default=None, help="m from the motion's centre (default: fit the motion)"
+    )
     p.add_argument("--camera-height", type=float, default=1.4, help="camera height above the floor (m)")
-    p.add_argument("--camera-azimuth", type=float, default=30.0,
-                   help="degrees about Z; 0 = in front of the body's rest facing (-Y), 90 = its left side")
-    p.add_argument("--occluder", choices=["none", "pole", "person"], default="none",
-                   help="something crossing in front of the camera during the clip")
+    p.add_argument(
+        "--camera-azimuth",
+        type=float,
+        default=30.0,
+        help="degrees about Z; 0 = in front of the body's rest facing (-Y), 90 = its left side",
+    )
+    p.add_argument(
+        "--occluder",
+        choices=["none", "pole", "person"],
+        default="none",
+        help="something crossing in front of the camera during the clip",
+    )
     p.add_argument("--light-change", action="store_true", help="the key light dims and warms mid-clip")
-    p.add_argument("--arm-raises", action="store_true",
-                   help="add to the BVH's motion a left arm raised out to the side and the right arm "
-                   "forwards and up, in turn (1.7 s), and a trunk bending to and fro (2.3 s)")
-    p.add_argument("--background", choices=["plate", "clutter", "none"], default="plate",
-                   help="plate: floor and wall; clutter: plus random objects; none: transparent (alpha)")
+    p.add_argument(
+        "--arm-raises",
+        action="store_true",
+        help="add to the BVH's motion a left arm raised out to the side and the right arm "
+        "forwards and up, in turn (1.7 s), and a trunk bending to and fro (2.3 s)",
+    )
+    p.add_argument(
+        "--background",
+        choices=["plate", "clutter", "none"],
+        default="plate",
+        help="plate: floor and wall; clutter: plus random objects; none: transparent (alpha)",
+    )
     p.add_argument("--body-mesh", choices=["makehuman"], default="makehuman")
-    p.add_argument("--hair", choices=HAIRS + ["paint"], default="short02",
-                   help="MakeHuman hair-card mesh fitted to the head, or paint: hair painted on the scalp only")
-    p.add_argument("--clothes", choices=sorted(GARMENTS) + ["paint"], default="casual",
-                   help="MakeHuman garment fitted to the body (procedural textures), or paint: "
-                   "clothes as textured regions of the skin only")
+    p.add_argument(
+        "--hair",
+        choices=HAIRS + ["paint"],
+        default="short02",
+        help="MakeHuman hair-card mesh fitted to the head, or paint: hair painted on the scalp only",
+    )
+    p.add_argument(
+        "--clothes",
+        choices=sorted(GARMENTS) + ["paint"],
+        default="casual",
+        help="MakeHuman garment fitted to the body (procedural textures), or paint: "
+        "clothes as textured regions of the skin only",
+    )
     p.add_argument("--assets", default=None, help="MakeHuman asset folder (default ../shared/assets/makehuman)")
     p.add_argument("--mass", type=float, default=70.0, help="body mass (kg) for the link masses")
     p.add_argument("--keep-frames", action="store_true", help="keep the rendered PNG frames in DIR/frames")
@@ -136,8 +172,16 @@ def build_body_mesh(mh, rig, scene):
 
 def build_hair(hair, rig, scene, seed):
     """Hair cards fitted to the head (skinned like the body), with a strand material."""
-    obj = skinned_mesh("kagami_hair_" + hair.name, hair.vertices, hair.faces, hair.face_uvs, hair.weights, rig,
-                       scene.collection, subdivide=False)
+    obj = skinned_mesh(
+        "kagami_hair_" + hair.name,
+        hair.vertices,
+        hair.faces,
+        hair.face_uvs,
+        hair.weights,
+        rig,
+        scene.collection,
+        subdivide=False,
+    )
     v = hair.vertices
     obj.data.materials.append(materials.hair_card_material(seed, tuple(float(x) for x in (v.max(0) - v.min(0)))))
     return obj
@@ -146,8 +190,15 @@ def build_hair(hair, rig, scene, seed):
 def build_garment(garment, rig, scene, seed):
     """The fitted MakeHuman garment, skinned like the body; its upper piece takes the shirt
     material, the lower the trousers (the garments are two connected pieces: top and bottom)."""
-    obj = skinned_mesh("kagami_" + garment.name, garment.vertices, garment.faces, garment.face_uvs,
-                       garment.weights, rig, scene.collection)
+    obj = skinned_mesh(
+        "kagami_" + garment.name,
+        garment.vertices,
+        garment.faces,
+        garment.face_uvs,
+        garment.weights,
+        rig,
+        scene.collection,
+    )
     v = garment.vertices
     mats = materials.clothing_materials(seed, tuple(float(x) for x in (v.max(0) - v.min(0))))
     obj.data.materials.append(mats["shirt"])
@@ -181,7 +232,8 @@ def assign_clothes(obj, mh, seed):
         link = names[np.bincount(dominant[face]).argmax()]
         if link == "head":
             hair = c[2] > j["head"][2] + 0.62 * head_len or (
-                c[1] > j["head"][1] + 0.02 and c[2] > j["head"][2] + 0.12 * head_len)
+                c[1] > j["head"][1] + 0.02 and c[2] > j["head"][2] + 0.12 * head_len
+            )
             region = "hair" if hair else "skin"
         elif link in ("neck", "hand_l", "hand_r", "forearm_l", "forearm_r"):
             region = "skin"
@@ -224,8 +276,14 @@ def add_lights(scene, target, args, frames):
         # A cloud passes: the key dims to a quarter and warms between 30 % and 70 % of the clip.
         f0, f1 = frames[0], frames[-1]
         span = max(1, f1 - f0)
-        for frac, energy, colour in ((0.0, 2.6, (1, 1, 1)), (0.3, 2.6, (1, 1, 1)), (0.45, 0.7, (1, 0.8, 0.6)),
-                                     (0.6, 0.7, (1, 0.8, 0.6)), (0.75, 2.6, (1, 1, 1)), (1.0, 2.6, (1, 1, 1))):
+        for frac, energy, colour in (
+            (0.0, 2.6, (1, 1, 1)),
+            (0.3, 2.6, (1, 1, 1)),
+            (0.45, 0.7, (1, 0.8, 0.6)),
+            (0.6, 0.7, (1, 0.8, 0.6)),
+            (0.75, 2.6, (1, 1, 1)),
+            (1.0, 2.6, (1, 1, 1)),
+        ):
             f = f0 + frac * span
             key_data.energy = energy
             key_data.color = colour
@@ -306,14 +364,20 @@ def add_occluder(scene, kind, camera_eye, target, frames, seed):
         occ.data.materials.append(materials.plain_material("kagami_pole", (0.7, 0.7, 0.72, 1), "noise", 30.0, seed))
     else:
         parts = []
-        mat_body = materials.plain_material("kagami_passerby", tuple(rng.uniform(0.1, 0.8, 3)) + (1,), "checker", 12.0, seed)
-        mat_legs = materials.plain_material("kagami_passerby_legs", tuple(rng.uniform(0.05, 0.4, 3)) + (1,), "noise", 20.0, seed)
+        mat_body = materials.plain_material(
+            "kagami_passerby", tuple(rng.uniform(0.1, 0.8, 3)) + (1,), "checker", 12.0, seed
+        )
+        mat_legs = materials.plain_material(
+            "kagami_passerby_legs", tuple(rng.uniform(0.05, 0.4, 3)) + (1,), "noise", 20.0, seed
+        )
         mat_skin = materials.plain_material("kagami_passerby_skin", (0.7, 0.5, 0.4, 1), "noise", 30.0, seed)
         # A stylised pedestrian, 1.75 m: flattened torso, arms, legs, neck and head.
         for loc, radius, length, scale_y, mat in (
             ((0, 0, 1.21), 0.17, 0.56, 0.6, mat_body),
-            ((0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body), ((-0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body),
-            ((0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs), ((-0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs),
+            ((0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body),
+            ((-0.22, 0, 1.16), 0.045, 0.62, 1.0, mat_body),
+            ((0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs),
+            ((-0.09, 0, 0.47), 0.07, 0.94, 1.0, mat_legs),
             ((0, 0, 1.53), 0.05, 0.12, 1.0, mat_skin),
         ):
             bpy.ops.mesh.primitive_cylinder_add(radius=radius, depth=length, location=loc)
@@ -362,8 +426,13 @@ def fit_camera(args, points, target):
 
     def fits(cam, margin):
         uv, z = pose_math.project(cam, points)
-        return bool(np.all(z > 0.3) and np.all(uv[:, 0] > margin * w) and np.all(uv[:, 0] < (1 - margin) * w)
-                    and np.all(uv[:, 1] > margin * h) and np.all(uv[:, 1] < (1 - margin) * h))
+        return bool(
+            np.all(z > 0.3)
+            and np.all(uv[:, 0] > margin * w)
+            and np.all(uv[:, 0] < (1 - margin) * w)
+            and np.all(uv[:, 1] > margin * h)
+            and np.all(uv[:, 1] < (1 - margin) * h)
+        )
 
     if args.camera_distance is not None:
         return camera_at(args.camera_distance)
@@ -446,9 +515,12 @@ def add_arm_raises(bvh):
     t = np.arange(bvh.frame_count) * bvh.frame_time
     a = 0.5 - 0.5 * np.cos(2 * np.pi * t / 1.7)
     b = 0.5 - 0.5 * np.cos(2 * np.pi * t / 1.7 + 2.0)
-    offsets = [("LeftShoulder", "Zrotation", 100 * a), ("LeftShoulder", "Xrotation", -30 * b),
-               ("RightShoulder", "Xrotation", -75 * b),
-               ("lowerback", "Xrotation", 12 * np.sin(2 * np.pi * t / 2.3))]
+    offsets = [
+        ("LeftShoulder", "Zrotation", 100 * a),
+        ("LeftShoulder", "Xrotation", -30 * b),
+        ("RightShoulder", "Xrotation", -75 * b),
+        ("lowerback", "Xrotation", 12 * np.sin(2 * np.pi * t / 2.3)),
+    ]
     for name, channel, degrees in offsets:
         joint = bvh.joint(name)
         if channel not in joint.channels:
@@ -532,15 +604,21 @@ def make_shot(args):
     os.makedirs(frames_dir, exist_ok=True)
     truth_frames = []
     render_seconds = []
-    print(f"make_shot: {n} frames of {args.bvh} (BVH {a}..{b} step {args.step}, {fps:g} fps), "
-          f"{args.width}x{args.height}, {args.samples} samples", flush=True)
+    print(
+        f"make_shot: {n} frames of {args.bvh} (BVH {a}..{b} step {args.step}, {fps:g} fps), "
+        f"{args.width}x{args.height}, {args.samples} samples",
+        flush=True,
+    )
     for i, f in enumerate(frames):
         scene.frame_set(f)
         pose = rig_glue.get_pose(rig)
         posed = rig_glue.posed_joints(rig)
         fk = pose_math.forward_kinematics(body, pose)
-        err = max(float(np.max(np.abs(np.subtract(posed[k][name], fk[k][name]))))
-                  for k in ("joints", "tips") for name in fk["joints"])
+        err = max(
+            float(np.max(np.abs(np.subtract(posed[k][name], fk[k][name]))))
+            for k in ("joints", "tips")
+            for name in fk["joints"]
+        )
         if err > TRUTH_TOLERANCE_M:
             raise RuntimeError(f"frame {f}: posed rig and contract FK differ by {err * 1000:.3f} mm")
         truth_frames.append({"frame": f, **pose, "joints": posed["joints"], "tips": posed["tips"]})
@@ -548,8 +626,10 @@ def make_shot(args):
         t0 = time.time()
         bpy.ops.render.render(write_still=True)
         render_seconds.append(time.time() - t0)
-        print(f"make_shot: frame {f} ({i + 1}/{n}, BVH {bvh_frames[i]}) rendered in {render_seconds[-1]:.1f} s",
-              flush=True)
+        print(
+            f"make_shot: frame {f} ({i + 1}/{n}, BVH {bvh_frames[i]}) rendered in {render_seconds[-1]:.1f} s",
+            flush=True,
+        )
 
     footage = encode_footage(args, frames_dir, fps, first_frame)
     keys = key_frames(frames[0], frames[-1], args.key_every)
@@ -573,8 +653,12 @@ def make_shot(args):
         "report": {
             "generator": "kagami tools/make_shot.py",
             "bvh": os.path.basename(args.bvh),
-            "bvh_frames": {"first": a, "last": bvh_frames[-1], "step": args.step,
-                           "mapping": "bvh_frame = first + (frame - first_frame) * step"},
+            "bvh_frames": {
+                "first": a,
+                "last": bvh_frames[-1],
+                "step": args.step,
+                "mapping": "bvh_frame = first + (frame - first_frame) * step",
+            },
             "options": {k: v for k, v in vars(args).items() if k not in ("out", "blend", "assets")},
             "ground_offset_m": info["ground_offset"],
             "render_seconds_per_frame": float(np.mean(render_seconds)),
@@ -584,8 +668,11 @@ def make_shot(args):
     }
     write_json(os.path.join(args.out, "shot.json"), shot)
     write_json(os.path.join(args.out, "truth.json"), truth)
-    print(f"make_shot: wrote {args.out}/shot.json, truth.json, {footage} "
-          f"({np.mean(render_seconds):.1f} s per frame, {time.time() - t_start:.0f} s in all)", flush=True)
+    print(
+        f"make_shot: wrote {args.out}/shot.json, truth.json, {footage} "
+        f"({np.mean(render_seconds):.1f} s per frame, {time.time() - t_start:.0f} s in all)",
+        flush=True,
+    )
     return shot, truth
 
 
@@ -597,9 +684,29 @@ def encode_footage(args, frames_dir, fps, first_frame):
         print("make_shot: ffmpeg not found; the footage is the PNG sequence", flush=True)
         return "frames/%04d.png"
     out = os.path.join(args.out, "footage.mp4")
-    cmd = [ffmpeg, "-y", "-loglevel", "error", "-framerate", f"{fps:g}", "-start_number", str(first_frame),
-           "-i", os.path.join(frames_dir, "%04d.png"), "-c:v", "libx264", "-pix_fmt", "yuv420p",
-           "-crf", "20", "-preset", "slow", "-g", "30", out]
+    cmd = [
+        ffmpeg,
+        "-y",
+        "-loglevel",
+        "error",
+        "-framerate",
+        f"{fps:g}",
+        "-start_number",
+        str(first_frame),
+        "-i",
+        os.path.join(frames_dir, "%04d.png"),
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuv420p",
+        "-crf",
+        "20",
+        "-preset",
+        "slow",
+        "-g",
+        "30",
+        out,
+    ]
     subprocess.run(cmd, check=True)
     if not args.keep_frames:
         shutil.rmtree(frames_dir)
@@ -616,7 +723,7 @@ def write_json(path, data):
 
 def main(argv=None):
     if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+        argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
     try:
         args = parse_args(argv)
         make_shot(args)

@@ -59,20 +59,22 @@ def main():
     W, H, L, R, T, B = 760, 300, 56, 200, 34, 40
     x = lambda f: L + (f - f0) / max(1, f1 - f0) * (W - L - R)
     y = lambda e: H - B - e / top * (H - T - B)
-    svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
-           f'font-family="sans-serif" font-size="12">',
-           f'<rect width="{W}" height="{H}" fill="white"/>',
-           f'<text x="{L}" y="20" font-size="14">{args.title or os.path.basename(os.path.dirname(os.path.abspath(args.shot)))}'
-           f' — MPJPE per frame (mm)</text>']
+    svg = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" '
+        f'font-family="sans-serif" font-size="12">',
+        f'<rect width="{W}" height="{H}" fill="white"/>',
+        f'<text x="{L}" y="20" font-size="14">{args.title or os.path.basename(os.path.dirname(os.path.abspath(args.shot)))}'
+        f" — MPJPE per frame (mm)</text>",
+    ]
     for e in range(0, top + 1, step):
         svg.append(f'<line x1="{L}" x2="{W - R}" y1="{y(e):.1f}" y2="{y(e):.1f}" stroke="#e5e5e5"/>')
         svg.append(f'<text x="{L - 6}" y="{y(e) + 4:.1f}" text-anchor="end">{e}</text>')
     for k in keys:
-        svg.append(f'<line x1="{x(k):.1f}" x2="{x(k):.1f}" y1="{T}" y2="{H - B}" stroke="#bbbbbb" '
-                   'stroke-dasharray="3,3"/>')
+        svg.append(
+            f'<line x1="{x(k):.1f}" x2="{x(k):.1f}" y1="{T}" y2="{H - B}" stroke="#bbbbbb" ' 'stroke-dasharray="3,3"/>'
+        )
         svg.append(f'<text x="{x(k):.1f}" y="{H - B + 16}" text-anchor="middle">{k}</text>')
-    svg.append(f'<text x="{(L + W - R) / 2:.0f}" y="{H - 6}" text-anchor="middle">'
-               'frame (dashed: keyframes)</text>')
+    svg.append(f'<text x="{(L + W - R) / 2:.0f}" y="{H - 6}" text-anchor="middle">' "frame (dashed: keyframes)</text>")
     for i, (label, pts) in enumerate(series):
         c = COLOURS[i % len(COLOURS)]
         path = " ".join(f"{x(f):.1f},{y(e):.1f}" for f, e in pts)
@@ -80,8 +82,7 @@ def main():
         between = [e for f, e in pts if f not in keys]  # kagami-eval's frames: not the keys
         mean = sum(between) / max(1, len(between))
         ly = T + 10 + 20 * i
-        svg.append(f'<line x1="{W - R + 12}" x2="{W - R + 32}" y1="{ly}" y2="{ly}" stroke="{c}" '
-                   'stroke-width="2"/>')
+        svg.append(f'<line x1="{W - R + 12}" x2="{W - R + 32}" y1="{ly}" y2="{ly}" stroke="{c}" ' 'stroke-width="2"/>')
         svg.append(f'<text x="{W - R + 38}" y="{ly + 4}">{label} ({mean:.1f})</text>')
     svg.append("</svg>")
     with open(args.out, "w") as f:

@@ -30,8 +30,10 @@ def continuous(values):
 
 def tracks_of(frames):
     """{track: rows per frame}: the root position and rotation and every link's rotation."""
-    out = {"root_position": np.array([f["root_position"] for f in frames], float),
-           "root_rotation": np.array([f["root_rotation"] for f in frames], float)}
+    out = {
+        "root_position": np.array([f["root_position"] for f in frames], float),
+        "root_rotation": np.array([f["root_rotation"] for f in frames], float),
+    }
     for link in frames[0]["rotations"]:
         out[link] = np.array([f["rotations"][link] for f in frames], float)
     return out
@@ -86,8 +88,7 @@ def mpjpe(shot, truth, kind):
                 k = min(int(np.searchsorted(knots, f, side="right")) - 1, len(keys) - 1)
                 if rows[j] @ values[k] < 0:
                     rows[j] = -rows[j]
-        tangents = catmull_rom(knots, values) if kind == "catmull_rom" else \
-            best_fit(knots, values, frames, rows)
+        tangents = catmull_rom(knots, values) if kind == "catmull_rom" else best_fit(knots, values, frames, rows)
         fitted[name] = (values, tangents)
     links = list(by_frame[frames[0]]["rotations"])
     total, count = 0.0, 0
@@ -98,8 +99,12 @@ def mpjpe(shot, truth, kind):
         def at(name, unit=True):
             v = spline(knots, fitted[name][0], fitted[name][1], f)
             return list(v / np.linalg.norm(v)) if unit else list(v)
-        pose = {"root_position": at("root_position", unit=False), "root_rotation": at("root_rotation"),
-                "rotations": {link: at(link) for link in links}}
+
+        pose = {
+            "root_position": at("root_position", unit=False),
+            "root_rotation": at("root_rotation"),
+            "rotations": {link: at(link) for link in links},
+        }
         joints = kagami_native.forward_kinematics(shot["body"], pose)["joints"]
         for link, p in joints.items():
             total += np.linalg.norm(np.array(p) - np.array(by_frame[f]["joints"][link]))

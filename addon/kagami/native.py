@@ -32,13 +32,18 @@ def _other_python(exc):
     if not isinstance(exc, ModuleNotFoundError):
         return None
     here = os.path.dirname(os.path.abspath(__file__))
-    tags = [re.search(r"\.cpython-(\d)(\d+)-", os.path.basename(p)) for p in glob.glob(os.path.join(here, "kagami_native.*.so"))]
+    tags = [
+        re.search(r"\.cpython-(\d)(\d+)-", os.path.basename(p))
+        for p in glob.glob(os.path.join(here, "kagami_native.*.so"))
+    ]
     built = sorted({f"Python {m.group(1)}.{m.group(2)}" for m in tags if m})
     major, minor = sys.version_info[:2]
     if not built or f"Python {major}.{minor}" in built:
         return None
-    return (f"this zip's native module is built for {', '.join(built)}, this Blender runs Python {major}.{minor}: "
-            f"install kagami-addon-py{major}{minor}-linux-x86_64.zip")
+    return (
+        f"this zip's native module is built for {', '.join(built)}, this Blender runs Python {major}.{minor}: "
+        f"install kagami-addon-py{major}{minor}-linux-x86_64.zip"
+    )
 
 
 def available():
@@ -59,8 +64,7 @@ def require(*names):
     missing = [n for n in names if not hasattr(_module, n)]
     if missing:
         raise NativeMissing(
-            "Kagami's native module is missing or failed to load: "
-            f"this build has no {', '.join(missing)}"
+            "Kagami's native module is missing or failed to load: " f"this build has no {', '.join(missing)}"
         )
     return _module
 

@@ -73,11 +73,19 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         name="Mode",
         description="Solver configuration, written as the shot's solver mode (docs/solver.md)",
         items=(
-            ("default", "Kagami", "Kagami's best configuration on the benchmark: point tracks and "
-             "frame-to-frame motion from optical flow, keyframe appearance anchor, free knots "
-             "between keys"),
-            ("paper", "Paper", "The paper's configuration: eq. 10 tangents, keyframes as the only "
-             "knots, brightness constancy and joint torques only"),
+            (
+                "default",
+                "Kagami",
+                "Kagami's best configuration on the benchmark: point tracks and "
+                "frame-to-frame motion from optical flow, keyframe appearance anchor, free knots "
+                "between keys",
+            ),
+            (
+                "paper",
+                "Paper",
+                "The paper's configuration: eq. 10 tangents, keyframes as the only "
+                "knots, brightness constancy and joint torques only",
+            ),
         ),
         default="default",
     )
@@ -109,17 +117,30 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         default="short02",
     )
     dress_top_colour: FloatVectorProperty(
-        name="Top", description="Colour of the garment's upper piece (jacket, shirt, blouse)",
-        subtype="COLOR", size=3, min=0.0, max=1.0, default=dress_core.DEFAULT_TOP,
+        name="Top",
+        description="Colour of the garment's upper piece (jacket, shirt, blouse)",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        max=1.0,
+        default=dress_core.DEFAULT_TOP,
     )
     dress_bottom_colour: FloatVectorProperty(
-        name="Bottom", description="Colour of the garment's lower piece (trousers, skirt)",
-        subtype="COLOR", size=3, min=0.0, max=1.0, default=dress_core.DEFAULT_BOTTOM,
+        name="Bottom",
+        description="Colour of the garment's lower piece (trousers, skirt)",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        max=1.0,
+        default=dress_core.DEFAULT_BOTTOM,
     )
     dress_seed: IntProperty(name="Hair Colour Seed", description="Picks the hair cards' colour", default=3, min=0)
     composite_samples: IntProperty(
-        name="Samples", description="Cycles samples per pixel of the composite (no denoiser: more is smoother)",
-        default=32, min=1, max=4096,
+        name="Samples",
+        description="Cycles samples per pixel of the composite (no denoiser: more is smoother)",
+        default=32,
+        min=1,
+        max=4096,
     )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)

@@ -60,9 +60,7 @@ def person_crop(frame_bgr, joints, size=256):
     centre = (pts.min(0) + pts.max(0)) / 2
     side = 1.6 * (pts.max(0) - pts.min(0)).max()
     scale = size / side
-    m = np.array(
-        [[scale, 0, size / 2 - scale * centre[0]], [0, scale, size / 2 - scale * centre[1]]]
-    )
+    m = np.array([[scale, 0, size / 2 - scale * centre[0]], [0, scale, size / 2 - scale * centre[1]]])
     crop = cv2.warpAffine(frame_bgr, m, (size, size), flags=cv2.INTER_LINEAR, borderValue=(0, 0, 0))
     return m, cv2.cvtColor(crop, cv2.COLOR_BGR2RGB)
 
@@ -167,9 +165,7 @@ def write_test_data(out_dir, crop_rgb, m, joints, tfl_full, tfl_detector):
         "reference": "pose_landmark_full.tflite and pose_detection.tflite, TFLite interpreter",
         "landmarks": [[round(float(v), 4) for v in row] for row in lm[:33]],
         "pose_score": float(ref["Identity_1"].reshape(-1)[0]),
-        "world_landmarks": [
-            [round(float(v), 5) for v in row] for row in ref["Identity_4"].reshape(39, 3)[:33]
-        ],
+        "world_landmarks": [[round(float(v), 5) for v in row] for row in ref["Identity_4"].reshape(39, 3)[:33]],
         "true_joints_in_crop": crop_joints,
         "frame_to_crop": m.tolist(),
         "detector": detector_reference(crop_rgb, tfl_detector),
@@ -187,9 +183,7 @@ def main():
     parser.add_argument("--write-test-data", metavar="DIR")
     args = parser.parse_args()
     shot = json.load(open(os.path.join(args.sample, "shot.json")))
-    truth = {
-        f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]
-    }
+    truth = {f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]}
     cap = cv2.VideoCapture(os.path.join(args.sample, "footage.mp4"))
     frames = {}
     n = shot["first_frame"]
@@ -211,14 +205,10 @@ def main():
         inputs = boxes if model == "pose_detection" else [c[0] for c in crops]
         compare(model, tfl, DnnModel(onnx_path), inputs)
         times = [speed(onnx_path, inputs[0], t) for t in (1, 2)]
-        print(
-            f"{model:22s} cv::dnn {times[0]:.1f} ms per input at 1 thread, {times[1]:.1f} ms at 2"
-        )
+        print(f"{model:22s} cv::dnn {times[0]:.1f} ms per input at 1 thread, {times[1]:.1f} ms at 2")
         if model != "pose_detection":
             dnn = DnnModel(onnx_path)
-            errs = [
-                landmark_errors(dnn.run(x)["Identity"].reshape(39, 5), m, j) for x, m, j in crops
-            ]
+            errs = [landmark_errors(dnn.run(x)["Identity"].reshape(39, 5), m, j) for x, m, j in crops]
             legs = np.mean([[e[i] for i in (23, 24, 25, 26, 27, 28)] for e in errs])
             arms = np.mean([[e[i] for i in (11, 12, 13, 14, 15, 16)] for e in errs])
             print(

@@ -58,13 +58,9 @@ def npm_pack(dest_dir):
     """Runs `npm pack` in a fresh folder and returns the tarball's path there."""
     npm = shutil.which("npm")
     if npm is None:
-        raise FetchError(
-            "npm not found (Debian packages nodejs and npm; `bash .ci/kagami` installs them)"
-        )
+        raise FetchError("npm not found (Debian packages nodejs and npm; `bash .ci/kagami` installs them)")
     work = tempfile.mkdtemp(prefix="kagami-npm-", dir=dest_dir)
-    proc = subprocess.run(
-        [npm, "pack", f"{PACKAGE}@{VERSION}"], cwd=work, capture_output=True, text=True
-    )
+    proc = subprocess.run([npm, "pack", f"{PACKAGE}@{VERSION}"], cwd=work, capture_output=True, text=True)
     path = os.path.join(work, TARBALL)
     if proc.returncode != 0 or not os.path.exists(path):
         shutil.rmtree(work, ignore_errors=True)
@@ -116,9 +112,7 @@ def packed_file_range(loader_js, name, blob_size):
         raise FetchError(f"{PACKED_LOADER}: {len(entries)} entries named {name}, expected 1")
     start, end = entries[0]["start"], entries[0]["end"]
     if not 0 <= start < end <= blob_size:
-        raise FetchError(
-            f"{PACKED_LOADER}: {name} spans {start}..{end}, outside the {blob_size}-byte blob"
-        )
+        raise FetchError(f"{PACKED_LOADER}: {name} spans {start}..{end}, outside the {blob_size}-byte blob")
     return start, end
 
 
@@ -147,9 +141,7 @@ def extract(tarball, out_dir):
             check_tflite(model, data)
             write_atomically(os.path.join(out_dir, model + ".tflite"), data)
         blob = member(PACKED_DATA)
-        start, end = packed_file_range(
-            member(PACKED_LOADER).decode("utf-8"), DETECTOR_IN_PACK, len(blob)
-        )
+        start, end = packed_file_range(member(PACKED_LOADER).decode("utf-8"), DETECTOR_IN_PACK, len(blob))
         check_tflite(DETECTOR_IN_PACK, blob[start:end])
         write_atomically(os.path.join(out_dir, DETECTOR_IN_PACK), blob[start:end])
 

@@ -46,9 +46,7 @@ def main():
     parser.add_argument("sample", help="sample folder with footage.mp4, shot.json, truth.json")
     args = parser.parse_args()
     shot = json.load(open(os.path.join(args.sample, "shot.json")))
-    truth = {
-        f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]
-    }
+    truth = {f["frame"]: f for f in json.load(open(os.path.join(args.sample, "truth.json")))["frames"]}
     cap = cv2.VideoCapture(os.path.join(args.sample, shot["footage"]))
     crops = []
     ok, img = cap.read()

@@ -44,9 +44,7 @@ def densify(tensor):
     for level in levels:
         if level["format"] == "DENSE":
             n = level["dense_size"]
-            coords = np.concatenate(
-                [np.repeat(coords, n, axis=0), np.tile(np.arange(n), len(pos))[:, None]], 1
-            )
+            coords = np.concatenate([np.repeat(coords, n, axis=0), np.tile(np.arange(n), len(pos))[:, None]], 1)
             pos = (pos[:, None] * n + np.arange(n)).ravel()
         else:
             seg, idx = level["segments"], level["indices"]
@@ -55,9 +53,7 @@ def densify(tensor):
             pos = np.arange(counts.sum()) + first
             coords = np.concatenate([np.repeat(coords, counts, axis=0), idx[pos][:, None]], 1)
     if len(pos) != tensor.data.size:
-        raise ConversionError(
-            f"{tensor.name}: sparse index covers {len(pos)} values, buffer has {tensor.data.size}"
-        )
+        raise ConversionError(f"{tensor.name}: sparse index covers {len(pos)} values, buffer has {tensor.data.size}")
     dense = np.zeros(tensor.shape, dtype=tensor.data.dtype)
     axes = np.empty_like(coords)
     axes[:, order] = coords
@@ -100,9 +96,7 @@ class Converter:
         return name
 
     def emit(self, op_type, inputs, outputs, **attrs):
-        self.nodes.append(
-            helper.make_node(op_type, inputs, outputs, name=self.fresh(op_type), **attrs)
-        )
+        self.nodes.append(helper.make_node(op_type, inputs, outputs, name=self.fresh(op_type), **attrs))
 
     def shape(self, index):
         return self.g.tensors[index].shape
@@ -201,9 +195,7 @@ class Converter:
         inputs = [src, self.initializer(self.name(op.outputs[0]) + "_w", weights)]
         if len(op.inputs) > 2 and op.inputs[2] >= 0:
             inputs.append(
-                self.initializer(
-                    self.name(op.outputs[0]) + "_b", self.consts[op.inputs[2]].astype(np.float32)
-                )
+                self.initializer(self.name(op.outputs[0]) + "_b", self.consts[op.inputs[2]].astype(np.float32))
             )
         self.result(
             op,
@@ -228,9 +220,7 @@ class Converter:
     def op_pad(self, op):
         pads = self.consts[op.inputs[1]].astype(np.int64)
         if pads.shape != (4, 2) or pads[0].any():
-            raise ConversionError(
-                "PAD: only padding of a 4-D tensor's height, width and channels is supported"
-            )
+            raise ConversionError("PAD: only padding of a 4-D tensor's height, width and channels is supported")
         (t, b), (l, r), (c0, c1) = pads[1], pads[2], pads[3]
         users = self.consumers.get(op.outputs[0], [])
         if (
@@ -307,9 +297,7 @@ class Converter:
         out_shape = list(self.shape(op.outputs[0]))
         if len(out_shape) == 4:
             raise ConversionError("RESHAPE to a 4-D tensor is not supported")
-        shape = self.initializer(
-            self.name(op.outputs[0]) + "_shape", np.array(out_shape, dtype=np.int64)
-        )
+        shape = self.initializer(self.name(op.outputs[0]) + "_shape", np.array(out_shape, dtype=np.int64))
         self.emit("Reshape", [name, shape], [self.name(op.outputs[0])])
 
     def op_concatenation(self, op):

@@ -27,8 +27,10 @@ def version_problem(version=None):
     if version < MIN_VERSION:
         return f"Kagami needs Blender {_version_text(MIN_VERSION)} or newer; this is Blender {_version_text(version)}"
     if version[:2] > NEWEST_TESTED:
-        return (f"Kagami is tested with Blender {_version_text(MIN_VERSION[:2])} to {_version_text(NEWEST_TESTED)}; "
-                f"this is Blender {_version_text(version)}, newer: report what fails")
+        return (
+            f"Kagami is tested with Blender {_version_text(MIN_VERSION[:2])} to {_version_text(NEWEST_TESTED)}; "
+            f"this is Blender {_version_text(version)}, newer: report what fails"
+        )
     return None
 
 
@@ -37,6 +39,7 @@ def too_old(version=None):
 
 
 # --- actions and F-curves ---------------------------------------------------------------------
+
 
 def _channelbag(action, create=False):
     """4.4+: the channel bag of the action's first slot (created with its layer and strip when
@@ -112,6 +115,7 @@ def assign_action(obj, action):
 
 # --- the compositor ---------------------------------------------------------------------------
 
+
 def compositor_tree(scene, create=True):
     """The scene's compositor node tree (3.4-4.5: scene.node_tree with use_nodes on; 5.0+: the
     node group in scene.compositing_node_group, made when missing)."""
@@ -186,6 +190,7 @@ def use_nodes(idblock):
 
 
 # --- output settings --------------------------------------------------------------------------
+
 
 def file_format(settings):
     """(media type or None, file format) of image settings, to restore with set_file_format."""

@@ -113,8 +113,15 @@ def render_mask(scene, path):
     """Render the current frame's coverage (alpha) with one sample, without the compositor, and
     return it as a boolean array [height, width] (row 0 at the top), written to `path` (PNG)."""
     r, cy = scene.render, scene.cycles
-    keep = (cy.samples, cy.use_adaptive_sampling, r.use_compositing, compat.file_format(r.image_settings),
-            r.image_settings.color_mode, r.filepath, r.film_transparent)
+    keep = (
+        cy.samples,
+        cy.use_adaptive_sampling,
+        r.use_compositing,
+        compat.file_format(r.image_settings),
+        r.image_settings.color_mode,
+        r.filepath,
+        r.film_transparent,
+    )
     try:
         cy.samples, cy.use_adaptive_sampling = 1, False
         r.use_compositing = False
@@ -124,8 +131,15 @@ def render_mask(scene, path):
         r.filepath = path
         bpy.ops.render.render(write_still=True)
     finally:
-        (cy.samples, cy.use_adaptive_sampling, r.use_compositing, file_format,
-         r.image_settings.color_mode, r.filepath, r.film_transparent) = keep
+        (
+            cy.samples,
+            cy.use_adaptive_sampling,
+            r.use_compositing,
+            file_format,
+            r.image_settings.color_mode,
+            r.filepath,
+            r.film_transparent,
+        ) = keep
         compat.set_file_format(r.image_settings, file_format)
     img = bpy.data.images.load(path, check_existing=False)
     try:

@@ -92,8 +92,17 @@ def _cloth(obj, frame_start, frame_end, hair=False):
     return mod
 
 
-def dress(context, rig, garment="suit", hair="short02", seed=0, assets=None, simulate=True,
-          top_colour=dress_core.DEFAULT_TOP, bottom_colour=dress_core.DEFAULT_BOTTOM):
+def dress(
+    context,
+    rig,
+    garment="suit",
+    hair="short02",
+    seed=0,
+    assets=None,
+    simulate=True,
+    top_colour=dress_core.DEFAULT_TOP,
+    bottom_colour=dress_core.DEFAULT_BOTTOM,
+):
     """Dress `rig` (a Kagami body rig with the 17 default links): returns {role: object}.
     `garment` is a key of core.dress.GARMENTS or None, `hair` a key of HAIRS or None. The cloth
     caches span the scene's frame range; they fill as frames are stepped in order (bake()).
@@ -137,7 +146,9 @@ def _under_garment(skin, skin_vertices, mh, garment, vertices, lower, bottom_col
         _, nearest = dress_core.nearest_distance(centres[under], vertices, index=True)
         index[under] = 1 + piece[nearest]
     skin.data.materials.append(materials.garment_material("Kagami undershirt", UNDERSHIRT, (1.0, 1.0, 1.0)))
-    skin.data.materials.append(materials.garment_material("Kagami under the lower piece", bottom_colour, (1.0, 1.0, 1.0)))
+    skin.data.materials.append(
+        materials.garment_material("Kagami under the lower piece", bottom_colour, (1.0, 1.0, 1.0))
+    )
     skin.data.polygons.foreach_set("material_index", index.tolist())
     covered = np.zeros(len(skin_vertices), dtype=bool)
     for face, u in zip(mh.faces, under):
@@ -162,8 +173,7 @@ def _collision_proxy(skin, rig, coll, ratio=0.25):
     dec = proxy.modifiers.new("Decimate", "DECIMATE")
     dec.ratio = ratio
     deps = bpy.context.evaluated_depsgraph_get()
-    low = bpy.data.meshes.new_from_object(proxy.evaluated_get(deps), preserve_all_data_layers=True,
-                                          depsgraph=deps)
+    low = bpy.data.meshes.new_from_object(proxy.evaluated_get(deps), preserve_all_data_layers=True, depsgraph=deps)
     proxy.modifiers.remove(dec)
     full = proxy.data
     proxy.data = low
@@ -200,8 +210,16 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
     head = retarget.LINKS_17.index("head")
     for role, piece in pieces:
         v = shaped[role]
-        obj = skinned_mesh(f"Kagami{role.title()} {piece.name}", v, piece.faces, piece.face_uvs, piece.weights, rig,
-                           coll, subdivide=False)
+        obj = skinned_mesh(
+            f"Kagami{role.title()} {piece.name}",
+            v,
+            piece.faces,
+            piece.face_uvs,
+            piece.weights,
+            rig,
+            coll,
+            subdivide=False,
+        )
         obj[ROLE] = role
         size = tuple(float(x) for x in (v.max(0) - v.min(0)))
         if role == "hair":
@@ -236,8 +254,11 @@ def motion_signature(rig, scene):
 
     action = rig.animation_data.action if rig.animation_data else None
     keys = repr(fcurves.snapshot(action)) if action is not None else ""
-    return {"action": action.name if action else "", "frames": f"{scene.frame_start}-{scene.frame_end}",
-            "keys": hashlib.sha1(keys.encode()).hexdigest()}
+    return {
+        "action": action.name if action else "",
+        "frames": f"{scene.frame_start}-{scene.frame_end}",
+        "keys": hashlib.sha1(keys.encode()).hexdigest(),
+    }
 
 
 def stale(rig, scene):
@@ -313,8 +334,7 @@ class Simulation:
     def _free(self):
         for obj, m in self.mods:
             if m.point_cache.is_baked:
-                with self.context.temp_override(scene=self.context.scene, active_object=obj,
-                                                point_cache=m.point_cache):
+                with self.context.temp_override(scene=self.context.scene, active_object=obj, point_cache=m.point_cache):
                     bpy.ops.ptcache.free_bake()
 
 

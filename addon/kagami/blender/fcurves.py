@@ -106,8 +106,15 @@ def snapshot(action):
         points = []
         for kp in fc.keyframe_points:
             points.append(
-                (tuple(kp.co), tuple(kp.handle_left), tuple(kp.handle_right), kp.interpolation,
-                 kp.handle_left_type, kp.handle_right_type, kp.easing)
+                (
+                    tuple(kp.co),
+                    tuple(kp.handle_left),
+                    tuple(kp.handle_right),
+                    kp.interpolation,
+                    kp.handle_left_type,
+                    kp.handle_right_type,
+                    kp.easing,
+                )
             )
         out.append((fc.data_path, fc.array_index, fc.extrapolation, fc.mute, tuple(points)))
     return out

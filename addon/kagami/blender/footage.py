@@ -19,7 +19,7 @@ def sequence_pattern(filepath):
     if not m:
         return None
     digits = m.group(1)
-    prefix, suffix = stem[: m.start(1)], stem[m.end(1):]
+    prefix, suffix = stem[: m.start(1)], stem[m.end(1) :]
     pattern_re = re.compile(re.escape(prefix) + r"(\d{%d})" % len(digits) + re.escape(suffix + ext) + "$")
     numbers = sorted(int(mm.group(1)) for f in os.listdir(directory or ".") if (mm := pattern_re.match(f)))
     if len(numbers) < 2:

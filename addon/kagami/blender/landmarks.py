@@ -112,8 +112,9 @@ class LandmarkSession:
 
     def _run(self, use_keys):
         try:
-            self.kn.landmarks(self.shot_path, self.path, models_dir=models_dir(),
-                              progress=self._progress, use_keys=use_keys)
+            self.kn.landmarks(
+                self.shot_path, self.path, models_dir=models_dir(), progress=self._progress, use_keys=use_keys
+            )
             self.state = {"state": "done", "fraction": 1.0, "message": "landmarks: done"}
         except Exception as exc:  # reported by the operator; nothing was written
             cancelled = self._cancel or type(exc).__name__ == "SolveCancelled"
@@ -143,8 +144,8 @@ def fit_frame(context, rig, landmarks_path, frame):
             prior = fcurves.pose_at(rig, action, frame, fcurves.remembered_modes(rig))
     try:
         result = kn.pose_from_landmarks(
-            landmarks_path, frame, body_module.body_from_rig(rig),
-            camera_module.read_camera(scene.camera, scene), prior)
+            landmarks_path, frame, body_module.body_from_rig(rig), camera_module.read_camera(scene.camera, scene), prior
+        )
     except ValueError as exc:
         raise SolveError(str(exc)) from None
     return result["pose"], result
@@ -159,7 +160,8 @@ def insert_key(rig, pose, frame):
     for link in body["links"]:
         pb = rig.pose.bones[link["name"]]
         channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
-            pb.rotation_mode, "rotation_euler")
+            pb.rotation_mode, "rotation_euler"
+        )
         pb.keyframe_insert(channel, frame=frame, group=link["name"])
         if link["name"] == root:
             pb.keyframe_insert("location", frame=frame, group=link["name"])

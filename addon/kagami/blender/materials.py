@@ -163,8 +163,10 @@ def clothing_materials(seed, size):
     vec = _metric_coords(nt, size)
     c = _hsv(rng.random(), rng.uniform(0.0, 0.4), rng.uniform(0.05, 0.25))
     n = _noise(nt, vec, 60.0)
-    nt.links.new(_mix(nt, c, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.6, 0.6, 0.6, 1)), 1.0, "MULTIPLY"),
-                 bsdf.inputs["Base Color"])
+    nt.links.new(
+        _mix(nt, c, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.6, 0.6, 0.6, 1)), 1.0, "MULTIPLY"),
+        bsdf.inputs["Base Color"],
+    )
     bsdf.inputs["Roughness"].default_value = 0.5
     mats["shoes"] = m
 
@@ -173,8 +175,10 @@ def clothing_materials(seed, size):
     vec = _metric_coords(nt, size)
     skin = _hsv(rng.uniform(0.04, 0.08), rng.uniform(0.3, 0.55), rng.uniform(0.45, 0.9))
     n = _noise(nt, vec, 40.0, detail=3.0)
-    nt.links.new(_mix(nt, skin, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.85, 0.8, 0.8, 1)), 1.0, "MULTIPLY"),
-                 bsdf.inputs["Base Color"])
+    nt.links.new(
+        _mix(nt, skin, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.85, 0.8, 0.8, 1)), 1.0, "MULTIPLY"),
+        bsdf.inputs["Base Color"],
+    )
     bsdf.inputs["Roughness"].default_value = 0.6
     mats["skin"] = m
 
@@ -186,8 +190,10 @@ def clothing_materials(seed, size):
     strands.inputs["Scale"].default_value = (1.0, 1.0, 0.08)
     nt.links.new(vec, strands.inputs["Vector"])
     n = _noise(nt, strands.outputs["Vector"], 120.0, detail=2.0)
-    nt.links.new(_mix(nt, hair, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.5, 0.5, 0.5, 1)), 1.0, "MULTIPLY"),
-                 bsdf.inputs["Base Color"])
+    nt.links.new(
+        _mix(nt, hair, _ramp(nt, n.outputs["Fac"], 0.3, 0.7, (0.5, 0.5, 0.5, 1)), 1.0, "MULTIPLY"),
+        bsdf.inputs["Base Color"],
+    )
     bsdf.inputs["Roughness"].default_value = 0.45
     mats["hair"] = m
     return mats
@@ -224,8 +230,10 @@ def plain_material(name, colour, pattern=None, scale=4.0, seed=0):
         n = _noise(nt, vec, scale, detail=6.0, distortion=0.5)
         colour_out = _mix(nt, colour, c2, n.outputs["Fac"])
     grain = _noise(nt, vec, scale * 25.0, detail=2.0)
-    nt.links.new(_mix(nt, colour_out, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.8, 0.8, 0.8, 1)), 1.0,
-                      "MULTIPLY"), bsdf.inputs["Base Color"])
+    nt.links.new(
+        _mix(nt, colour_out, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.8, 0.8, 0.8, 1)), 1.0, "MULTIPLY"),
+        bsdf.inputs["Base Color"],
+    )
     return m
 
 
@@ -273,7 +281,9 @@ def garment_material(name, colour, size, sheen=0.3):
     tone = _noise(nt, vec, 3.0, detail=3.0)
     grain = _noise(nt, vec, 220.0, detail=1.0)
     base = _mix(nt, colour, darker, _ramp(nt, tone.outputs["Fac"], 0.35, 0.75))
-    nt.links.new(_mix(nt, base, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.85, 0.85, 0.85, 1)), 1.0, "MULTIPLY"),
-                 bsdf.inputs["Base Color"])
+    nt.links.new(
+        _mix(nt, base, _ramp(nt, grain.outputs["Fac"], 0.3, 0.7, (0.85, 0.85, 0.85, 1)), 1.0, "MULTIPLY"),
+        bsdf.inputs["Base Color"],
+    )
     m.diffuse_color = colour  # the viewport's solid colour
     return m

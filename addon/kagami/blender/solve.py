@@ -139,8 +139,12 @@ class SolveRun:
             from . import landmarks as landmarks_module
 
             path = landmarks_module.cache_path(context)
-            self.job = kn.SolveJob(self.shot_path, interpolate_only=interpolate_only, landmarks_path=path,
-                                   models_dir=landmarks_module.models_dir())
+            self.job = kn.SolveJob(
+                self.shot_path,
+                interpolate_only=interpolate_only,
+                landmarks_path=path,
+                models_dir=landmarks_module.models_dir(),
+            )
             self.job.start()
         except (ValueError, RuntimeError) as exc:
             self.close()

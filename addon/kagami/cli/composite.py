@@ -45,10 +45,20 @@ def make_parser():
     p.add_argument("-o", "--output", help="composite video (.mp4) or a folder for PNG frames")
     p.add_argument("--garment", default="suit", choices=sorted(dress_core.GARMENTS) + ["none"])
     p.add_argument("--hair", default="short02", choices=sorted(dress_core.HAIRS) + ["none"])
-    p.add_argument("--top", type=_colour, default=dress_core.DEFAULT_TOP, metavar="R,G,B",
-                   help="colour of the garment's upper piece, 0-1 each (default: deep red)")
-    p.add_argument("--bottom", type=_colour, default=dress_core.DEFAULT_BOTTOM, metavar="R,G,B",
-                   help="colour of the garment's lower piece (default: charcoal)")
+    p.add_argument(
+        "--top",
+        type=_colour,
+        default=dress_core.DEFAULT_TOP,
+        metavar="R,G,B",
+        help="colour of the garment's upper piece, 0-1 each (default: deep red)",
+    )
+    p.add_argument(
+        "--bottom",
+        type=_colour,
+        default=dress_core.DEFAULT_BOTTOM,
+        metavar="R,G,B",
+        help="colour of the garment's lower piece (default: charcoal)",
+    )
     p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
@@ -109,9 +119,16 @@ def dress_motion(args, motion_path, label):
     if missing:
         raise CompositeOptionError(f"{motion_path}: no pose for frame {missing[0]} of the range")
     t0 = time.time()
-    objs = dress.dress(context, rig, garment=None if args.garment == "none" else args.garment,
-                       hair=None if args.hair == "none" else args.hair, seed=args.seed, assets=args.assets,
-                       top_colour=args.top, bottom_colour=args.bottom)
+    objs = dress.dress(
+        context,
+        rig,
+        garment=None if args.garment == "none" else args.garment,
+        hair=None if args.hair == "none" else args.hair,
+        seed=args.seed,
+        assets=args.assets,
+        top_colour=args.top,
+        bottom_colour=args.bottom,
+    )
     n = scene.frame_end - scene.frame_start + 1
     last = [0.0]
 
@@ -169,8 +186,9 @@ def _render_animation(scene, output):
     n = scene.frame_end - scene.frame_start + 1
     print(f"kagami-composite: rendering {n} frames ({scene.cycles.samples} samples) to {output}", flush=True)
     bpy.ops.render.render(animation=True)
-    print(f"kagami-composite: rendered in {time.time() - t0:.1f} s ({(time.time() - t0) / n:.2f} s per frame)",
-          flush=True)
+    print(
+        f"kagami-composite: rendered in {time.time() - t0:.1f} s ({(time.time() - t0) / n:.2f} s per frame)", flush=True
+    )
 
 
 def read_shot(path):
@@ -198,15 +216,21 @@ def prepare(args):
     scene = build_scene(args, args.shot, shot)
     objs = dress_motion(args, args.motion, "motion")
     composite.setup(bpy.context, samples=args.samples)
-    report = {"shot": os.path.abspath(args.shot), "motion": os.path.abspath(args.motion),
-              "garment": args.garment, "hair": args.hair, "frames": [scene.frame_start, scene.frame_end]}
+    report = {
+        "shot": os.path.abspath(args.shot),
+        "motion": os.path.abspath(args.motion),
+        "garment": args.garment,
+        "hair": args.hair,
+        "frames": [scene.frame_start, scene.frame_end],
+    }
     return scene, objs, report
 
 
 def save_masks(path, scene, visible, silhouette):
     with atomic_write.writing(path, "wb") as f:
-        np.savez_compressed(f, visible=visible, silhouette=silhouette,
-                            frames=np.arange(scene.frame_start, scene.frame_end + 1))
+        np.savez_compressed(
+            f, visible=visible, silhouette=silhouette, frames=np.arange(scene.frame_start, scene.frame_end + 1)
+        )
 
 
 def write_report(args, report, t_start):
@@ -231,11 +255,17 @@ def main(argv=None, parse=parse_args, execute=run):
     """Parse and run, every error one line `kagami-composite: error: ...` and exit code 2;
     `parse` and `execute` let a script that adds options share it."""
     if argv is None:
-        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+        argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
     try:
         execute(parse(argv))
-    except (CompositeOptionError, shot_io.FormatError, dress_core.DressError, composite.CompositeError,
-            FileNotFoundError, OSError) as e:
+    except (
+        CompositeOptionError,
+        shot_io.FormatError,
+        dress_core.DressError,
+        composite.CompositeError,
+        FileNotFoundError,
+        OSError,
+    ) as e:
         print(f"kagami-composite: error: {e}", file=sys.stderr, flush=True)
         sys.exit(2)
     except RuntimeError as e:  # an operator's error report (bpy.ops raises it as RuntimeError)

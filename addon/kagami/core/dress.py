@@ -39,7 +39,8 @@ def check_body(body):
     if missing:
         raise DressError(
             "dressing needs the 17-link Kagami body (links named pelvis ... foot_r); "
-            f"this body has no {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
+            f"this body has no {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"
+        )
     for link in body["links"]:
         if link["name"] in retarget.LINKS_17 and link["name"] not in ("hand_l", "hand_r", "foot_l", "foot_r"):
             if np.linalg.norm(np.asarray(link["tip"], float)) < 1e-3:
@@ -92,8 +93,10 @@ def link_maps(source_body, target_body):
     tj, tt = _rest(target_body)
     s_links = {link["name"]: link for link in source_body["links"]}
     t_links = {link["name"]: link for link in target_body["links"]}
-    return [LinkMap(sj[n], st[n], _mean_radius(s_links[n]), tj[n], tt[n], _mean_radius(t_links[n]))
-            for n in retarget.LINKS_17]
+    return [
+        LinkMap(sj[n], st[n], _mean_radius(s_links[n]), tj[n], tt[n], _mean_radius(t_links[n]))
+        for n in retarget.LINKS_17
+    ]
 
 
 def reshape(vertices, weights, maps):
@@ -155,12 +158,12 @@ def nearest_distance(points, cloud, chunk=2048, index=False):
     points, cloud = np.asarray(points, float), np.asarray(cloud, float)
     out = np.empty(len(points))
     which = np.empty(len(points), dtype=int)
-    c2 = (cloud ** 2).sum(axis=1)
+    c2 = (cloud**2).sum(axis=1)
     for s in range(0, len(points), chunk):
-        p = points[s:s + chunk]
-        d2 = (p ** 2).sum(axis=1)[:, None] - 2 * p @ cloud.T + c2[None, :]
-        which[s:s + chunk] = d2.argmin(axis=1)
-        out[s:s + chunk] = np.sqrt(np.maximum(d2[np.arange(len(p)), which[s:s + chunk]], 0.0))
+        p = points[s : s + chunk]
+        d2 = (p**2).sum(axis=1)[:, None] - 2 * p @ cloud.T + c2[None, :]
+        which[s : s + chunk] = d2.argmin(axis=1)
+        out[s : s + chunk] = np.sqrt(np.maximum(d2[np.arange(len(p)), which[s : s + chunk]], 0.0))
     return (out, which) if index else out
 
 
@@ -169,4 +172,3 @@ def pin_weights(vertices, skin, near=PIN_NEAR, far=PIN_FAR):
     linearly to 0 at `far` (free cloth: a skirt's hem, a jacket's tails, long hair)."""
     d = nearest_distance(vertices, skin)
     return np.clip((far - d) / (far - near), 0.0, 1.0)
-

@@ -32,21 +32,40 @@ LINK_POINTS = {
 
 # MakeHuman bone -> our link; bones not listed take their nearest listed ancestor's link.
 BONE_LINKS = {
-    "root": "pelvis", "spine05": "pelvis", "spine04": "pelvis", "pelvis.L": "pelvis", "pelvis.R": "pelvis",
-    "spine03": "spine", "spine02": "chest", "spine01": "chest",
-    "breast.L": "chest", "breast.R": "chest", "clavicle.L": "chest", "clavicle.R": "chest",
-    "shoulder01.L": "chest", "shoulder01.R": "chest",
-    "neck01": "neck", "neck02": "neck", "neck03": "neck", "head": "head",
+    "root": "pelvis",
+    "spine05": "pelvis",
+    "spine04": "pelvis",
+    "pelvis.L": "pelvis",
+    "pelvis.R": "pelvis",
+    "spine03": "spine",
+    "spine02": "chest",
+    "spine01": "chest",
+    "breast.L": "chest",
+    "breast.R": "chest",
+    "clavicle.L": "chest",
+    "clavicle.R": "chest",
+    "shoulder01.L": "chest",
+    "shoulder01.R": "chest",
+    "neck01": "neck",
+    "neck02": "neck",
+    "neck03": "neck",
+    "head": "head",
 }
 for _side, _s in (("L", "l"), ("R", "r")):
-    BONE_LINKS.update({
-        f"upperarm01.{_side}": f"upperarm_{_s}", f"upperarm02.{_side}": f"upperarm_{_s}",
-        f"lowerarm01.{_side}": f"forearm_{_s}", f"lowerarm02.{_side}": f"forearm_{_s}",
-        f"wrist.{_side}": f"hand_{_s}",
-        f"upperleg01.{_side}": f"thigh_{_s}", f"upperleg02.{_side}": f"thigh_{_s}",
-        f"lowerleg01.{_side}": f"shin_{_s}", f"lowerleg02.{_side}": f"shin_{_s}",
-        f"foot.{_side}": f"foot_{_s}",
-    })
+    BONE_LINKS.update(
+        {
+            f"upperarm01.{_side}": f"upperarm_{_s}",
+            f"upperarm02.{_side}": f"upperarm_{_s}",
+            f"lowerarm01.{_side}": f"forearm_{_s}",
+            f"lowerarm02.{_side}": f"forearm_{_s}",
+            f"wrist.{_side}": f"hand_{_s}",
+            f"upperleg01.{_side}": f"thigh_{_s}",
+            f"upperleg02.{_side}": f"thigh_{_s}",
+            f"lowerleg01.{_side}": f"shin_{_s}",
+            f"lowerleg02.{_side}": f"shin_{_s}",
+            f"foot.{_side}": f"foot_{_s}",
+        }
+    )
 
 
 def default_asset_dir():
@@ -74,8 +93,9 @@ class MakeHumanBody:
     contract body (17 links). Also the whole base mesh (helpers included) as `all_vertices`,
     `all_weights`, `used` (base index of each body vertex) and `raw_to_world` for garments."""
 
-    def __init__(self, vertices, faces, face_uvs, weights, body, all_vertices, all_weights, used, raw_to_world,
-                 raw_vertices):
+    def __init__(
+        self, vertices, faces, face_uvs, weights, body, all_vertices, all_weights, used, raw_to_world, raw_vertices
+    ):
         self.vertices = vertices
         self.faces = faces
         self.face_uvs = face_uvs
@@ -137,8 +157,19 @@ def load_garment(mhclo_path, mh):
             elif key == "delete_verts":
                 mode = "delete"
             elif mode == "verts" and len(words) == 9:
-                refs.append((int(words[0]), int(words[1]), int(words[2]), float(words[3]), float(words[4]),
-                             float(words[5]), float(words[6]), float(words[7]), float(words[8])))
+                refs.append(
+                    (
+                        int(words[0]),
+                        int(words[1]),
+                        int(words[2]),
+                        float(words[3]),
+                        float(words[4]),
+                        float(words[5]),
+                        float(words[6]),
+                        float(words[7]),
+                        float(words[8]),
+                    )
+                )
             elif mode == "verts" and len(words) == 1:
                 refs.append((int(words[0]), 0, 0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
             elif mode == "delete":
@@ -205,8 +236,10 @@ def load_makehuman(asset_dir=None, leg_length=None):
     """Load the MakeHuman base body; scale it uniformly so its hip-to-ankle length is
     `leg_length` (the performer's), if given."""
     asset_dir = asset_dir or default_asset_dir()
-    paths = {k: os.path.join(asset_dir, f) for k, f in
-             (("obj", "base.obj"), ("skel", "default.mhskel"), ("weights", "default_weights.mhw"))}
+    paths = {
+        k: os.path.join(asset_dir, f)
+        for k, f in (("obj", "base.obj"), ("skel", "default.mhskel"), ("weights", "default_weights.mhw"))
+    }
     for k, p in paths.items():
         if not os.path.isfile(p):
             raise FileNotFoundError(f"MakeHuman asset missing: {p}")
@@ -252,6 +285,7 @@ def load_makehuman(asset_dir=None, leg_length=None):
     def make(s):
         def raw_to_world(r):
             return (_to_z_up(r) - [0.0, 0.0, ground]) * s
+
         world = raw_to_world(raw)
         # Joint points: centres of their vertex groups (helpers included, as MakeHuman does).
         points = {name: world[idx].mean(axis=0) for name, idx in skel["joints"].items()}

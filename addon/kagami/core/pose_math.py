@@ -248,9 +248,7 @@ def pose_from_world_rotations(body, root_position, world_rotations):
 
 # ----------------------------------------------------------------------------- camera
 def camera_matrix(camera):
-    return np.array(
-        [[camera["fx"], 0.0, camera["cx"]], [0.0, camera["fy"], camera["cy"]], [0.0, 0.0, 1.0]]
-    )
+    return np.array([[camera["fx"], 0.0, camera["cx"]], [0.0, camera["fy"], camera["cy"]], [0.0, 0.0, 1.0]])
 
 
 def world_to_camera(camera):
@@ -342,8 +340,17 @@ def blender_camera_params(camera, sensor_width=36.0):
 
 
 def contract_camera_from_blender(
-    matrix_world, lens, sensor_width, sensor_height, sensor_fit, shift_x, shift_y,
-    width, height, pixel_aspect_x=1.0, pixel_aspect_y=1.0,
+    matrix_world,
+    lens,
+    sensor_width,
+    sensor_height,
+    sensor_fit,
+    shift_x,
+    shift_y,
+    width,
+    height,
+    pixel_aspect_x=1.0,
+    pixel_aspect_y=1.0,
 ):
     """Inverse of blender_camera_params for any sensor fit (AUTO, HORIZONTAL, VERTICAL).
     width/height are the rendered pixel size (resolution × percentage)."""

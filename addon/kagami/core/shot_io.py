@@ -100,8 +100,7 @@ def validate_shot(shot):
     keyframes = shot["keyframes"]
     if len(keyframes) < 2:
         raise FormatError(
-            f"keyframes: {len(keyframes)} keyframe(s) in frames [{begin}, {end}]; "
-            "the solve needs at least two"
+            f"keyframes: {len(keyframes)} keyframe(s) in frames [{begin}, {end}]; " "the solve needs at least two"
         )
     last = None
     for i, key in enumerate(keyframes):
@@ -194,6 +193,7 @@ def validate_track(track, dim, where):
 
 
 # --- Bezier keys -------------------------------------------------------------------------------
+
 
 def hermite_to_bezier(knots, values, tangent_in, tangent_out):
     """Bezier key points of a 1-D cubic Hermite curve over frames.
@@ -308,8 +308,12 @@ def bone_channel_tracks(motion, rest, root, object_matrix=None):
             out[name] = {"rotation_quaternion": transform_track(rotations[name], to_basis)}
         else:
             frames = motion_tracks_frames(motion)
-            ident = {"knots": frames, "value": [[1, 0, 0, 0]] * len(frames),
-                     "tangent_in": [[0, 0, 0, 0]] * len(frames), "tangent_out": [[0, 0, 0, 0]] * len(frames)}
+            ident = {
+                "knots": frames,
+                "value": [[1, 0, 0, 0]] * len(frames),
+                "tangent_in": [[0, 0, 0, 0]] * len(frames),
+                "tangent_out": [[0, 0, 0, 0]] * len(frames),
+            }
             out[name] = {"rotation_quaternion": ident}
     return out
 

@@ -131,7 +131,9 @@ class KAGAMI_OT_auto_keys(_LandmarkOperator, bpy.types.Operator):
     bl_label = "Auto Keys"
 
     every: IntProperty(name="Every", description="Frames between proposed keys", default=20, min=1, max=1000)
-    replace: BoolProperty(name="Replace Existing", description="Also re-key frames that already have a key", default=False)
+    replace: BoolProperty(
+        name="Replace Existing", description="Also re-key frames that already have a key", default=False
+    )
 
     def _target_frames(self, context):
         begin, end = solve_module.solve_range(context)

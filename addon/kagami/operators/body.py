@@ -64,7 +64,9 @@ class KAGAMI_OT_create_body(bpy.types.Operator):
             self.report({"ERROR"}, f"Cannot make a body of {self.height:.2f} m, {self.mass:.0f} kg: {exc}")
             return {"CANCELLED"}
         rig = _new_rig(context, body, "KagamiBody")
-        self.report({"INFO"}, f"Body rig '{rig.name}': {len(body['links'])} links, {self.height:.2f} m, {self.mass:.0f} kg")
+        self.report(
+            {"INFO"}, f"Body rig '{rig.name}': {len(body['links'])} links, {self.height:.2f} m, {self.mass:.0f} kg"
+        )
         return {"FINISHED"}
 
 
@@ -115,7 +117,9 @@ class KAGAMI_OT_set_link_length(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     bone: StringProperty(name="Bone", description="The link's bone (empty: the active bone)")
-    length: FloatProperty(name="Length", description="New length of the link", default=0.4, min=0.005, max=2.0, unit="LENGTH")
+    length: FloatProperty(
+        name="Length", description="New length of the link", default=0.4, min=0.005, max=2.0, unit="LENGTH"
+    )
 
     def _bone_name(self, context, rig):
         if self.bone:

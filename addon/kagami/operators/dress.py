@@ -58,8 +58,10 @@ class KAGAMI_OT_dress(bpy.types.Operator):
         sim.finish()
         objs = dress_module.commit(rig)
         names = ", ".join(sorted(o.name for role, o in objs.items() if role in ("garment", "hair")))
-        self.report({"INFO"}, f"Dressed '{rig.name}' ({names}): {len(sim.frames)} frames simulated "
-                              f"in {time.time() - started:.1f} s")
+        self.report(
+            {"INFO"},
+            f"Dressed '{rig.name}' ({names}): {len(sim.frames)} frames simulated " f"in {time.time() - started:.1f} s",
+        )
         return {"FINISHED"}
 
     def _cancelled(self, rig, sim):
@@ -122,7 +124,8 @@ class KAGAMI_OT_dress(bpy.types.Operator):
         context.window_manager.progress_update(int(round(100 * sim.fraction)))
         if context.workspace is not None:
             context.workspace.status_text_set(
-                f"Kagami: simulating cloth, frame {sim.done}/{len(sim.frames)} — Esc to cancel")
+                f"Kagami: simulating cloth, frame {sim.done}/{len(sim.frames)} — Esc to cancel"
+            )
         if more:
             return {"RUNNING_MODAL"}
         self._cleanup(context)
@@ -172,8 +175,10 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
         except (SolveError, DressError, composite_module.CompositeError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self.report({"INFO"}, "Composite ready: Render > Render Animation (Ctrl F12) writes it to "
-                              f"{context.scene.render.filepath}")
+        self.report(
+            {"INFO"},
+            "Composite ready: Render > Render Animation (Ctrl F12) writes it to " f"{context.scene.render.filepath}",
+        )
         return {"FINISHED"}
 
 

@@ -40,7 +40,10 @@ class KAGAMI_OT_export_shot(bpy.types.Operator, ExportHelper):
         except OSError as exc:
             self.report({"ERROR"}, f"Cannot write {path}: {exc.strerror}")
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Shot written to {path}: {len(shot['keyframes'])} keyframes, frames {shot['frames'][0]}-{shot['frames'][1]}")
+        self.report(
+            {"INFO"},
+            f"Shot written to {path}: {len(shot['keyframes'])} keyframes, frames {shot['frames'][0]}-{shot['frames'][1]}",
+        )
         return {"FINISHED"}
 
 
@@ -102,7 +105,9 @@ class KAGAMI_OT_export_motion(bpy.types.Operator, ExportHelper):
                 raise SolveError(f"'{rig.name}' has no such action to export")
             begin, end = solve_module.solve_range(context)
             modes = fcurves.remembered_modes(rig)
-            motion = fcurves.action_motion(rig, action, range(begin, end + 1), scene.render.fps / scene.render.fps_base, modes)
+            motion = fcurves.action_motion(
+                rig, action, range(begin, end + 1), scene.render.fps / scene.render.fps_base, modes
+            )
             shot_io.write_json(bpy.path.abspath(self.filepath), motion)
         except SolveError as exc:
             self.report({"ERROR"}, str(exc))

@@ -49,10 +49,18 @@ class KAGAMI_OT_set_camera_intrinsics(bpy.types.Operator):
     bl_label = "Set Camera Intrinsics"
     bl_options = {"REGISTER", "UNDO"}
 
-    focal_px: FloatProperty(name="Focal Length (px)", description="Focal length in pixels (fx = fy)", default=800.0, min=1.0)
-    cx: FloatProperty(name="Centre X (px)", description="Principal point x in pixels; negative: the image centre", default=-1.0)
-    cy: FloatProperty(name="Centre Y (px)", description="Principal point y in pixels; negative: the image centre", default=-1.0)
-    sensor_width: FloatProperty(name="Sensor Width (mm)", description="Sensor width the focal length in mm refers to", default=36.0, min=1.0)
+    focal_px: FloatProperty(
+        name="Focal Length (px)", description="Focal length in pixels (fx = fy)", default=800.0, min=1.0
+    )
+    cx: FloatProperty(
+        name="Centre X (px)", description="Principal point x in pixels; negative: the image centre", default=-1.0
+    )
+    cy: FloatProperty(
+        name="Centre Y (px)", description="Principal point y in pixels; negative: the image centre", default=-1.0
+    )
+    sensor_width: FloatProperty(
+        name="Sensor Width (mm)", description="Sensor width the focal length in mm refers to", default=36.0, min=1.0
+    )
 
     def invoke(self, context, event):
         cam = context.scene.camera

@@ -68,7 +68,10 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         seconds = motion.get("report", {}).get("seconds")
         took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
         begin, end = run.frame_range
-        self.report({"INFO"}, f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')")
+        self.report(
+            {"INFO"},
+            f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')",
+        )
         # Where the footage could not reach a link (in view between two keys, hidden at both):
         # a key there would help (docs/user-guide.md "Solve").
         for note in solve_module.unseen_notes(motion):
