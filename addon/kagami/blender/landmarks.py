@@ -74,7 +74,7 @@ def landmark_shot(context, shot_path):
     return shot, use_keys
 
 
-class LandmarkSession:
+class LandmarkRun:
     """One landmark pass (or none, when the scene's file is fresh), in a thread of its own."""
 
     def __init__(self, context, force=False):

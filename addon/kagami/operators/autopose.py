@@ -18,39 +18,39 @@ class _LandmarkOperator:
     """Runs (or reuses) the scene's landmark pass, then calls self._apply(context)."""
 
     bl_options = {"REGISTER", "UNDO"}
-    _session = None
+    _run = None
     _timer = None
 
     def _begin(self, context):
         try:
             self._rig = solve_module.find_rig(context)
             self._frames = self._target_frames(context)
-            self._session = landmarks_module.LandmarkSession(context)
+            self._run = landmarks_module.LandmarkRun(context)
         except (native.NativeMissing, SolveError) as exc:
             self.report({"ERROR"}, str(exc))
             return False
         return True
 
     def _end(self, context):
-        session, self._session = self._session, None
-        session.close()
-        state = session.state["state"]
+        run, self._run = self._run, None
+        run.close()
+        state = run.state["state"]
         if state == "cancelled":
             self.report({"WARNING"}, "Cancelled; the keys are unchanged")
             return {"CANCELLED"}
         if state != "done":
-            self.report({"ERROR"}, f"The landmark pass failed: {session.state.get('message') or 'no reason given'}")
+            self.report({"ERROR"}, f"The landmark pass failed: {run.state.get('message') or 'no reason given'}")
             return {"CANCELLED"}
         if bpy.data.objects.get(self._rig_name) is None:
             self.report({"ERROR"}, f"The rig '{self._rig_name}' was deleted while the landmarks were found")
             return {"CANCELLED"}
-        return self._apply(context, session.path)
+        return self._apply(context, run.path)
 
     def invoke(self, context, event):
         if not self._begin(context):
             return {"CANCELLED"}
         self._rig_name = self._rig.name
-        if self._session.thread is None:
+        if self._run.thread is None:
             return self._end(context)
         modal.begin(self, context, POLL_SECONDS)
         return {"RUNNING_MODAL"}
@@ -59,15 +59,15 @@ class _LandmarkOperator:
         if not self._begin(context):
             return {"CANCELLED"}
         self._rig_name = self._rig.name
-        self._session.wait()
+        self._run.wait()
         return self._end(context)
 
     def modal(self, context, event):
         if event.type == "ESC":
-            self._session.cancel()
+            self._run.cancel()
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        state = self._session.state
+        state = self._run.state
         context.window_manager.progress_update(int(100 * state.get("fraction", 0.0)))
         context.workspace.status_text_set(f"Kagami: {state.get('message', '')} (Esc cancels)")
         if state["state"] == "running":
@@ -77,11 +77,11 @@ class _LandmarkOperator:
         return self._end(context)
 
     def cancel(self, context):
-        if self._session is not None:
-            self._session.cancel()
-            self._session.wait()
-            self._session.close()
-            self._session = None
+        if self._run is not None:
+            self._run.cancel()
+            self._run.wait()
+            self._run.close()
+            self._run = None
         modal.end(self, context)
 
     def _fit_and_key(self, context, path, frames):
