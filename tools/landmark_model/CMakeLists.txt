@@ -10,11 +10,18 @@ if(NOT KAGAMI_LANDMARK_MODELS)
   target_compile_definitions(kagami_tests PRIVATE KAGAMI_NO_LANDMARK_MODELS)
   return()
 endif()
-execute_process(COMMAND ${Python_EXECUTABLE} -c "import onnx, flatbuffers"
+# The converter runs in Debian's Python, which has python3-onnx and python3-flatbuffers, whatever
+# Python the module is built for (a zip for another Blender's Python builds its own module).
+if(EXISTS /usr/bin/python3)
+  set(KAGAMI_MODEL_PYTHON /usr/bin/python3 CACHE FILEPATH "Python that converts the landmark models")
+else()
+  set(KAGAMI_MODEL_PYTHON ${Python_EXECUTABLE} CACHE FILEPATH "Python that converts the landmark models")
+endif()
+execute_process(COMMAND ${KAGAMI_MODEL_PYTHON} -c "import onnx, flatbuffers"
   RESULT_VARIABLE kagami_model_python OUTPUT_QUIET ERROR_QUIET)
 if(NOT kagami_model_python EQUAL 0)
   message(FATAL_ERROR "The landmark models need python3-onnx and python3-flatbuffers for "
-    "${Python_EXECUTABLE} (apt-get install python3-onnx python3-flatbuffers), or configure with "
+    "${KAGAMI_MODEL_PYTHON} (apt-get install python3-onnx python3-flatbuffers), or configure with "
     "-DKAGAMI_LANDMARK_MODELS=OFF")
 endif()
 
@@ -26,7 +33,7 @@ foreach(model ${landmark_model_names})
 endforeach()
 # The tarball stays in build/models/tflite, so this runs once; rerun it only by deleting that.
 add_custom_command(OUTPUT ${pose_tflite}
-  COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/fetch_pose_package.py --out ${pose_tflite_dir}
+  COMMAND ${KAGAMI_MODEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/fetch_pose_package.py --out ${pose_tflite_dir}
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fetch_pose_package.py
   COMMENT "Fetching @mediapipe/pose (BlazePose models) with npm" VERBATIM)
 
@@ -35,7 +42,7 @@ set(model_files "")
 foreach(model ${landmark_model_names})
   set(onnx ${KAGAMI_MODEL_DIR}/${model}.onnx)
   add_custom_command(OUTPUT ${onnx}
-    COMMAND ${Python_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/tflite2onnx.py
+    COMMAND ${KAGAMI_MODEL_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tflite2onnx.py
             ${pose_tflite_dir}/${model}.tflite -o ${onnx}
     DEPENDS ${pose_tflite_dir}/${model}.tflite ${converter}
     COMMENT "Converting ${model}.tflite to ONNX" VERBATIM)
