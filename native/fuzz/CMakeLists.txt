@@ -10,7 +10,8 @@ set(KAGAMI_SRC ${CMAKE_SOURCE_DIR}/native/src)
 add_library(kagami_readers STATIC
   ${KAGAMI_SRC}/body.cpp ${KAGAMI_SRC}/camera.cpp ${KAGAMI_SRC}/footage.cpp
   ${KAGAMI_SRC}/kinematics.cpp ${KAGAMI_SRC}/motion.cpp ${KAGAMI_SRC}/pose.cpp
-  ${KAGAMI_SRC}/shot.cpp ${KAGAMI_SRC}/spline.cpp ${KAGAMI_SRC}/atomic_file.cpp)
+  ${KAGAMI_SRC}/settings.cpp ${KAGAMI_SRC}/shot.cpp ${KAGAMI_SRC}/spline.cpp
+  ${KAGAMI_SRC}/atomic_file.cpp)
 target_include_directories(kagami_readers PUBLIC ${CMAKE_SOURCE_DIR}/native/include
                                                  ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(kagami_readers PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
