@@ -75,7 +75,7 @@ def test_auto_keys_on_an_unkeyed_rig():
 
 
 def test_pose_from_landmarks_between_keys_keeps_the_artists_keys():
-    from kagami.blender import fcurves
+    from kagami.blender import compat, fcurves
     from kagami.blender import landmarks as landmarks_module
 
     shot, rig = _scene()
@@ -84,11 +84,13 @@ def test_pose_from_landmarks_between_keys_keeps_the_artists_keys():
         bpy.context.scene.frame_set(frame)
         landmarks_module.insert_key(rig, truth[frame], frame)
     action = rig.animation_data.action
-    before = {(fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in action.fcurves}
+    before = {
+        (fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in compat.fcurves(action)
+    }
     bpy.context.scene.frame_set(21)
     assert bpy.ops.kagami.pose_from_landmarks() == {"FINISHED"}
     assert fcurves.key_frames(rig, action) == [1, 21, 41]
-    for fc in action.fcurves:
+    for fc in compat.fcurves(action):
         kept = [tuple(k.co) for k in fc.keyframe_points if k.co[0] != 21]
         assert kept == before[(fc.data_path, fc.array_index)], fc.data_path
     error = _mpjpe_mm(rig, action, 21, truth)
