@@ -74,10 +74,6 @@ foreach(test_file ${BLENDER_TESTS})
     TIMEOUT 900
     ENVIRONMENT "KAGAMI_SOURCE_DIR=${CMAKE_SOURCE_DIR};KAGAMI_BUILD_DIR=${CMAKE_BINARY_DIR};KAGAMI_ADDON_ZIP=${KAGAMI_ADDON_ZIP}")
 endforeach()
-# The ground-truth tool is not in the zip: its test imports it from tools/ and the add-on's modules
-# from the staged package, both through PYTHONPATH, as the benchmark runs it.
-set_property(TEST blender.test_groundtruth APPEND PROPERTY ENVIRONMENT
-  "PYTHONPATH=${CMAKE_BINARY_DIR}/addon:${CMAKE_SOURCE_DIR}/tools")
 
 # The bpy-free add-on code (kagami.core) under the system Python, which Blender also runs; the
 # staged package's parent on PYTHONPATH, as for every script that imports kagami outside Blender.

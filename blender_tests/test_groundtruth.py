@@ -11,8 +11,9 @@ import tempfile
 sys.path.insert(0, os.path.dirname(__file__))
 import harness  # noqa: E402
 
-# The modules under test come from the staged package and tools/, both on PYTHONPATH (set by
-# ctest), without the add-on's register machinery.
+# The modules under test come from the build's staged package and from tools/ (the ground-truth
+# tool is not in the zip), without the add-on's register machinery, in any Blender the suite runs.
+sys.path[:0] = [os.path.join(harness.BUILD_DIR, "addon"), os.path.join(harness.SOURCE_DIR, "tools")]
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402

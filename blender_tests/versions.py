@@ -132,6 +132,10 @@ def run_suite(command, suite, env, log):
     found = SUMMARY.findall(proc.stdout)
     passed, failed = (int(found[-1][0]), int(found[-1][1])) if found else (0, 0)
     ok = proc.returncode == 0 and found and failed == 0
+    if not ok:  # what failed, where CI shows it (the whole run is in the log)
+        tail = proc.stdout.splitlines()[-60:]
+        print(f"versions: ----- the end of {suite}'s output (exit {proc.returncode}):", flush=True)
+        print("\n".join("    " + line for line in tail), flush=True)
     return {"ok": bool(ok), "passed": passed, "failed": failed, "seconds": seconds}
 
 

@@ -35,7 +35,9 @@ struct SolverSettings {
   double background_pull, background_pull_min, background_pull_reach;
   bool background_pull_legs;
   double background_pull_share;
-  double landmarks, landmark_sigma, landmark_min_visibility;
+  double landmarks, landmark_sigma, landmark_min_visibility, landmark_dead_zone, landmark_track_cover;
+  int landmark_offset_frames, landmark_smooth_frames;
+  bool landmark_limbs_only;
   double silhouette, silhouette_tau, silhouette_sigma, silhouette_reach;
   int silhouette_stride;
   double pose_prior, pose_prior_spread;

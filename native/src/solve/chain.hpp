@@ -198,6 +198,7 @@ struct ChainPixelItem {
   Eigen::Vector3d point;
   Eigen::Vector2d target;
   double weight = 1;
+  double dead_zone = 0;  // pixels (full size) around the target where the loss is flat
 };
 
 // Point tracks and frame-to-frame flow through the chain, with analytic Jacobians: many points of
@@ -208,6 +209,8 @@ struct ChainPixelItem {
 // plain residual r, with the exact Jacobian of r'. The points share their parameter blocks, so
 // Ceres forms the normal equations from one block per link and frame instead of one per point:
 // far fewer, larger block products (the joint refinement's linear solves were mostly that).
+// An item's dead zone R > 0 (pixels, after scaling) makes its loss flat near the target: the
+// Cauchy loss sees r (1 - R / |r|) where |r| > R and nothing within it (a target known to R).
 class ChainPixelGroupCost : public ChainCost {
  public:
   ChainPixelGroupCost(const Model* model, const Camera* camera, ChainFrame a, const ChainFrame* b,
@@ -254,6 +257,26 @@ class ChainPixelGroupCost : public ChainCost {
         r = pb - pa - item.target;
       }
       r *= scale_;
+      // The dead zone: r -> r (1 - R / |r|), d/dr = (1 - R / |r|) I + R r r^T / |r|^3.
+      const Eigen::Vector2d e = r;
+      const double en = e.norm();
+      const double dead_zone = item.dead_zone;
+      const bool flat = dead_zone > 0 && en <= dead_zone;
+      const bool shrunk = dead_zone > 0 && !flat;
+      if (flat) {
+        residuals[2 * n] = residuals[2 * n + 1] = 0;
+        if (!jacobians) continue;
+        for (size_t i = 0; i < sizes.size(); ++i)
+          if (jacobians[i])
+            std::fill(jacobians[i] + 2 * n * sizes[i], jacobians[i] + (2 * n + 2) * sizes[i], 0.0);
+        continue;
+      }
+      Eigen::Matrix2d shrink = Eigen::Matrix2d::Identity();
+      if (shrunk) {
+        r = e * (1 - dead_zone / en);
+        shrink = (1 - dead_zone / en) * Eigen::Matrix2d::Identity() +
+                 dead_zone / (en * en * en) * e * e.transpose();
+      }
       // g(s) = sqrt(w rho(s) / s) and dg/ds, by their series near s = 0.
       const double sq = r.squaredNorm(), x = sq / sigma2_;
       double h, dh;  // h = rho(s) / s, dh = dh/ds
@@ -282,6 +305,11 @@ class ChainPixelGroupCost : public ChainCost {
               if (two_) v += db(row, c) * jb[i][c * m + k];
             }
             j[row] = scale_ * v;
+          }
+          if (shrunk) {
+            const Eigen::Vector2d js = shrink * Eigen::Vector2d(j[0], j[1]);
+            j[0] = js(0);
+            j[1] = js(1);
           }
           const double ds = 2 * (r(0) * j[0] + r(1) * j[1]);  // d |r|^2 / d param k
           for (int row = 0; row < 2; ++row)

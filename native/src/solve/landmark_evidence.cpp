@@ -58,8 +58,12 @@ LandmarkEvidence landmark_evidence(const SolveModel& m, const std::string& landm
   }
   LandmarkTargetOptions to;
   to.min_visibility = m.settings.landmark_min_visibility;
+  to.offset_frames = m.settings.landmark_offset_frames;
+  to.smooth_frames = m.settings.landmark_smooth_frames;
+  to.limbs_only = m.settings.landmark_limbs_only;
   e.targets = landmark_targets(m.body, m.shot.camera, bind_landmarks(m.body, &e.unbound),
-                               m.initial_kin, is_key, obs, to, &e.stats);
+                               m.initial_kin, is_key, smoothed_landmarks(obs, to.smooth_frames, to), to,
+                               &e.stats);
   e.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return e;
 }

@@ -70,6 +70,11 @@ bool find_point(const Model& model, const std::vector<Candidate>& candidates, in
   return false;
 }
 
+// The shoulders, hips and the face's points: landmarks of the trunk and head.
+bool trunk_landmark(int landmark) {
+  return landmark <= 10 || landmark == 11 || landmark == 12 || landmark == 23 || landmark == 24;
+}
+
 // Unit direction of the ray through pixel (u, v), in world coordinates.
 Eigen::Vector3d ray_direction(const Camera& camera, double u, double v) {
   const Eigen::Vector3d c((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy, 1.0);
@@ -161,19 +166,32 @@ void assign_sides(Work& w, int fi, const LandmarkObservation& f, const Eigen::Ve
 }
 
 // At a key the pose is the artist's: the offset of each binding is the step from its rig point
-// to the nearest point of its landmark's ray, in the link's frame.
-void measure_offsets(Work& w, int fi, const LandmarkObservation& f, int* measured) {
+// to the nearest point of its landmark's ray, in the link's frame, averaged over the key and the
+// frames next to it (options.offset_frames each side, where the spline is still near the key's
+// pose), so that one frame's network scatter is not taken for the offset.
+void measure_offsets(Work& w, const std::vector<LandmarkObservation>& frames, int key, int* measured) {
   const Eigen::Vector3d centre = w.camera.position();
+  const int F = static_cast<int>(w.source.size());
   for (size_t b = 0; b < w.bindings.size(); ++b) {
-    const int i = w.source[fi][b];
-    if (i < 0 || usable(f, i, w.options) <= 0) continue;
     const LandmarkBinding& bd = w.bindings[b];
-    const Eigen::Vector3d p = binding_point(w.spline[fi], bd.link, bd.base);
-    const Eigen::Vector3d dir = ray_direction(w.camera, f.pixel[i].x(), f.pixel[i].y());
-    const Eigen::Vector3d q = centre + dir * dir.dot(p - centre);
-    const Eigen::Vector3d d = q - p;
-    if (!(d.norm() <= w.options.max_offset_m)) continue;
-    w.offset[fi][b] = w.spline[fi].rotation[bd.link].transpose() * d;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int fi = std::max(0, key - w.options.offset_frames);
+         fi <= std::min(F - 1, key + w.options.offset_frames); ++fi) {
+      if (w.source[fi].empty()) continue;
+      const LandmarkObservation& f = frames[fi];
+      const int i = w.source[fi][b];
+      if (i < 0 || usable(f, i, w.options) <= 0) continue;
+      const Eigen::Vector3d p = binding_point(w.spline[fi], bd.link, bd.base);
+      const Eigen::Vector3d dir = ray_direction(w.camera, f.pixel[i].x(), f.pixel[i].y());
+      const Eigen::Vector3d q = centre + dir * dir.dot(p - centre);
+      const Eigen::Vector3d d = q - p;
+      if (!(d.norm() <= w.options.max_offset_m)) continue;
+      sum += w.spline[fi].rotation[bd.link].transpose() * d;
+      ++n;
+    }
+    if (n == 0) continue;
+    w.offset[key][b] = sum / n;
     ++*measured;
   }
 }
@@ -195,6 +213,35 @@ Eigen::Vector3d offset_at(const Work& w, const std::vector<int>& keys, int fi, i
 }
 
 }  // namespace
+
+std::vector<LandmarkObservation> smoothed_landmarks(const std::vector<LandmarkObservation>& frames,
+                                                   int half, const LandmarkTargetOptions& options) {
+  std::vector<LandmarkObservation> out = frames;
+  if (half <= 0) return out;
+  const int F = static_cast<int>(frames.size());
+  for (int fi = 0; fi < F; ++fi) {
+    if (!frames[fi].found) continue;
+    for (int i = 0; i < kLandmarkCount; ++i) {
+      if (usable(frames[fi], i, options) <= 0) continue;
+      // Weighted least squares of p(t) = a + b t, t = g - fi, over the window.
+      double s0 = 0, s1 = 0, s2 = 0;
+      Eigen::Vector2d m0 = Eigen::Vector2d::Zero(), m1 = Eigen::Vector2d::Zero();
+      for (int g = std::max(0, fi - half); g <= std::min(F - 1, fi + half); ++g) {
+        const double w = usable(frames[g], i, options);
+        if (w <= 0) continue;
+        const double t = g - fi;
+        s0 += w;
+        s1 += w * t;
+        s2 += w * t * t;
+        m0 += w * frames[g].pixel[i];
+        m1 += w * t * frames[g].pixel[i];
+      }
+      const double det = s0 * s2 - s1 * s1;
+      out[fi].pixel[i] = det > 1e-9 ? Eigen::Vector2d((s2 * m0 - s1 * m1) / det) : Eigen::Vector2d(m0 / s0);
+    }
+  }
+  return out;
+}
 
 Eigen::Vector3d binding_point(const Kinematics& kin, int link, const Eigen::Vector3d& point) {
   return kin.joint[link] + kin.rotation[link] * point;
@@ -239,23 +286,35 @@ std::vector<std::vector<LandmarkTarget>> landmark_targets(
   st = LandmarkTargetStats{};
   const std::vector<Eigen::Vector3d> zero(B, Eigen::Vector3d::Zero());
   std::vector<int> keys;
+  // The sides at and next to the keys, judged against the rig's points themselves (no offset
+  // yet), then the offsets there.
+  std::vector<char> near_key(F, 0);
   for (int fi = 0; fi < F; ++fi) {
     w.offset[fi].assign(B, nan);
     if (!is_key[fi]) continue;
     keys.push_back(fi);
-    const double cap = options.outlier_share * image_height(camera, spline[fi]);
-    assign_sides(w, fi, frames[fi], zero.data(), cap, &st.swapped_sides);
-    measure_offsets(w, fi, frames[fi], &st.key_offsets);
+    for (int g = std::max(0, fi - options.offset_frames); g <= std::min(F - 1, fi + options.offset_frames); ++g)
+      near_key[g] = 1;
   }
+  for (int fi = 0; fi < F; ++fi) {
+    if (!near_key[fi]) continue;
+    const double cap = options.outlier_share * image_height(camera, spline[fi]);
+    int swaps = 0;
+    assign_sides(w, fi, frames[fi], zero.data(), cap, &swaps);
+    if (is_key[fi]) st.swapped_sides += swaps;
+  }
+  for (int k : keys) measure_offsets(w, frames, k, &st.key_offsets);
   std::vector<std::vector<LandmarkTarget>> out(F);
   std::vector<Eigen::Vector3d> offsets(B);
   for (int fi = 0; fi < F; ++fi) {
     const LandmarkObservation& f = frames[fi];
     for (int b = 0; b < B; ++b) offsets[b] = offset_at(w, keys, fi, b);
-    const double cap = options.outlier_share * image_height(camera, spline[fi]);
+    const double height = image_height(camera, spline[fi]);
+    const double cap = options.outlier_share * height;
     if (!is_key[fi]) assign_sides(w, fi, f, offsets.data(), cap, &st.swapped_sides);
     for (int b = 0; b < B; ++b) {
       const int i = w.source[fi][b];
+      if (options.limbs_only && trunk_landmark(bindings[b].landmark)) continue;
       const double weight = i < 0 ? 0.0 : usable(f, i, options) * f.score;
       if (weight <= 0) continue;
       double u, v;
@@ -271,6 +330,7 @@ std::vector<std::vector<LandmarkTarget>> landmark_targets(
       t.u = f.pixel[i].x();
       t.v = f.pixel[i].y();
       t.weight = weight;
+      t.height_px = height;
       out[fi].push_back(t);
     }
     if (!out[fi].empty()) ++st.frames_used;

@@ -41,6 +41,11 @@ struct LandmarkTargetOptions {
   // summed capped distance) than the direct one.
   double swap_ratio = 0.7;
   double max_offset_m = 0.15;  // a key's offset longer than this is not trusted
+  int offset_frames = 0;       // a key's offset: the mean over it and this many frames each side
+  // Each landmark's pixel track smoothed by a local line fit over this many frames each side
+  // (0: as the network gives it), against its frame-to-frame scatter.
+  int smooth_frames = 0;
+  bool limbs_only = false;  // no targets on the trunk and head (shoulders, hips, face)
 };
 
 // A target: the point `point` (link frame) of `link` should project to (u, v), with `weight`
@@ -50,6 +55,7 @@ struct LandmarkTarget {
   int link = -1;
   Eigen::Vector3d point = Eigen::Vector3d::Zero();
   double u = 0, v = 0, weight = 0;
+  double height_px = 0;  // the person's image height at the frame (the keyframe spline's)
 };
 
 struct LandmarkTargetStats {
@@ -58,6 +64,11 @@ struct LandmarkTargetStats {
   int outliers = 0;       // landmarks dropped as outliers
   int key_offsets = 0;    // (key, landmark) offsets measured
 };
+
+// The frames' landmark pixels, each landmark's track fitted by a weighted line over `half`
+// frames each side (weights: visibility x presence of the usable frames).
+std::vector<LandmarkObservation> smoothed_landmarks(const std::vector<LandmarkObservation>& frames,
+                                                   int half, const LandmarkTargetOptions& options);
 
 // Targets per frame of the range. `spline[fi]` is the keyframe spline's pose at frame index fi
 // (the prediction the swaps and outliers are judged against), `is_key[fi]` marks the keys (their
