@@ -48,6 +48,12 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         default=1,
         min=0,
     )
+    camera_keep_focal: BoolProperty(
+        name="Keep Focal Length",
+        description="Camera from Person keeps the scene camera's focal length (when it is known, "
+        "e.g. from the lens) and finds only its pitch, roll and height",
+        default=False,
+    )
     body_height: FloatProperty(
         name="Height",
         description="Standing height of the person, for a new body rig",

@@ -1,5 +1,5 @@
 # Footage and camera operators: import a movie/image sequence as the camera background; set the
-# camera from known intrinsics or from a shot file.
+# camera from known intrinsics, from a shot file, or from the person walking in the footage.
 import json
 import os
 
@@ -7,8 +7,12 @@ import bpy
 from bpy.props import FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
+from .. import native
 from ..blender import camera as camera_module
+from ..blender import camera_person
 from ..blender import footage as footage_module
+from ..blender.solve import SolveError
+from . import modal
 
 
 class KAGAMI_OT_import_footage(bpy.types.Operator, ImportHelper):
@@ -126,4 +130,97 @@ class KAGAMI_OT_camera_from_shot(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-classes = (KAGAMI_OT_import_footage, KAGAMI_OT_set_camera_intrinsics, KAGAMI_OT_camera_from_shot)
+running = 0  # Camera from Person runs in progress (the panel shows it)
+
+
+class KAGAMI_OT_camera_from_person(bpy.types.Operator):
+    """Find the scene camera's focal length, pitch, roll and height above the floor from the
+    person walking in the footage (their standing height is the rig's, else Body > Height), and
+    place the camera. Esc cancels"""
+
+    bl_idname = "kagami.camera_from_person"
+    bl_label = "Camera from Person"
+    bl_options = {"REGISTER", "UNDO"}
+
+    _run = None
+    _timer = None
+
+    def _start(self, context):
+        try:
+            self._run = camera_person.CameraRun(context, keep_focal=context.scene.kagami.camera_keep_focal)
+        except (native.NativeMissing, SolveError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return False
+        return True
+
+    def _finish(self, context):
+        run, self._run = self._run, None
+        state = run.state
+        if state["state"] == "cancelled":
+            self.report({"WARNING"}, "Cancelled; the camera is unchanged")
+            return {"CANCELLED"}
+        if state["state"] != "done":
+            message = state.get("message") or "no reason given"
+            if "give the focal length" in message:
+                message += " (set the camera's focal length and turn on Keep Focal Length)"
+            self.report({"ERROR"}, f"Camera from Person: {message}")
+            return {"CANCELLED"}
+        try:
+            camera_person.apply(context, run.result)
+        except ValueError as exc:
+            self.report({"ERROR"}, f"Camera from Person: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, camera_person.summary(run.result, run.height_from))
+        return {"FINISHED"}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {"CANCELLED"}
+        self._run.wait()
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
+        if not self._start(context):
+            return {"CANCELLED"}
+        global running
+        running += 1
+        modal.begin(self, context, 0.1)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._run.cancel()
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        state = self._run.state
+        context.window_manager.progress_update(int(100 * state.get("fraction", 0.0)))
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Kagami: {state.get('message', '')} (Esc cancels)")
+        if state["state"] == "running":
+            return {"RUNNING_MODAL"}
+        self._stop(context)
+        return self._finish(context)
+
+    def cancel(self, context):
+        if self._run is not None:
+            self._run.cancel()
+            self._run.wait()
+            self._run = None
+        self._stop(context)
+
+    def _stop(self, context):
+        global running
+        running = max(0, running - 1)
+        modal.end(self, context)
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+
+classes = (
+    KAGAMI_OT_import_footage,
+    KAGAMI_OT_set_camera_intrinsics,
+    KAGAMI_OT_camera_from_shot,
+    KAGAMI_OT_camera_from_person,
+)

@@ -41,6 +41,14 @@ class KAGAMI_PT_footage(KagamiPanel, bpy.types.Panel):
             layout.operator("kagami.set_camera_intrinsics", icon="CAMERA_DATA")
         else:
             layout.label(text="No scene camera", icon="INFO")
+        from ..operators import footage as footage_operator
+
+        row = layout.row(align=True)
+        if footage_operator.running:
+            row.label(text="Finding the camera… (Esc to cancel)", icon="SORTTIME")
+        else:
+            row.operator("kagami.camera_from_person", icon="OUTLINER_OB_CAMERA")
+            row.prop(settings, "camera_keep_focal", text="Keep Focal")
         layout.operator("kagami.camera_from_shot", icon="IMPORT")
 
 
