@@ -91,6 +91,24 @@ for spec in "${camera_specs[@]}"; do
     tee -a "$build/bench_solver.md"
 done
 
+# Camera from the person (docs/camera.md): the samples and a walk seen from a camera 2.6 m up,
+# with the person alone and with the focal length given; the landmarks are kept in WORK.
+person_camera_specs=(
+  "walk_high|cmu_131_01.bvh|--frames 540 800 --step 4 --camera-height 2.6 --camera-azimuth 25 --seed 5"
+)
+person_camera_dirs=("$here/samples/walk" "$here/samples/hard" "$here/samples/tiny")
+for spec in "${person_camera_specs[@]}"; do
+  IFS='|' read -r name bvh options <<<"$spec"
+  render_clip "$name" "$bvh" "$options"
+  person_camera_dirs+=("$clips/$name")
+done
+echo "## Camera from the person (kagami-camera-bench)"
+for focal in "" --known-focal; do
+  # shellcheck disable=SC2086
+  "$build/kagami-camera-bench" "${person_camera_dirs[@]}" --work "$build/bench_camera" $focal \
+    2>>"$build/bench_camera.log" | tee -a "$build/bench_camera.md"
+done
+
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
 for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close kneel long; do
   d="$work/$clip/k20"

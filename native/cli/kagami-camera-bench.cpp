@@ -142,9 +142,10 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::vector<std::string> refusals;
-  std::printf("| clip | frames | used | person m | focal px true / found (sd) | focal %% off | "
-              "height m true / found (sd) | height cm off | pitch true / found (sd) | pitch deg "
-              "off | roll true / found (sd) | roll deg off | rms px | s |\n");
+  std::printf(
+      "| clip | frames | used | person m | focal px true / found (sd) | focal %% off | "
+      "height m true / found (sd) | height cm off | pitch true / found (sd) | pitch deg "
+      "off | roll true / found (sd) | roll deg off | rms px | s |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const std::string& clip : clips) {
     try {

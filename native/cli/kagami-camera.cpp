@@ -87,8 +87,8 @@ void print_result(const kagami::CameraFromFootage& run, const std::string& out_p
   if (r.focal_fixed) {
     std::printf("  focal length %.1f px (given), %.1f degrees across\n", e.focal_px, fov);
   } else {
-    std::printf("  focal length %.1f px +- %.1f (%.1f degrees across)\n", e.focal_px,
-                sd.focal_px, fov);
+    std::printf("  focal length %.1f px +- %.1f (%.1f degrees across)\n", e.focal_px, sd.focal_px,
+                fov);
   }
   std::printf("  camera height %.3f m +- %.3f, pitch %.2f +- %.2f, roll %.2f +- %.2f degrees\n",
               e.height_m, sd.height_m, e.pitch_deg, sd.pitch_deg, e.roll_deg, sd.roll_deg);

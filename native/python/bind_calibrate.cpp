@@ -36,8 +36,7 @@ py::object camera_from_person(const std::string& footage, double height, int fir
                               const py::object& frames, const py::object& landmarks_path,
                               bool remake_stale, const py::object& focal_px,
                               const std::string& model, const py::object& models_dir,
-                              const py::object& progress, int threads,
-                              const py::object& out_path) {
+                              const py::object& progress, int threads, const py::object& out_path) {
   CameraFromFootageOptions o;
   o.footage = footage;
   o.first_frame = first_frame;
@@ -89,8 +88,7 @@ py::object camera_from_person(const std::string& footage, double height, int fir
 }  // namespace
 
 void bind_calibrate(py::module_& m) {
-  static py::exception<CalibrationError> calibration_error(m, "CalibrationError",
-                                                           PyExc_ValueError);
+  static py::exception<CalibrationError> calibration_error(m, "CalibrationError", PyExc_ValueError);
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);

@@ -2,7 +2,6 @@
 // landmarks' noise) give the camera back; a person standing still, or too few frames, are refused
 // with one message; the tiny sample's real landmarks give its rendered camera.
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <Eigen/Geometry>
@@ -55,8 +54,8 @@ struct Walk {
 
 // The person's feet and shoulders points through `cam`, each with Gaussian noise of `noise` times
 // the person's image height (BlazePose's landmarks: 2-3 %; each point averages several).
-std::vector<kagami::PersonFrame> observe(const kagami::Camera& cam, const Walk& walk,
-                                         double person, double noise, unsigned seed) {
+std::vector<kagami::PersonFrame> observe(const kagami::Camera& cam, const Walk& walk, double person,
+                                         double noise, unsigned seed) {
   const kagami::PersonHeights h;
   std::mt19937 rng(seed);
   std::normal_distribution<double> gauss(0, 1);
@@ -69,8 +68,8 @@ std::vector<kagami::PersonFrame> observe(const kagami::Camera& cam, const Walk& 
     const double rise = walk.bob * std::cos(2 * M_PI * i / 16.0);  // twice per stride
     kagami::PersonFrame f;
     f.frame = i + 1;
-    EXPECT_TRUE(cam.project(Eigen::Vector3d(g.x(), g.y(), h.feet * person), &f.feet.x(),
-                            &f.feet.y()));
+    EXPECT_TRUE(
+        cam.project(Eigen::Vector3d(g.x(), g.y(), h.feet * person), &f.feet.x(), &f.feet.y()));
     EXPECT_TRUE(cam.project(Eigen::Vector3d(g.x(), g.y(), h.shoulders * person + rise),
                             &f.shoulders.x(), &f.shoulders.y()));
     const double size = (f.shoulders - f.feet).norm();
@@ -115,8 +114,8 @@ TEST(CameraFromPerson, ModelRotationHasTheDocumentedAngles) {
   EXPECT_GT(R(2, 1), 0.9);
   EXPECT_LT(R(2, 2), 0);
   // The test's own look-at camera has the same conventions.
-  const kagami::Camera c = look_at(640, 480, 700, {0, -4, 2}, {0, 0, 2 - 4 * std::tan(12 * kDeg)},
-                                   3 * kDeg);
+  const kagami::Camera c =
+      look_at(640, 480, 700, {0, -4, 2}, {0, 0, 2 - 4 * std::tan(12 * kDeg)}, 3 * kDeg);
   kagami::camera_angles(c.world_to_camera.topLeftCorner<3, 3>(), &pitch, &roll);
   EXPECT_NEAR(pitch, -12, 1e-9);
   EXPECT_NEAR(roll, 3, 1e-9);
@@ -125,9 +124,8 @@ TEST(CameraFromPerson, ModelRotationHasTheDocumentedAngles) {
 TEST(CameraFromPerson, RecoversTheCameraOfAWalkThroughIt) {
   // A 1.5 m high camera, 10 degrees down, 2 degrees of roll, 41 mm on a 36 mm sensor at 640 px;
   // the person walks 4.5 m diagonally across the view, from 7.5 m to 3.5 m away.
-  const kagami::Camera truth =
-      look_at(640, 480, 736, {3.5, -3.0, 1.5}, {0.0, 1.5, 1.5 - 5.7 * std::tan(10 * kDeg)},
-              2 * kDeg);
+  const kagami::Camera truth = look_at(640, 480, 736, {3.5, -3.0, 1.5},
+                                       {0.0, 1.5, 1.5 - 5.7 * std::tan(10 * kDeg)}, 2 * kDeg);
   Walk walk;
   walk.from = {-1.5, 3.5};
   walk.to = {1.0, -0.3};
@@ -169,9 +167,8 @@ TEST(CameraFromPerson, TheSpreadItReportsCoversItsError) {
 
 TEST(CameraFromPerson, RecoversAHighWideCameraLookingDown) {
   // A security camera: 3 m up, 25 degrees down, wide (84 degrees across), rolled -4 degrees.
-  const kagami::Camera truth =
-      look_at(1280, 720, 710, {0.5, -3.0, 3.0}, {0, 2.0, 3.0 - 5.0 * std::tan(25 * kDeg)},
-              -4 * kDeg);
+  const kagami::Camera truth = look_at(1280, 720, 710, {0.5, -3.0, 3.0},
+                                       {0, 2.0, 3.0 - 5.0 * std::tan(25 * kDeg)}, -4 * kDeg);
   Walk walk;
   walk.from = {1.8, 4.5};
   walk.to = {-1.5, 1.0};

@@ -47,10 +47,10 @@ struct PersonHeights {
 // The frames of a landmark pass that show one upright person, and why the others do not.
 struct PersonSelection {
   std::vector<PersonFrame> frames;
-  int total = 0;         // frames of the landmarks looked at
-  int no_person = 0;     // no landmarks, or a pose-present score below min_score
-  int cut_off = 0;       // head or feet outside the image (or too small to tell)
-  int not_upright = 0;   // lying, bending, sitting: the body not on one upright line
+  int total = 0;        // frames of the landmarks looked at
+  int no_person = 0;    // no landmarks, or a pose-present score below min_score
+  int cut_off = 0;      // head or feet outside the image (or too small to tell)
+  int not_upright = 0;  // lying, bending, sitting: the body not on one upright line
 };
 
 // Picks the frames with a confident (score >= min_score), upright person whose head and feet are
@@ -60,16 +60,16 @@ PersonSelection person_frames(const Landmarks& landmarks, int width, int height,
                               int frame_end, double min_score = 0.8);
 
 struct CameraFromPersonOptions {
-  double height_m = 0;   // the person's standing height (required, > 0)
-  double focal_px = 0;   // > 0: the focal length is known and held fixed
+  double height_m = 0;  // the person's standing height (required, > 0)
+  double focal_px = 0;  // > 0: the focal length is known and held fixed
   PersonHeights heights;
-  int min_frames = 10;   // fewer usable frames: refused
+  int min_frames = 10;             // fewer usable frames: refused
   double min_depth_change = 0.10;  // the person's image size must change by this share
-  int bootstrap = 40;    // resamples of the frames for the spread of the estimate
+  int bootstrap = 40;              // resamples of the frames for the spread of the estimate
   // Refused when the spread (one standard deviation over the resamples) exceeds these.
-  double max_focal_sd = 0.10;   // share of the focal length
-  double max_height_sd = 0.10;  // m
-  double max_angle_sd = 2.0;    // degrees, pitch and roll
+  double max_focal_sd = 0.10;                 // share of the focal length
+  double max_height_sd = 0.10;                // m
+  double max_angle_sd = 2.0;                  // degrees, pitch and roll
   const std::atomic<bool>* cancel = nullptr;  // true: throws Cancelled (footage.hpp)
 };
 
@@ -85,13 +85,13 @@ struct CameraFromPerson {
   // world origin at the person's mean ground position, the optical axis along +Y seen from above.
   Camera camera;
   CameraParameters estimate;
-  CameraParameters sd;        // standard deviation over bootstrap resamples of the frames
-  bool focal_fixed = false;   // the focal length was given
-  std::vector<int> frames;    // frames used, in order
+  CameraParameters sd;                  // standard deviation over bootstrap resamples of the frames
+  bool focal_fixed = false;             // the focal length was given
+  std::vector<int> frames;              // frames used, in order
   std::vector<Eigen::Vector2d> ground;  // the person's ground position per used frame (world x, y)
-  std::vector<char> inlier;   // per used frame: fits within 3 sigma of the landmarks' noise
-  double rms_px = 0;          // root mean square reprojection error of the inliers' points
-  double depth_change = 0;    // the person's image size, largest over smallest (robust), minus 1
+  std::vector<char> inlier;  // per used frame: fits within 3 sigma of the landmarks' noise
+  double rms_px = 0;         // root mean square reprojection error of the inliers' points
+  double depth_change = 0;   // the person's image size, largest over smallest (robust), minus 1
 };
 
 // The camera that sees `frames` (all of one person, images width x height) as a person of
@@ -110,11 +110,11 @@ double standing_height(const Model& body);
 
 // The footage and the landmark pass for kagami-camera and the add-on.
 struct CameraFromFootageOptions {
-  std::string footage;       // a video file or an image-sequence pattern
-  int first_frame = 1;       // frame number of the footage's first image
+  std::string footage;                  // a video file or an image-sequence pattern
+  int first_frame = 1;                  // frame number of the footage's first image
   int frame_begin = 0, frame_end = -1;  // inclusive; frame_end < frame_begin: the whole footage
-  std::string landmarks;     // "": run the pass and keep nothing; else the file to read or write
-  bool remake_stale = false; // a landmarks file that does not fit is made again (else: an error)
+  std::string landmarks;      // "": run the pass and keep nothing; else the file to read or write
+  bool remake_stale = false;  // a landmarks file that does not fit is made again (else: an error)
   LandmarkOptions landmark_options;  // models, variant, threads, progress and cancel
   CameraFromPersonOptions camera;    // cancel is taken from landmark_options
 };
@@ -124,7 +124,7 @@ struct CameraFromFootage {
   PersonSelection selection;  // its frames are the candidates before the fit
   int width = 0, height = 0;
   int frame_begin = 0, frame_end = 0;
-  std::string footage;        // as resolved, absolute
+  std::string footage;  // as resolved, absolute
   bool landmarks_reused = false;
   nlohmann::json landmarks_report;  // the pass's report (empty when reused)
 };

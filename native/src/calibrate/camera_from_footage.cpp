@@ -21,8 +21,7 @@ std::string frame_range(int a, int b) {
 Shot footage_shot(const CameraFromFootageOptions& o, int* width, int* height) {
   if (o.footage.empty()) throw FootageError("no footage given");
   Shot shot;
-  shot.footage_path =
-      std::filesystem::absolute(o.footage).lexically_normal().string();
+  shot.footage_path = std::filesystem::absolute(o.footage).lexically_normal().string();
   shot.path = shot.footage_path;
   shot.first_frame = o.first_frame;
   const FootageInfo info = probe_footage(shot.footage_path, o.first_frame, "footage");
@@ -110,15 +109,14 @@ CameraFromFootage camera_from_footage(const CameraFromFootageOptions& o) {
   run.frame_end = shot.frame_end;
   const Landmarks landmarks = range_landmarks(o, shot, &run.landmarks_reused);
   if (!run.landmarks_reused) run.landmarks_report = landmarks.report;
-  run.selection =
-      person_frames(landmarks, run.width, run.height, shot.frame_begin, shot.frame_end);
+  run.selection = person_frames(landmarks, run.width, run.height, shot.frame_begin, shot.frame_end);
   const int need = std::max(o.camera.min_frames, 3);
   if (static_cast<int>(run.selection.frames.size()) < need) {
-    throw CalibrationError(
-        "only " + std::to_string(run.selection.frames.size()) + " of the " +
-        std::to_string(run.selection.total) + " frames " + frame_range(shot.frame_begin, shot.frame_end) +
-        " show one upright person with head and feet in view, at least " + std::to_string(need) +
-        " are needed (" + breakdown(run.selection) + ")");
+    throw CalibrationError("only " + std::to_string(run.selection.frames.size()) + " of the " +
+                           std::to_string(run.selection.total) + " frames " +
+                           frame_range(shot.frame_begin, shot.frame_end) +
+                           " show one upright person with head and feet in view, at least " +
+                           std::to_string(need) + " are needed (" + breakdown(run.selection) + ")");
   }
   CameraFromPersonOptions camera = o.camera;
   if (!camera.cancel) camera.cancel = o.landmark_options.cancel;

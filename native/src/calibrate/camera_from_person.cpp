@@ -18,8 +18,8 @@ namespace kagami {
 
 namespace {
 
-using calibrate::PersonFrameCost;
 using calibrate::person_camera_rotation;
+using calibrate::PersonFrameCost;
 using calibrate::project_person_point;
 
 constexpr double kDeg = M_PI / 180;
@@ -37,8 +37,8 @@ constexpr size_t kFinalSeeds = 3;
 
 struct Estimate {
   double focal = 0;
-  double angles[2] = {0, 0};  // pitch, roll (radians)
-  double height = 0;          // m
+  double angles[2] = {0, 0};            // pitch, roll (radians)
+  double height = 0;                    // m
   std::vector<Eigen::Vector3d> ground;  // x, y; the shoulders' height over their average
   double cost = 0;
 };
@@ -69,7 +69,8 @@ Eigen::Vector3d vertical_vanishing_point(const Setup& s) {
 }
 
 // The horizon (normalised coordinates, a^2 + b^2 = 1) from the person's constant height in every
-// frame: Criminisi's alpha*Z = -|b x t| / ((l.b) |v x t|) for equal Z is linear in (l, 1/(alpha Z)).
+// frame: Criminisi's alpha*Z = -|b x t| / ((l.b) |v x t|) for equal Z is linear in (l, 1/(alpha
+// Z)).
 bool horizon_line(const Setup& s, const Eigen::Vector3d& v, Eigen::Vector3d* horizon) {
   Eigen::MatrixXd a(s.frames.size(), 4);
   for (size_t i = 0; i < s.frames.size(); ++i) {
@@ -154,8 +155,8 @@ bool refine(const Setup& s, const std::vector<int>& use, bool focal_fixed, Estim
     const PersonFrame& f = s.frames[i];
     problem.AddResidualBlock(PersonFrameCost::Create(f.feet, f.shoulders, s.z_feet, s.z_top, s.cx,
                                                      s.cy, point_sigma(f.size)),
-                             new ceres::CauchyLoss(kCauchyScale), &e->focal, e->angles,
-                             &e->height, e->ground[i].data());
+                             new ceres::CauchyLoss(kCauchyScale), &e->focal, e->angles, &e->height,
+                             e->ground[i].data());
   }
   for (int i : use) {
     if (s.spread > 0) {
@@ -242,7 +243,8 @@ Estimate best_fit(const Setup& s, const CameraFromPersonOptions& o) {
   }
   if (!found) {
     throw CalibrationError(
-        "no camera fits the person's feet and shoulders (is the floor flat and the person upright?)");
+        "no camera fits the person's feet and shoulders (is the floor flat and the person "
+        "upright?)");
   }
   return best;
 }
@@ -412,7 +414,8 @@ CameraFromPerson camera_from_person(const std::vector<PersonFrame>& frames, int 
       const double h = fit.height - (k == 0 ? 0.0 : fit.ground[i].z());
       project_person_point(&fit.focal, fit.angles, &h, fit.ground[i].data(),
                            k == 0 ? s.z_feet : s.z_top, s.cx, s.cy, uv);
-      const double e2 = (Eigen::Vector2d(uv[0], uv[1]) - (k == 0 ? f.feet : f.shoulders)).squaredNorm();
+      const double e2 =
+          (Eigen::Vector2d(uv[0], uv[1]) - (k == 0 ? f.feet : f.shoulders)).squaredNorm();
       worst = std::max(worst, e2);
       frame2 += e2;
     }

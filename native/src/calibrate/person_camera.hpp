@@ -3,8 +3,9 @@
 // and rolled; and its cost functors: one frame's feet and shoulders points, the shoulders' rise.
 #pragma once
 
-#include <Eigen/Core>
 #include <ceres/ceres.h>
+
+#include <Eigen/Core>
 #include <cmath>
 
 namespace kagami::calibrate {
@@ -81,7 +82,8 @@ struct ShoulderHeightPrior {
     return true;
   }
   static ceres::CostFunction* Create(double sigma) {
-    return new ceres::AutoDiffCostFunction<ShoulderHeightPrior, 1, 3>(new ShoulderHeightPrior(sigma));
+    return new ceres::AutoDiffCostFunction<ShoulderHeightPrior, 1, 3>(
+        new ShoulderHeightPrior(sigma));
   }
   double sigma;
 };

@@ -47,8 +47,8 @@ bool in_image(const Eigen::Vector2d& p, int width, int height) {
 
 // Where `p` lies along the line from `from` to `to` (0 at `from`, 1 at `to`) and off it (shares
 // of its length).
-void along_across(const Eigen::Vector2d& from, const Eigen::Vector2d& to,
-                  const Eigen::Vector2d& p, double* along, double* across) {
+void along_across(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const Eigen::Vector2d& p,
+                  double* along, double* across) {
   const Eigen::Vector2d axis = to - from;
   const double n2 = axis.squaredNorm();
   const Eigen::Vector2d d = p - from;
@@ -87,7 +87,8 @@ PersonSelection person_frames(const Landmarks& landmarks, int width, int height,
     const Eigen::Vector2d head = mean_of(f, {kEyes[0], kEyes[1], kEars[0], kEars[1]});
     const bool visible =
         present(f, {kEyes[0], kEyes[1], kEars[0], kEars[1], kShoulders[0], kShoulders[1]}) &&
-        present(f, {kFoot[0][0], kFoot[0][1], kFoot[0][2], kFoot[1][0], kFoot[1][1], kFoot[1][2]}) &&
+        present(f,
+                {kFoot[0][0], kFoot[0][1], kFoot[0][2], kFoot[1][0], kFoot[1][1], kFoot[1][2]}) &&
         in_image(head, width, height) && in_image(foot[0], width, height) &&
         in_image(foot[1], width, height);
     const double size = (top - feet).norm();
