@@ -92,7 +92,11 @@ void bind_landmarks(py::module_& m) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const LandmarksError& e) {
-      landmarks_error(e.what());
+#if PYBIND11_VERSION_HEX >= 0x020C0000
+      py::set_error(landmarks_error, e.what());  // 2.12 deprecates exception<T>::operator()
+#else
+      landmarks_error(e.what());  // Debian 12's pybind11 2.10 has no set_error
+#endif
     }
   });
 
