@@ -8,4 +8,5 @@ void bind_body(pybind11::module_& m);       // bind_body.cpp: body, poses, kinem
 void bind_solver(pybind11::module_& m);     // bind_solver.cpp: shots, solving, motion files
 void bind_landmarks(pybind11::module_& m);  // bind_landmarks.cpp: the landmark pass and file
 void bind_autopose(pybind11::module_& m);   // bind_autopose.cpp: the rig fitted to landmarks
+void bind_footage(pybind11::module_& m);    // bind_footage.cpp: footage timing, constant-rate copy
 }  // namespace kagami::python

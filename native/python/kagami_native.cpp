@@ -13,4 +13,5 @@ PYBIND11_MODULE(kagami_native, m) {
   kagami::python::bind_solver(m);
   kagami::python::bind_landmarks(m);
   kagami::python::bind_autopose(m);
+  kagami::python::bind_footage(m);
 }

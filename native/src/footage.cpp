@@ -47,30 +47,6 @@ bool find_number_field(const std::string& path, size_t* pos, size_t* len, int* w
   return false;
 }
 
-// Number of the sequence's image 0: the file numbered first_frame when it exists (Blender
-// writes frame 1 as 0001.png), else the lowest of 0..9 that exists; -1 when there is none.
-int sequence_start(const std::string& pattern, int first_frame) {
-  if (file_exists(sequence_file(pattern, first_frame))) return first_frame;
-  for (int n = 0; n < 10; ++n) {
-    if (file_exists(sequence_file(pattern, n))) return n;
-  }
-  return -1;
-}
-
-// Video backends print their own diagnostics (FFmpeg's "moov atom not found", GStreamer
-// warnings) on stderr; the solver reports one clear line instead. The user's own setting of
-// OPENCV_FFMPEG_LOGLEVEL wins.
-cv::VideoCapture open_video(const std::string& path) {
-  static const bool quiet = [] {
-    ::setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);
-    return true;
-  }();
-  (void)quiet;
-  cv::VideoCapture capture;
-  capture.open(path, cv::CAP_FFMPEG);
-  return capture;
-}
-
 // What maps an image's integer depth to 0-1 (float images are taken as they are).
 double unit_scale(const cv::Mat& image) {
   return image.depth() == CV_16U ? 1.0 / 65535.0 : image.depth() == CV_8U ? 1.0 / 255.0 : 1.0;
@@ -138,6 +114,30 @@ std::string footage_file_problem(const std::string& path) {
     return "cannot be read (" + std::string(std::strerror(errno)) + ")";
   if (st.st_size == 0) return "is empty (0 bytes)";
   return "";
+}
+
+// Video backends print their own diagnostics (FFmpeg's "moov atom not found", GStreamer
+// warnings) on stderr; the solver reports one clear line instead. The user's own setting of
+// OPENCV_FFMPEG_LOGLEVEL wins.
+cv::VideoCapture open_video(const std::string& path) {
+  static const bool quiet = [] {
+    ::setenv("OPENCV_FFMPEG_LOGLEVEL", "-8", 0);
+    return true;
+  }();
+  (void)quiet;
+  cv::VideoCapture capture;
+  capture.open(path, cv::CAP_FFMPEG);
+  return capture;
+}
+
+// Number of the sequence's image 0: the file numbered first_frame when it exists (Blender
+// writes frame 1 as 0001.png), else the lowest of 0..9 that exists; -1 when there is none.
+int sequence_start(const std::string& pattern, int first_frame) {
+  if (file_exists(sequence_file(pattern, first_frame))) return first_frame;
+  for (int n = 0; n < 10; ++n) {
+    if (file_exists(sequence_file(pattern, n))) return n;
+  }
+  return -1;
 }
 
 bool is_image_sequence(const std::string& path) {

@@ -208,6 +208,47 @@ static void read_footage_and_camera(const json& document, const std::string& w, 
   }
 }
 
+// The optional record of what the footage is: the image count the frame numbers were made for,
+// and for a constant-rate copy its original and how it was made (docs/formats.md).
+static void read_footage_record(const json& document, const std::string& w, Shot& shot) {
+  if (document.contains("footage_frames")) {
+    shot.footage_frames = whole_number(document.at("footage_frames"), w + ": footage_frames");
+    if (shot.footage_frames < 1) throw ShotError(w + ": footage_frames: must be at least 1");
+    const int last = shot.first_frame + shot.footage_frames - 1;
+    if (shot.frame_end > last) {
+      throw ShotError(w + ": frames: [" + std::to_string(shot.frame_begin) + ", " +
+                      std::to_string(shot.frame_end) + "] runs past the footage's " +
+                      std::to_string(shot.footage_frames) + " images (footage_frames), frames [" +
+                      std::to_string(shot.first_frame) + ", " + std::to_string(last) + "]");
+    }
+  }
+  if (document.contains("footage_source")) {
+    const json& source = document.at("footage_source");
+    if (!source.is_string() || source.get<std::string>().empty()) {
+      throw ShotError(w + ": footage_source: must be a file name, got " + describe(source));
+    }
+    const std::string name = source.get<std::string>();
+    shot.footage_source = std::filesystem::absolute(name[0] == '/' ? name : folder_of(w) + name)
+                              .lexically_normal()
+                              .string();
+  }
+  if (document.contains("conformed")) {
+    const json& c = document.at("conformed");
+    const std::string cw = w + ": conformed";
+    if (!c.is_object()) throw ShotError(cw + ": must be an object, got " + describe(c));
+    if (finite_number(field(c, "rate", cw), cw + ".rate") <= 0) {
+      throw ShotError(cw + ".rate: must be > 0");
+    }
+    if (whole_number(field(c, "frames", cw), cw + ".frames") < 1) {
+      throw ShotError(cw + ".frames: must be at least 1");
+    }
+    if (!field(c, "method", cw).is_string()) {
+      throw ShotError(cw + ".method: must be a string, got " + describe(c.at("method")));
+    }
+    shot.conformed = c;
+  }
+}
+
 // The keyframes: checked field by field, in the range, each frame once, in front of the camera;
 // sorted by frame.
 static void read_keyframes(const json& document, const std::string& w, Shot& shot) {
@@ -270,6 +311,7 @@ Shot shot_from_json(const json& document, const std::string& path) {
 
   read_frames(document, w, shot);
   read_footage_and_camera(document, w, shot);
+  read_footage_record(document, w, shot);
   try {
     shot.body = body_from_json(field(document, "body", w));
   } catch (const BodyError& e) {
@@ -289,15 +331,19 @@ json shot_to_json(const Shot& shot) {
     key["frame"] = k.frame;
     keys.push_back(key);
   }
-  return {{"format", "kagami-shot/1"},
-          {"footage", shot.footage_path},
-          {"first_frame", shot.first_frame},
-          {"frames", {shot.frame_begin, shot.frame_end}},
-          {"fps", shot.fps},
-          {"camera", camera_to_json(shot.camera)},
-          {"body", body_to_json(shot.body)},
-          {"keyframes", keys},
-          {"solver", shot.solver_block}};
+  json j = {{"format", "kagami-shot/1"},
+            {"footage", shot.footage_path},
+            {"first_frame", shot.first_frame},
+            {"frames", {shot.frame_begin, shot.frame_end}},
+            {"fps", shot.fps},
+            {"camera", camera_to_json(shot.camera)},
+            {"body", body_to_json(shot.body)},
+            {"keyframes", keys},
+            {"solver", shot.solver_block}};
+  if (shot.footage_frames > 0) j["footage_frames"] = shot.footage_frames;
+  if (!shot.footage_source.empty()) j["footage_source"] = shot.footage_source;
+  if (shot.conformed.is_object()) j["conformed"] = shot.conformed;
+  return j;
 }
 
 }  // namespace kagami

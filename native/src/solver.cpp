@@ -3,6 +3,7 @@
 // (solve/data.hpp).
 #include "kagami/solver.hpp"
 
+#include "kagami/footage_timing.hpp"
 #include "solve/ceres_run.hpp"
 #include "solve/data.hpp"
 #include "solve/model.hpp"
@@ -31,10 +32,23 @@ Motion keyframe_spline_motion(const Shot& shot, const SolverSettings& settings) 
   return m;
 }
 
+// A shot that says how many images its frame numbers were made for (footage_frames) is solved
+// only when the footage decodes to that many: else every keyed frame would show the solver
+// another image than the one it was keyed on (variable-rate video read another way).
+void check_footage_frames(const Shot& shot, const SolveOptions& options) {
+  if (shot.footage_frames <= 0) return;
+  SolveProgress p;
+  p.stage = "footage";
+  if (options.progress) options.progress(p);
+  check_footage_image_count(shot.path + ": footage", shot.footage_path, shot.first_frame,
+                            shot.footage_frames, options.cancel);
+}
+
 }  // namespace
 
 Motion solve_motion(const Shot& shot, const SolverSettings& settings, const SolveOptions& options) {
   if (options.interpolate_only) return keyframe_spline_motion(shot, settings);
+  check_footage_frames(shot, options);
   const SolveModel model = make_solve_model(shot, settings);
   SolveData data(model, options);
   return run_schedule(model, data);

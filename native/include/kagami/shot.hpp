@@ -25,6 +25,12 @@ struct Shot {
   std::vector<Keyframe> keyframes;  // sorted by frame, at least two, inside the range
   nlohmann::json solver_block = nlohmann::json::object();  // the file's "solver" object, checked
                                                            // by resolve_settings when read
+  // Optional (docs/formats.md): the number of images the frame numbers were made for (0: not
+  // given; the solve checks that the footage decodes to it), the original of footage that is a
+  // constant-rate copy (resolved; empty: none) and how the copy was made.
+  int footage_frames = 0;
+  std::string footage_source;
+  nlohmann::json conformed;  // null, or {"rate", "frames", "method"}
 };
 
 // Reads and validates a shot file; throws ShotError with one line "FILE: FIELD: what is wrong".
