@@ -42,6 +42,24 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     footage_clip: PointerProperty(
         name="Clip", type=bpy.types.MovieClip, description="The footage as a Blender movie clip"
     )
+    footage_source: StringProperty(
+        name="Footage Source",
+        description="The original movie when the footage is its constant-rate copy (variable-rate video)",
+        subtype="FILE_PATH",
+    )
+    footage_frames: IntProperty(
+        name="Footage Frames",
+        description="The number of images the footage decodes to, found when it was imported (0: not known); "
+        "a solve checks the footage still holds that many",
+        default=0,
+        min=0,
+    )
+    footage_conform_rate: FloatProperty(
+        name="Conformed Rate",
+        description="The frame rate of the constant-rate copy the footage is (0: the footage is the original)",
+        default=0.0,
+        min=0.0,
+    )
     footage_first_frame: IntProperty(
         name="First Frame",
         description="Scene frame showing the footage's first image",

@@ -322,13 +322,19 @@ void check_footage_image_count(const std::string& where, const std::string& path
                                const std::function<void(double)>& progress) {
   const FootageTiming timing = probe_footage_timing(path, first_frame, cancel, progress);
   if (timing.decoded_count == expected) return;
-  throw FootageError(
-      where + ": '" + path + "' decodes to " + std::to_string(timing.decoded_count) +
-      " images, but the shot's frame numbers were made for " + std::to_string(expected) +
-      " (footage_frames): keyed frames would show the solver other images" +
-      (timing.variable_rate ? " (it is variable-rate video: " + timing.variable_reason +
-                                  "; import it again to conform it)"
-                            : " (import the footage again)"));
+  std::string why = " (import the footage again)";
+  if (timing.variable_rate) {
+    why = " (it is variable-rate video, " + timing.variable_reason +
+          ": import it again to conform it)";
+  }
+  if (!timing.image_sequence && timing.decoded_count < timing.container_count) {
+    why = " (its container says " + std::to_string(timing.container_count) +
+          ": damaged or truncated?)";
+  }
+  throw FootageError(where + ": '" + path + "' decodes to " + std::to_string(timing.decoded_count) +
+                     " images, but the shot's frame numbers were made for " +
+                     std::to_string(expected) +
+                     " (footage_frames): keyed frames would show the solver other images" + why);
 }
 
 }  // namespace kagami

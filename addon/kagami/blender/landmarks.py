@@ -13,6 +13,7 @@ from ..core import shot_io
 from . import body as body_module
 from . import camera as camera_module
 from . import fcurves
+from . import footage as footage_module
 from . import rig as rig_module
 from . import solve as solve_module
 from .solve import SolveError
@@ -68,6 +69,7 @@ def landmark_shot(context, shot_path):
             camera=camera_module.read_camera(scene.camera, scene),
             body=body_module.body_from_rig(rig),
             keyframes=[{"frame": f, **p} for f, p in zip(frames, poses)],
+            footage_fields=footage_module.shot_footage_fields(scene, shot_path),
         )
     except (ValueError, shot_io.FormatError) as exc:
         raise SolveError(f"The shot is not valid: {exc}") from None

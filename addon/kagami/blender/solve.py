@@ -12,6 +12,7 @@ from ..core import shot_io
 from . import body as body_module
 from . import camera as camera_module
 from . import compat, fcurves
+from . import footage as footage_module
 
 
 class SolveError(RuntimeError):
@@ -111,6 +112,7 @@ def build_shot(context, shot_path, frame_range=None):
             body=body,
             keyframes=keyframes,
             solver=solver_block(scene.kagami),
+            footage_fields=footage_module.shot_footage_fields(scene, shot_path),
         )
     except (ValueError, shot_io.FormatError) as exc:
         raise SolveError(f"The shot is not valid: {exc}") from None

@@ -64,8 +64,9 @@ def validate_pose(pose, where, link_names=None):
         _vec(value, 4, f"{where}.rotations.{name}")
 
 
-def build_shot(footage, first_frame, frames, fps, camera, body, keyframes, solver=None):
-    """A kagami-shot/1 dict, checked; `footage` is a path as it will appear in the file."""
+def build_shot(footage, first_frame, frames, fps, camera, body, keyframes, solver=None, footage_fields=None):
+    """A kagami-shot/1 dict, checked; `footage` is a path as it will appear in the file;
+    `footage_fields`: the optional footage_frames, footage_source and conformed (docs/formats.md)."""
     shot = {
         "format": SHOT_FORMAT,
         "footage": footage,
@@ -76,6 +77,7 @@ def build_shot(footage, first_frame, frames, fps, camera, body, keyframes, solve
         "body": body,
         "keyframes": keyframes,
         "solver": dict(solver or {}),
+        **dict(footage_fields or {}),
     }
     validate_shot(shot)
     return shot
@@ -92,6 +94,7 @@ def validate_shot(shot):
         raise FormatError(f"frames: [{begin}, {end}] is empty")
     if shot["fps"] <= 0:
         raise FormatError("fps: must be positive")
+    validate_footage_fields(shot)
     validate_camera(shot["camera"])
     links = shot["body"].get("links") if isinstance(shot.get("body"), dict) else None
     if not links:
@@ -111,6 +114,34 @@ def validate_shot(shot):
             raise FormatError(f"keyframes[{i}].frame: frames must increase")
         last = frame
         validate_pose(key, f"keyframes[{i}]", names)
+
+
+def validate_footage_fields(shot):
+    """The optional footage_frames, footage_source and conformed fields, when present."""
+    frames = shot.get("footage_frames")
+    if frames is not None:
+        if not isinstance(frames, int) or isinstance(frames, bool) or frames < 1:
+            raise FormatError(f"footage_frames: expected a positive integer, got {frames!r}")
+        last = shot["first_frame"] + frames - 1
+        if shot["frames"][1] > last:
+            raise FormatError(
+                f"frames: [{shot['frames'][0]}, {shot['frames'][1]}] runs past the footage's {frames} images "
+                f"(frames [{shot['first_frame']}, {last}])"
+            )
+    source = shot.get("footage_source")
+    if source is not None and (not isinstance(source, str) or not source):
+        raise FormatError("footage_source: expected a file name")
+    conformed = shot.get("conformed")
+    if conformed is not None:
+        if not isinstance(conformed, dict):
+            raise FormatError("conformed: expected an object")
+        rate, count, method = conformed.get("rate"), conformed.get("frames"), conformed.get("method")
+        if not isinstance(rate, (int, float)) or not rate > 0:
+            raise FormatError("conformed.rate: expected a positive number")
+        if not isinstance(count, int) or count < 1:
+            raise FormatError("conformed.frames: expected a positive integer")
+        if not isinstance(method, str):
+            raise FormatError("conformed.method: expected a string")
 
 
 def footage_path_for(shot_path, footage_abs):

@@ -1,19 +1,28 @@
-# Footage and camera operators: import a movie/image sequence as the camera background; set the
+# Footage and camera operators: import a movie/image sequence as the camera background (modal
+# while the footage is decoded and, when variable-rate, copied at a constant rate); set the
 # camera from known intrinsics or from a shot file.
 import json
 import os
 
 import bpy
-from bpy.props import FloatProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..blender import camera as camera_module
 from ..blender import footage as footage_module
+from ..core import footage_timing
+from . import modal
+
+POLL_SECONDS = 0.1
+running = 0  # modal imports in progress (GUI tests wait on it)
+last_outcome = ""  # how the last import ended: "imported", "cancelled", "failed" (GUI tests read it)
 
 
 class KAGAMI_OT_import_footage(bpy.types.Operator, ImportHelper):
     """Import a movie or one image of a numbered sequence as the camera background; the scene's
-    frame range, frame rate and resolution follow the footage"""
+    frame range, frame rate and resolution follow the footage. Variable-rate video (phones) is
+    replaced by a constant-rate copy, an image sequence beside it, so that Blender and the solver
+    show the same image at every frame. Esc cancels"""
 
     bl_idname = "kagami.import_footage"
     bl_label = "Import Footage"
@@ -23,21 +32,129 @@ class KAGAMI_OT_import_footage(bpy.types.Operator, ImportHelper):
         default="*.mp4;*.mov;*.avi;*.mkv;*.webm;*.m4v;*.mpg;*.mpeg;*.ogv;*.png;*.jpg;*.jpeg;*.tif;*.tiff;*.exr",
         options={"HIDDEN"},
     )
+    conform_rate: IntProperty(
+        name="Rate of Copy",
+        description="Frame rate of the constant-rate copy made of variable-rate video "
+        "(0: its mean rate rounded to 24, 25, 30, 50 or 60 fps, else to a whole rate)",
+        default=0,
+        min=0,
+        max=240,
+    )
+    conform_format: EnumProperty(
+        name="Copy Images",
+        description="Image format of the constant-rate copy made of variable-rate video",
+        items=(
+            ("jpg", "JPEG", "JPEG at quality 95: about a tenth of PNG's size"),
+            ("png", "PNG", "Lossless: the decoded images exactly, several times larger"),
+        ),
+        default="jpg",
+    )
+    # Tests with a window run the modal path without the file browser.
+    modal_run: BoolProperty(options={"HIDDEN", "SKIP_SAVE"}, default=False)
+
+    _prep = None
+    _timer = None
 
     def execute(self, context):
         try:
-            clip, stored, count, created = footage_module.import_footage(context, self.filepath)
-        except (ValueError, RuntimeError) as exc:
+            prep = footage_module.FootagePrep(
+                context, self.filepath, rate=self.conform_rate, image_format=self.conform_format
+            )
+        except (ValueError, RuntimeError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        # Picked in the file browser (or a test's modal run): the slow part runs while Blender
+        # stays responsive, with the progress bar and Esc.
+        if prep.thread is not None and context.window is not None and (self.options.is_invoke or self.modal_run):
+            global running
+            running += 1
+            self._prep = prep
+            modal.begin(self, context, POLL_SECONDS)
+            self._status(context, "reading the footage's frames")
+            return {"RUNNING_MODAL"}
+        prep.wait()
+        return self._finish(context, prep)
+
+    def _status(self, context, text):
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"Kagami footage: {text} — Esc to cancel" if text else None)
+
+    def _cleanup(self, context):
+        global running
+        running = max(0, running - 1)
+        modal.end(self, context)
+        self._status(context, None)
+
+    def modal(self, context, event):
+        prep = self._prep
+        if event.type == "ESC" and event.value == "PRESS":
+            prep.cancel()
+            prep.wait()  # the native pass stops between images; a partial copy is removed
+            self._cleanup(context)
+            self._outcome("cancelled")
+            self.report({"WARNING"}, "Footage import cancelled; the scene is unchanged")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        state = prep.state
+        if state["state"] == "running":
+            fraction = float(state.get("fraction", 0.0))
+            context.window_manager.progress_update(int(round(100 * fraction)))
+            self._status(context, f"{100 * fraction:.0f}% {state.get('message', '')}")
+            return {"RUNNING_MODAL"}
+        self._cleanup(context)
+        return self._finish(context, prep)
+
+    def cancel(self, context):  # Blender closing the window mid-import
+        if self._prep is not None:
+            self._prep.cancel()
+            self._prep.wait()
+        self._cleanup(context)
+
+    @staticmethod
+    def _outcome(outcome):
+        global last_outcome
+        last_outcome = outcome
+
+    def _finish(self, context, prep):
+        state = prep.state
+        if state["state"] == "cancelled":
+            self._outcome("cancelled")
+            self.report({"WARNING"}, "Footage import cancelled; the scene is unchanged")
+            return {"CANCELLED"}
+        if state["state"] == "failed":
+            self._outcome("failed")
+            self.report({"ERROR"}, state.get("message") or "The footage cannot be read")
+            return {"CANCELLED"}
+        try:
+            result = footage_module.import_footage(context, prep)
+        except (ValueError, RuntimeError) as exc:
+            self._outcome("failed")
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self._outcome("imported")
         scene = context.scene
         fps = scene.render.fps / scene.render.fps_base
-        note = " (new camera: set its focal length and place it over the footage)" if created else ""
-        self.report(
-            {"INFO"},
-            f"Footage {os.path.basename(stored)}: {count} frames {scene.frame_start}-{scene.frame_end}, "
-            f"{fps:g} fps, {scene.render.resolution_x}x{scene.render.resolution_y}{note}",
-        )
+        note = " (new camera: set its focal length and place it over the footage)" if result["created_camera"] else ""
+        size = f"{scene.render.resolution_x}x{scene.render.resolution_y}"
+        copy = result["conformed"]
+        if copy is not None:
+            made = "found from an earlier import" if copy.get("reused") else "written"
+            self.report(
+                {"INFO"},
+                f"Footage {os.path.basename(prep.path)} is variable-rate "
+                f"({footage_timing.variable_rate_words(result['timing'])}): a constant-rate copy at {fps:g} fps, "
+                f"{result['count']} frames {scene.frame_start}-{scene.frame_end}, {made} in {copy['folder']}, "
+                f"{size}{note}",
+            )
+        else:
+            self.report(
+                {"INFO"},
+                f"Footage {os.path.basename(result['stored'])}: {result['count']} frames "
+                f"{scene.frame_start}-{scene.frame_end}, {fps:g} fps, {size}{note}",
+            )
+        for warning in result["warnings"]:
+            self.report({"WARNING"}, warning)
         return {"FINISHED"}
 
 

@@ -32,7 +32,11 @@ class KAGAMI_PT_footage(KagamiPanel, bpy.types.Panel):
         layout.prop(settings, "footage_first_frame")
         layout.operator("kagami.import_footage", icon="FILE_MOVIE")
         if settings.footage_path:
-            layout.label(text=bpy.path.basename(settings.footage_path), icon="CHECKMARK")
+            if settings.footage_conform_rate > 0 and settings.footage_source:
+                layout.label(text=bpy.path.basename(settings.footage_source), icon="CHECKMARK")
+                layout.label(text=f"Variable rate: a {settings.footage_conform_rate:g} fps copy", icon="INFO")
+            else:
+                layout.label(text=bpy.path.basename(settings.footage_path), icon="CHECKMARK")
         cam = context.scene.camera
         if cam is not None and cam.type == "CAMERA":
             col = layout.column(align=True)
