@@ -46,9 +46,10 @@ double median(std::vector<double> values) {
 }
 
 // The last images a decoder hands out when it is drained at the end carry no time (OpenCV
-// reports 0): spread them evenly up to the container's end (frame count / rate, the stream's
-// duration), or by the median step when that end is not after the last timed image. Video
-// without any times is taken as constant-rate at the container's rate.
+// reports 0). They are spread evenly up to the container's end (frame count / rate, the stream's
+// duration) when the container counts the images decoded and that spacing is one of the steps
+// already seen, else by the median step. Video without any times is taken as constant-rate at
+// the container's rate.
 void time_untimed_tail(FootageTiming& t, double container_end) {
   const int n = static_cast<int>(t.timestamps.size());
   int timed = n;
@@ -64,8 +65,12 @@ void time_untimed_tail(FootageTiming& t, double container_end) {
   std::vector<double> steps;
   for (int i = 1; i < timed; ++i) steps.push_back(t.timestamps[i] - t.timestamps[i - 1]);
   const double last = t.timestamps[timed - 1];
-  const double step =
-      container_end > last + 1e-6 ? (container_end - last) / (t.untimed_tail + 1) : median(steps);
+  const double shortest = *std::min_element(steps.begin(), steps.end());
+  const double longest = *std::max_element(steps.begin(), steps.end());
+  const double to_end = (container_end - last) / (t.untimed_tail + 1);
+  const bool end_fits =
+      t.container_count == n && to_end >= shortest - 1e-4 && to_end <= longest + 1e-4;
+  const double step = end_fits ? to_end : median(steps);
   for (int i = timed; i < n; ++i) t.timestamps[i] = last + (i - timed + 1) * step;
 }
 
@@ -92,10 +97,6 @@ void judge_rate(FootageTiming& t) {
   if (t.nominal_fps > 0 && t.mean_fps > 0 && std::abs(t.mean_fps / t.nominal_fps - 1) > 0.02) {
     reasons.push_back(rate_text(t.mean_fps) + " fps on average, the container says " +
                       rate_text(t.nominal_fps));
-  }
-  if (t.container_count > 0 && std::abs(t.container_count - t.decoded_count) > 1) {
-    reasons.push_back(std::to_string(t.decoded_count) + " images decoded, the container says " +
-                      std::to_string(t.container_count));
   }
   t.variable_rate = !reasons.empty();
   for (size_t i = 0; i < reasons.size(); ++i) {

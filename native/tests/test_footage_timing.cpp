@@ -123,6 +123,21 @@ TEST_F(FootageTimingTest, ConstantRateFootageIsNotVariable) {
   EXPECT_FALSE(video.variable_rate) << video.variable_reason;
   for (int i = 0; i < 24; ++i) EXPECT_NEAR(video.timestamps[i], i / 30.0, 0.002) << i;
 
+  // Cut by stream copy at a non-key frame: an edit list hides the first 6 of the 24 images the
+  // container holds. The 18 shown are still at a constant rate, the last ones' times included.
+  const std::string cut = path("cut.mp4");
+  std::string err;
+  ASSERT_EQ(kagami_test::run_command("ffmpeg -nostdin -loglevel error -y -ss 0.2 -i '" + kTiny +
+                                         "/footage.mp4' -c copy '" + cut + "'",
+                                     path("ffmpeg.txt"), &err),
+            0)
+      << err;
+  const kagami::FootageTiming edited = kagami::probe_footage_timing(cut, 1);
+  EXPECT_EQ(edited.decoded_count, 18);
+  EXPECT_EQ(edited.container_count, 24);
+  EXPECT_FALSE(edited.variable_rate) << edited.variable_reason;
+  for (int i = 0; i < 18; ++i) EXPECT_NEAR(edited.timestamps[i], i / 30.0, 0.002) << i;
+
   fs::create_directories(dir_ / "seq");
   for (int f = 1; f <= 4; ++f) {
     cv::imwrite(path("seq/" + std::to_string(f) + ".png"), pattern_image(f));

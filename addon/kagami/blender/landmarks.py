@@ -29,7 +29,8 @@ def models_dir():
 def cache_path(context):
     """Where the scene's landmarks file lives: beside the saved .blend (NAME_kagami/), else in
     Blender's temporary folder; one file per footage."""
-    footage = context.scene.kagami.footage_path
+    settings = context.scene.kagami
+    footage = settings.footage_source or settings.footage_path  # a constant-rate copy: its original's name
     stem = os.path.splitext(os.path.basename(bpy.path.abspath(footage).rstrip("/\\")))[0] or "footage"
     if bpy.data.filepath:
         folder = os.path.splitext(bpy.data.filepath)[0] + "_kagami"

@@ -22,8 +22,8 @@ struct FootageTiming {
   double mean_fps = 0;      // (decoded_count - 1) / (last - first timestamp); 0 below 2 images
   // Seconds from the first image to image i (a video; empty for a sequence). The decoder hands
   // out the last few images of B-frame video without a time: those `untimed_tail` images are
-  // spread evenly between the last timed one and the container's end (a video without any
-  // times: all of them, at the container's rate).
+  // spread evenly between the last timed one and the container's end, or by the median step
+  // (a video without any times: all of them, at the container's rate).
   std::vector<double> timestamps;
   int untimed_tail = 0;
   double min_step = 0, max_step = 0, median_step = 0;  // seconds between neighbouring images
@@ -36,8 +36,10 @@ struct FootageTiming {
 constexpr double kStepTolerance = 0.2;
 
 // Decodes the footage image by image (video: decode order, with each image's presentation time
-// from the decoder) and says whether its rate is variable: irregular steps, a mean rate off the
-// container's by more than 2 %, or a decoded count off the container's by more than one image.
+// from the decoder) and says whether its rate is variable: irregular steps, or a mean rate off
+// the container's by more than 2 % (its images would not fill the container's timeline at its
+// rate: count x rate disagrees). A container frame count that disagrees with regular times alone
+// (an edit list that drops the first images) is not variable rate; decoded_count is the truth.
 // first_frame numbers an image sequence as probe_footage does. Checks `cancel` between images
 // (throws Cancelled); `progress` (0-1) may be empty. FootageError when it cannot be read.
 FootageTiming probe_footage_timing(const std::string& path, int first_frame,
