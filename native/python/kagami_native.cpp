@@ -14,4 +14,5 @@ PYBIND11_MODULE(kagami_native, m) {
   kagami::python::bind_landmarks(m);
   kagami::python::bind_autopose(m);
   kagami::python::bind_calibrate(m);
+  kagami::python::bind_footage(m);
 }
