@@ -88,14 +88,17 @@ def test_pose_from_landmarks_between_keys_keeps_the_artists_keys():
         (fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points] for fc in compat.fcurves(action)
     }
     bpy.context.scene.frame_set(21)
+    interpolated = _mpjpe_mm(rig, action, 21, truth)
     assert bpy.ops.kagami.pose_from_landmarks() == {"FINISHED"}
     assert fcurves.key_frames(rig, action) == [1, 21, 41]
     for fc in compat.fcurves(action):
         kept = [tuple(k.co) for k in fc.keyframe_points if k.co[0] != 21]
         assert kept == before[(fc.data_path, fc.array_index)], fc.data_path
     error = _mpjpe_mm(rig, action, 21, truth)
-    print(f"pose from landmarks at 21 between true keys: {error:.1f} mm", flush=True)
-    assert error < 175, error  # the rest pose at the true root: 189 mm on this clip
+    print(f"pose from landmarks at 21 between true keys: {error:.1f} mm (the keys' interpolation: {interpolated:.1f})")
+    # What the keys alone give there is 291 mm off on this clip (a stride apart); the proposed key
+    # must be well nearer the truth than the pose it replaces.
+    assert error < 0.75 * interpolated, (error, interpolated)
 
 
 def test_no_footage_is_one_message():

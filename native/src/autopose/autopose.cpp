@@ -34,6 +34,7 @@ struct Fit {
   std::vector<Eigen::Vector2d> pixel;    // per binding
   std::vector<Eigen::Vector3d> world;    // per binding, relative to the network's hip centre
   std::vector<Eigen::Vector4d> prior_q;  // per link (w, x, y, z); empty: no prior
+  Eigen::Vector3d prior_root = Eigen::Vector3d::Zero();  // the prior's root position
   int hip_l = -1, hip_r = -1;            // binding indices of the hips (-1: none)
   PoseFitOptions options;
 };
@@ -108,6 +109,12 @@ struct FitCost {
       robust<T, 3>(e3, out + 2);
     }
     *out++ = floor_residual(kin);
+    // The neighbouring keys also say where the body is: what the image leaves open (its distance
+    // along the rays) most of all.
+    const double wroot = fit->prior_q.empty() || !(fit->options.prior_position_sigma > 0)
+                             ? 0.0
+                             : 1.0 / fit->options.prior_position_sigma;
+    for (int i = 0; i < 3; ++i) *out++ = T(wroot) * (x[0][i] - T(fit->prior_root(i)));
     for (int l = 0; l < m.size(); ++l, out += 8) {
       const T* q = x[1 + l];
       const Eigen::Vector4d p = fit->prior_q.empty() ? Eigen::Vector4d(1, 0, 0, 0) : fit->prior_q[l];
@@ -217,7 +224,7 @@ PoseFitResult solve_fit(Fit& fit, const Pose& start) {
   }
   auto* cost = new ceres::DynamicAutoDiffCostFunction<FitCost, 8>(new FitCost{&fit});
   for (auto& block : x) cost->AddParameterBlock(static_cast<int>(block.size()));
-  cost->SetNumResiduals(5 * static_cast<int>(fit.bindings.size()) + 1 + 8 * m.size());
+  cost->SetNumResiduals(5 * static_cast<int>(fit.bindings.size()) + 1 + 3 + 8 * m.size());
   ceres::Problem problem;
   std::vector<double*> blocks;
   for (auto& block : x) blocks.push_back(block.data());
@@ -279,7 +286,7 @@ PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
                                     const LandmarkObservation& obs, const Pose* prior,
                                     const PoseFitOptions& options) {
   if (!obs.found) throw PoseFitError("no person was found in this frame");
-  Fit fit{model, camera, bind_landmarks(model, nullptr), {}, {}, {}, {}, {}, {}, -1, -1, options};
+  Fit fit{model, camera, bind_landmarks(model, nullptr), {}, {}, {}, {}, {}, {}, Eigen::Vector3d::Zero(), -1, -1, options};
   if (fit.bindings.empty())
     throw PoseFitError("the body has none of the links the landmarks map to (see docs/landmarks.md)");
   for (size_t b = 0; b < fit.bindings.size(); ++b) {
@@ -287,8 +294,10 @@ PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
     if (fit.bindings[b].landmark == kLeftHip) fit.hip_l = static_cast<int>(b);
     if (fit.bindings[b].landmark == kRightHip) fit.hip_r = static_cast<int>(b);
   }
-  if (prior)
+  if (prior) {
     for (int l = 0; l < model.size(); ++l) fit.prior_q.push_back(wxyz(prior->rotations[l].normalized()));
+    fit.prior_root = prior->root_position;
+  }
   load_observation(fit, obs);
   int usable = 0;
   for (double w : fit.w2) usable += w > 0;
