@@ -69,11 +69,11 @@ class _LandmarkOperator:
             return {"PASS_THROUGH"}
         state = self._run.state
         context.window_manager.progress_update(int(100 * state.get("fraction", 0.0)))
-        context.workspace.status_text_set(f"Kagami: {state.get('message', '')} (Esc cancels)")
+        modal.status(context, f"Auto Pose: {state.get('message', '')}")
         if state["state"] == "running":
             return {"RUNNING_MODAL"}
         modal.end(self, context)
-        context.workspace.status_text_set(None)
+        modal.status(context, None)
         return self._end(context)
 
     def cancel(self, context):

@@ -106,8 +106,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
         global running
         running = max(0, running - 1)
         modal.end(self, context)
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        modal.status(context, None)
 
     def modal(self, context, event):
         if event.type == "ESC" and event.value == "PRESS":
@@ -122,10 +121,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             self._cleanup(context)
             return self._failed(self._rig, sim, exc)
         context.window_manager.progress_update(int(round(100 * sim.fraction)))
-        if context.workspace is not None:
-            context.workspace.status_text_set(
-                f"Kagami: simulating cloth, frame {sim.done}/{len(sim.frames)} — Esc to cancel"
-            )
+        modal.status(context, f"dress: simulating cloth, frame {sim.done}/{len(sim.frames)}")
         if more:
             return {"RUNNING_MODAL"}
         self._cleanup(context)

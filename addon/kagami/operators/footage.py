@@ -79,8 +79,7 @@ class KAGAMI_OT_import_footage(bpy.types.Operator, ImportHelper):
         return self._finish(context, prep)
 
     def _status(self, context, text):
-        if context.workspace is not None:
-            context.workspace.status_text_set(f"Kagami footage: {text} — Esc to cancel" if text else None)
+        modal.status(context, f"footage: {text}" if text else None)
 
     def _cleanup(self, context):
         global running
@@ -312,8 +311,7 @@ class KAGAMI_OT_camera_from_person(bpy.types.Operator):
             return {"PASS_THROUGH"}
         state = self._run.state
         context.window_manager.progress_update(int(100 * state.get("fraction", 0.0)))
-        if context.workspace is not None:
-            context.workspace.status_text_set(f"Kagami: {state.get('message', '')} (Esc cancels)")
+        modal.status(context, f"camera: {state.get('message', '')}")
         if state["state"] == "running":
             return {"RUNNING_MODAL"}
         self._stop(context)
@@ -330,8 +328,7 @@ class KAGAMI_OT_camera_from_person(bpy.types.Operator):
         global running
         running = max(0, running - 1)
         modal.end(self, context)
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
+        modal.status(context, None)
 
 
 classes = (

@@ -1,5 +1,6 @@
-# What the add-on's modal operators (Solve, Dress Person) share: a window timer that drives them,
-# Blender's progress bar, and taking both down again.
+# What the add-on's modal operators (Solve, Dress Person, Import Footage, Auto Pose, Camera from
+# Person) share: a window timer that drives them, Blender's progress bar, the status line, and
+# taking them down again.
 
 
 def begin(operator, context, interval):
@@ -17,3 +18,12 @@ def end(operator, context):
         wm.event_timer_remove(operator._timer)
         operator._timer = None
     wm.progress_end()
+
+
+def status(context, text, header=False):
+    """Show "Kagami <text> — Esc to cancel" in the status bar (and, with `header`, the area's
+    header); None clears them."""
+    if context.workspace is not None:
+        context.workspace.status_text_set(f"Kagami {text} — Esc to cancel" if text else None)
+    if header and context.area is not None:
+        context.area.header_text_set(f"Kagami {text}" if text else None)

@@ -113,10 +113,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def _status(self, context, text):
-        if context.workspace is not None:
-            context.workspace.status_text_set(f"Kagami solve: {text} — Esc to cancel" if text else None)
-        if context.area is not None:
-            context.area.header_text_set(f"Kagami solve: {text}" if text else None)
+        modal.status(context, f"solve: {text}" if text else None, header=True)
 
     def _cleanup(self, context):
         global running
