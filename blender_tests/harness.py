@@ -95,7 +95,8 @@ class _KagamiAlias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
     """`import kagami.x` gives the installed add-on's own module ADDON_MODULE.x (one copy)."""
 
     def find_spec(self, fullname, path, target=None):
-        if ADDON_MODULE == "kagami" or fullname.split(".")[0] != "kagami":
+        # Only once the zip is installed: a suite without it imports the build's staged package.
+        if ADDON_MODULE == "kagami" or "package" not in INSTALLED or fullname.split(".")[0] != "kagami":
             return None
         top = sys.modules.get("kagami")
         if top is not None and top.__name__ != ADDON_MODULE:  # a test's own kagami package

@@ -337,6 +337,10 @@ def test_5_command_line_composite_and_comparison():
     assert 0.0 < r["occluding_body_kept"] <= 1.0 and 0.5 < r["visible_body_kept"] <= 1.0, r
     m = np.load(masks)
     assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
+    if not bpy.app.binary_path:
+        # build/kagami-composite starts the build's own Blender (Debian's, where this suite runs
+        # it too); from the bpy module only the scoring above runs.
+        return
     cmd = [os.path.join(harness.BUILD_DIR, "kagami-composite")]
     bad = subprocess.run(
         cmd + [os.path.join(OUT, "missing.json"), interp, "-o", video], capture_output=True, text=True, timeout=120

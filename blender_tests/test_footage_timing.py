@@ -92,6 +92,12 @@ def _differences(image, candidates):
     return [float(np.abs(image - c.astype(np.float32)).mean()) for c in candidates]
 
 
+def _standardised(image):
+    """Each channel to zero mean and unit spread."""
+    x = image.astype(np.float32).reshape(-1, image.shape[-1])
+    return (x - x.mean(axis=0)) / (x.std(axis=0) + 1e-6)
+
+
 def _import(path, **options):
     """Import Footage as the artist runs it; returns (result, the reports it printed)."""
     out = io.StringIO()
@@ -203,8 +209,17 @@ def test_3_constant_rate_footage_agrees_as_it_is():
     assert settings.footage_clip.frame_duration == 24 and (scene.frame_start, scene.frame_end) == (1, 24)
     solver = kn.footage_images(footage, 1, 1, 24)
     for frame in (1, 2, 13, 24):
-        got = _differences(_blender_image(scene, settings.footage_clip, frame), solver)
-        assert int(np.argmin(got)) == frame - 1 and got[frame - 1] < 0.5, (frame, np.argmin(got) + 1, min(got))
+        shown = _standardised(_blender_image(scene, settings.footage_clip, frame))
+        # The same picture, decoded by Blender's FFmpeg and the solver's: what may differ is the
+        # decoders' YUV to RGB conversion (Blender 5.x's: about 1.3 of 255 here), an affine change
+        # of each channel, which comparing the images standardised per channel takes off.
+        got = [float(np.abs(shown - _standardised(c)).mean()) for c in solver]
+        order = np.argsort(got)
+        print(
+            f"constant-rate frame {frame}: standardised differences, nearest {got[order[0]]:.3f}, next {got[order[1]]:.3f}",
+            flush=True,
+        )
+        assert int(order[0]) == frame - 1 and got[order[0]] < 0.5 * got[order[1]], (frame, order[0] + 1, got)
 
 
 def test_4_a_scene_made_for_another_count_is_refused():

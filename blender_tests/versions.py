@@ -40,7 +40,10 @@ def find_python(version):
 # this machine (its image has pyenv's), else those versions are reported as not run.
 PYTHONS = {"3.11": "/usr/bin/python3.11", "3.13": find_python("3.13")}
 # The bpy module opens no window: the suite that drives Blender's UI under Xvfb runs in 3.4 only.
-NOT_IN_BPY = {"test_addon_gui": "n/a: the bpy module has no window"}
+NOT_IN_BPY = {
+    "test_addon_gui": "n/a: the bpy module has no window",
+    "test_footage_gui": "n/a: the bpy module has no window",
+}
 # By default (CI) every suite runs in 3.4 and in the newest bpy version this machine can run;
 # the others run the artist's workflow (install, keys, Solve, cancel, files, the module), not
 # the dressing and ground-truth renders, which take most of the time. --all runs every suite.
