@@ -247,6 +247,14 @@ static void read_footage_record(const json& document, const std::string& w, Shot
     }
     shot.conformed = c;
   }
+  if (document.contains("floor")) {
+    const json& f = document.at("floor");
+    const std::string fw = w + ": floor";
+    if (!f.is_object()) throw ShotError(fw + ": must be an object {\"z\": height}, got " + describe(f));
+    shot.floor_z = finite_number(field(f, "z", fw), fw + ".z");
+    if (std::abs(shot.floor_z) > 1000) throw ShotError(fw + ".z: must be within 1000 m of the origin");
+    shot.has_floor = true;
+  }
 }
 
 // The keyframes: checked field by field, in the range, each frame once, in front of the camera;
@@ -343,6 +351,7 @@ json shot_to_json(const Shot& shot) {
   if (shot.footage_frames > 0) j["footage_frames"] = shot.footage_frames;
   if (!shot.footage_source.empty()) j["footage_source"] = shot.footage_source;
   if (shot.conformed.is_object()) j["conformed"] = shot.conformed;
+  if (shot.has_floor) j["floor"] = {{"z", shot.floor_z}};
   return j;
 }
 

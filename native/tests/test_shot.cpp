@@ -251,3 +251,26 @@ TEST(SolverSettings, ModesAndOverrides) {
 }
 
 }  // namespace
+
+// The optional floor: read, written back, and a bad one refused in one line.
+TEST_F(ShotFileTest, TheFloorIsReadAndWrittenBack) {
+  EXPECT_FALSE(kagami::load_shot(write(base_)).has_floor);
+  base_["floor"] = {{"z", -0.02}};
+  const kagami::Shot shot = kagami::load_shot(write(base_));
+  EXPECT_TRUE(shot.has_floor);
+  EXPECT_DOUBLE_EQ(shot.floor_z, -0.02);
+  EXPECT_DOUBLE_EQ(kagami::shot_to_json(shot).at("floor").at("z").get<double>(), -0.02);
+  std::string err;
+  EXPECT_EQ(run_cli(write(base_), &err), 0) << err;
+}
+
+TEST_F(ShotFileTest, ABadFloorIsOneMessage) {
+  base_["floor"] = 0.0;
+  expect_rejected(write(base_), {"floor", "must be an object"});
+  base_["floor"] = {{"z", "low"}};
+  expect_rejected(write(base_), {"floor.z"});
+  base_["floor"] = json::object();
+  expect_rejected(write(base_), {"floor", "z"});
+  base_["floor"] = {{"z", 1e9}};
+  expect_rejected(write(base_), {"floor.z", "within 1000 m"});
+}

@@ -12,6 +12,7 @@ from ..core import shot_io
 from . import body as body_module
 from . import camera as camera_module
 from . import compat, fcurves
+from . import floor as floor_module
 from . import footage as footage_module
 
 
@@ -113,6 +114,7 @@ def build_shot(context, shot_path, frame_range=None):
             keyframes=keyframes,
             solver=solver_block(scene.kagami),
             footage_fields=footage_module.shot_footage_fields(scene, shot_path),
+            floor_z=floor_module.floor_height(scene),
         )
     except (ValueError, shot_io.FormatError) as exc:
         raise SolveError(f"The shot is not valid: {exc}") from None

@@ -64,9 +64,12 @@ def validate_pose(pose, where, link_names=None):
         _vec(value, 4, f"{where}.rotations.{name}")
 
 
-def build_shot(footage, first_frame, frames, fps, camera, body, keyframes, solver=None, footage_fields=None):
+def build_shot(
+    footage, first_frame, frames, fps, camera, body, keyframes, solver=None, footage_fields=None, floor_z=None
+):
     """A kagami-shot/1 dict, checked; `footage` is a path as it will appear in the file;
-    `footage_fields`: the optional footage_frames, footage_source and conformed (docs/formats.md)."""
+    `footage_fields`: the optional footage_frames, footage_source and conformed (docs/formats.md);
+    `floor_z`: the optional floor's height (None: no floor field)."""
     shot = {
         "format": SHOT_FORMAT,
         "footage": footage,
@@ -79,6 +82,8 @@ def build_shot(footage, first_frame, frames, fps, camera, body, keyframes, solve
         "solver": dict(solver or {}),
         **dict(footage_fields or {}),
     }
+    if floor_z is not None:
+        shot["floor"] = {"z": float(floor_z)}
     validate_shot(shot)
     return shot
 
@@ -95,6 +100,11 @@ def validate_shot(shot):
     if shot["fps"] <= 0:
         raise FormatError("fps: must be positive")
     validate_footage_fields(shot)
+    floor = shot.get("floor")
+    if floor is not None:
+        z = floor.get("z") if isinstance(floor, dict) else None
+        if not isinstance(z, (int, float)) or isinstance(z, bool) or not math.isfinite(z) or abs(z) > 1000:
+            raise FormatError(f'floor: expected {{"z": height in metres}}, got {floor!r}')
     validate_camera(shot["camera"])
     links = shot["body"].get("links") if isinstance(shot.get("body"), dict) else None
     if not links:

@@ -11,6 +11,7 @@ from bpy_extras.io_utils import ImportHelper
 from .. import native
 from ..blender import camera as camera_module
 from ..blender import camera_person
+from ..blender import floor as floor_module
 from ..blender import footage as footage_module
 from ..blender.solve import SolveError
 from ..core import footage_timing
@@ -331,9 +332,34 @@ class KAGAMI_OT_camera_from_person(bpy.types.Operator):
         modal.status(context, None)
 
 
+class KAGAMI_OT_show_floor(bpy.types.Operator):
+    """Show the shot's floor over the footage: a horizontal grid at the floor's height (made at
+    z = 0, where Camera from Person puts the floor) to move up or down onto the footage's floor;
+    the solve holds the feet on it"""
+
+    bl_idname = "kagami.show_floor"
+    bl_label = "Show Floor"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        floor, created = floor_module.ensure_floor(context)
+        floor.hide_set(False)
+        for obj in context.selected_objects:
+            obj.select_set(False)
+        floor.select_set(True)
+        context.view_layer.objects.active = floor
+        where = f"at z = {floor.matrix_world.translation.z:.3f} m"
+        if created:
+            self.report({"INFO"}, f"Floor '{floor.name}' {where}: move it (G Z) onto the footage's floor")
+        else:
+            self.report({"INFO"}, f"Floor '{floor.name}' {where} selected")
+        return {"FINISHED"}
+
+
 classes = (
     KAGAMI_OT_import_footage,
     KAGAMI_OT_set_camera_intrinsics,
     KAGAMI_OT_camera_from_shot,
     KAGAMI_OT_camera_from_person,
+    KAGAMI_OT_show_floor,
 )

@@ -54,6 +54,13 @@ class KAGAMI_PT_footage(KagamiPanel, bpy.types.Panel):
             row.operator("kagami.camera_from_person", icon="OUTLINER_OB_CAMERA")
             row.prop(settings, "camera_keep_focal", text="Keep Focal")
         layout.operator("kagami.camera_from_shot", icon="IMPORT")
+        from ..blender import floor as floor_module
+
+        floor = floor_module.find_floor(context.scene)
+        row = layout.row(align=True)
+        row.operator("kagami.show_floor", icon="MESH_GRID")
+        if floor is not None:
+            row.prop(floor, "location", index=2, text="Floor Z")
 
 
 class KAGAMI_PT_body(KagamiPanel, bpy.types.Panel):

@@ -31,6 +31,10 @@ struct Shot {
   int footage_frames = 0;
   std::string footage_source;
   nlohmann::json conformed;  // null, or {"rate", "frames", "method"}
+  // Optional: the floor, a horizontal plane at this height (world z, m), as the artist placed it
+  // over the footage. Without it the solve takes the floor from the lowest keyed joints.
+  bool has_floor = false;
+  double floor_z = 0;
 };
 
 // Reads and validates a shot file; throws ShotError with one line "FILE: FIELD: what is wrong".

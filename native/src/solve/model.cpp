@@ -33,15 +33,24 @@ std::vector<TorqueModel> torque_models_of(const Model& body) {
 }
 
 // The leaf links that touch the floor at some keyframe (their joint or tip within 5 cm of the
-// lowest joint or tip of all keyframe poses).
+// lowest joint or tip of all keyframe poses), each end held at the lowest height it reaches at the
+// keys. With the shot's floor the same ends are held at the same clearance above the floor (an
+// ankle stays its keyed height above a planted heel) but on the artist's floor: the keys' own
+// floor, where the lowest end's cylinder touches, is moved onto it.
 std::vector<FloorEnd> floor_ends_of(const SolveModel& m) {
   const Model& body = m.body;
   double floor = std::numeric_limits<double>::infinity();
+  double keyed_floor = std::numeric_limits<double>::infinity();  // the lowest cylinder surface
   for (int key : m.key_frames) {
     const Kinematics& kin = m.initial_kin[key - m.begin];
-    for (int l = 0; l < body.size(); ++l)
+    for (int l = 0; l < body.size(); ++l) {
       floor = std::min({floor, kin.joint[l].z(), kin.tip[l].z()});
+      if (body.leaf[l])
+        keyed_floor = std::min({keyed_floor, kin.joint[l].z() - body.links[l].radius_joint,
+                                kin.tip[l].z() - body.links[l].radius_tip});
+    }
   }
+  const double lift = m.shot.has_floor && std::isfinite(keyed_floor) ? m.shot.floor_z - keyed_floor : 0.0;
   std::vector<FloorEnd> out;
   for (int l = 0; l < body.size(); ++l) {
     if (!body.leaf[l]) continue;
@@ -52,7 +61,7 @@ std::vector<FloorEnd> floor_ends_of(const SolveModel& m) {
       low[0] = std::min(low[0], kin.joint[l].z());
       low[1] = std::min(low[1], kin.tip[l].z());
     }
-    if (std::min(low[0], low[1]) < floor + 0.05) out.push_back({l, low});
+    if (std::min(low[0], low[1]) < floor + 0.05) out.push_back({l, {low[0] + lift, low[1] + lift}});
   }
   return out;
 }
