@@ -2,6 +2,7 @@
 #include "kagami/atomic_file.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -32,6 +33,28 @@ std::string folder_of(const std::string& path) {
   return parent.empty() ? "." : parent;
 }
 
+// Removes what writers of `path` killed before their rename left beside it: files named as
+// temporary_path_beside names them whose process is gone (a living writer's file is kept).
+void remove_stale_temporaries(const std::string& path) {
+  namespace fs = std::filesystem;
+  const fs::path p(path);
+  const std::string stem = p.stem().string() + ".part-", ext = p.extension().string();
+  std::error_code ec;
+  for (fs::directory_iterator it(folder_of(path), ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() <= stem.size() + ext.size() || name.compare(0, stem.size(), stem) != 0 ||
+        name.compare(name.size() - ext.size(), ext.size(), ext) != 0)
+      continue;
+    const std::string digits = name.substr(stem.size(), name.size() - stem.size() - ext.size());
+    if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos)
+      continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(digits));
+    if (pid == ::getpid() || ::kill(pid, 0) == 0 || errno != ESRCH) continue;
+    std::error_code ignored;
+    fs::remove(it->path(), ignored);
+  }
+}
+
 }  // namespace
 
 std::string temporary_path_beside(const std::string& path) {
@@ -54,6 +77,7 @@ void commit_file(const std::string& temporary, const std::string& path) {
   if (const int error = sync_path(folder_of(path), O_RDONLY | O_DIRECTORY)) {
     fail(path, "written, but its folder cannot be flushed to disk", error);
   }
+  remove_stale_temporaries(path);
 }
 
 void write_file_atomically(const std::string& path, const std::string& contents) {

@@ -1,6 +1,8 @@
 // Writing beside and renaming: a file appears complete or not at all, a failed write leaves the
 // previous file as it was, and no temporary file is left behind by a write that fails.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -90,3 +92,23 @@ TEST(AtomicFile, AnUncommittedFileIsRemoved) {
 }
 
 }  // namespace
+
+// What a writer killed before its rename left is removed by the next write of the same file; a
+// living writer's temporary and other files are kept.
+TEST(AtomicFile, AKilledWritersTemporaryIsRemovedByTheNextWrite) {
+  const fs::path dir = kagami_test::per_test_dir("kagami-test-atomic-");
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(::waitpid(child, nullptr, 0), child);  // its pid is now free: a dead writer's
+  const fs::path stale = dir / ("motion.part-" + std::to_string(child) + ".json");
+  const fs::path living = dir / ("motion.part-" + std::to_string(::getppid()) + ".json");
+  const fs::path other = dir / ("shot.part-" + std::to_string(child) + ".json");
+  for (const fs::path& p : {stale, living, other}) std::ofstream(p) << "half";
+  kagami::write_file_atomically((dir / "motion.json").string(), "whole\n");
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_TRUE(fs::exists(living));
+  EXPECT_TRUE(fs::exists(other));
+  EXPECT_EQ(read_text(dir / "motion.json"), "whole\n");
+  fs::remove_all(dir);
+}

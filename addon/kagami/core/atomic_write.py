@@ -34,6 +34,34 @@ def commit(temporary, path):
             os.remove(temporary)
         raise
     _fsync_path(os.path.dirname(os.path.abspath(path)), os.O_RDONLY | os.O_DIRECTORY)
+    remove_stale_temporaries(path)
+
+
+def remove_stale_temporaries(path):
+    """Remove what writers of `path` killed before their rename left beside it: files named as
+    temporary_path_beside names them whose process is gone (a living writer's file is kept)."""
+    folder = os.path.dirname(os.path.abspath(path))
+    root, ext = os.path.splitext(os.path.basename(path))
+    prefix = root + ".part-"
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        if not (name.startswith(prefix) and name.endswith(ext)):
+            continue
+        digits = name[len(prefix) : len(name) - len(ext)] if ext else name[len(prefix) :]
+        if not digits.isdigit() or len(digits) > 9 or int(digits) == os.getpid():
+            continue
+        try:
+            os.kill(int(digits), 0)
+            continue  # its writer is alive
+        except ProcessLookupError:
+            pass
+        except OSError:
+            continue  # alive, another user's
+        with contextlib.suppress(OSError):
+            os.remove(os.path.join(folder, name))
 
 
 @contextlib.contextmanager
