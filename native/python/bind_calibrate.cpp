@@ -8,6 +8,7 @@
 #include <string>
 
 #include "bindings.hpp"
+#include "landmark_progress.hpp"
 #include "json_convert.hpp"
 #include "kagami/atomic_file.hpp"
 #include "kagami/calibrate.hpp"
@@ -19,18 +20,6 @@ namespace py = pybind11;
 namespace kagami::python {
 
 namespace {
-
-py::dict progress_dict(const LandmarkProgress& p) {
-  py::dict d;
-  d["stage"] = p.stage;
-  d["done"] = p.done;
-  d["total"] = p.total;
-  d["fraction"] = p.fraction;
-  d["message"] = p.stage == "models" ? std::string("loading the landmark networks")
-                                     : "landmarks: " + std::to_string(p.done) + " / " +
-                                           std::to_string(p.total) + " frames";
-  return d;
-}
 
 py::object camera_from_person(const std::string& footage, double height, int first_frame,
                               const py::object& frames, const py::object& landmarks_path,
@@ -55,33 +44,13 @@ py::object camera_from_person(const std::string& footage, double height, int fir
   o.landmark_options.variant = model;
   if (!models_dir.is_none()) o.landmark_options.models_dir = models_dir.cast<std::string>();
   o.landmark_options.threads = threads;
-  std::atomic<bool> cancelled{false};
-  std::unique_ptr<py::error_already_set> callback_error;
-  o.landmark_options.cancel = &cancelled;
-  if (!progress.is_none()) {
-    o.landmark_options.progress = [&](const LandmarkProgress& p) {
-      py::gil_scoped_acquire acquire;
-      try {
-        const py::object answer = progress(progress_dict(p));
-        if (!answer.is_none() && !py::bool_(answer)) cancelled = true;
-      } catch (py::error_already_set& e) {
-        callback_error = std::make_unique<py::error_already_set>(std::move(e));
-        cancelled = true;
-      }
-    };
-  }
+  LandmarkPassFromPython pass(progress, o.landmark_options);
   nlohmann::json doc;
-  {
-    py::gil_scoped_release release;
-    try {
-      const CameraFromFootage run = camera_from_footage(o);
-      doc = camera_from_person_to_json(run, o.camera);
-      if (!out_path.is_none()) write_json_atomically(out_path.cast<std::string>(), doc);
-    } catch (const Cancelled&) {
-      if (!callback_error) throw;
-    }
-  }
-  if (callback_error) throw std::move(*callback_error);
+  pass.run([&] {
+    const CameraFromFootage run = camera_from_footage(o);
+    doc = camera_from_person_to_json(run, o.camera);
+    if (!out_path.is_none()) write_json_atomically(out_path.cast<std::string>(), doc);
+  });
   return from_json(doc);
 }
 

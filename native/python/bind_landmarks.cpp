@@ -8,6 +8,7 @@
 #include <string>
 
 #include "bindings.hpp"
+#include "landmark_progress.hpp"
 #include "json_convert.hpp"
 #include "kagami/footage.hpp"
 #include "kagami/landmarks.hpp"
@@ -31,18 +32,6 @@ std::string str_or_empty(const py::object& o) {
   return o.is_none() ? std::string() : o.cast<std::string>();
 }
 
-py::dict progress_dict(const LandmarkProgress& p) {
-  py::dict d;
-  d["stage"] = p.stage;
-  d["done"] = p.done;
-  d["total"] = p.total;
-  d["fraction"] = p.fraction;
-  d["message"] = p.stage == "models" ? std::string("loading the landmark networks")
-                                     : "landmarks: " + std::to_string(p.done) + " / " +
-                                           std::to_string(p.total) + " frames";
-  return d;
-}
-
 // The pass, blocking with the GIL released; progress(dict) is called with it held, from the
 // calling thread, and cancels the pass by returning False or raising (the exception is
 // re-raised once the pass has stopped). Nothing is written when cancelled.
@@ -55,32 +44,12 @@ py::object landmarks(const std::string& shot_path, const py::object& out_path,
   options.variant = model;
   options.models_dir = str_or_empty(models_dir);
   options.threads = threads;
-  std::atomic<bool> cancelled{false};
-  std::unique_ptr<py::error_already_set> callback_error;
-  options.cancel = &cancelled;
-  if (!progress.is_none()) {
-    options.progress = [&](const LandmarkProgress& p) {
-      py::gil_scoped_acquire acquire;
-      try {
-        const py::object answer = progress(progress_dict(p));
-        if (!answer.is_none() && !py::bool_(answer)) cancelled = true;
-      } catch (py::error_already_set& e) {
-        callback_error = std::make_unique<py::error_already_set>(std::move(e));
-        cancelled = true;
-      }
-    };
-  }
+  LandmarkPassFromPython pass(progress, options);
   Landmarks result;
-  {
-    py::gil_scoped_release release;
-    try {
-      result = run_landmarks(shot, options);
-      if (!out_path.is_none()) write_landmarks(out_path.cast<std::string>(), result);
-    } catch (const Cancelled&) {
-      if (!callback_error) throw;
-    }
-  }
-  if (callback_error) throw std::move(*callback_error);
+  pass.run([&] {
+    result = run_landmarks(shot, options);
+    if (!out_path.is_none()) write_landmarks(out_path.cast<std::string>(), result);
+  });
   return from_json(landmarks_to_json(result));
 }
 
