@@ -341,6 +341,11 @@ def main():
     if os.path.isfile(store):
         with open(store) as f:
             results = json.load(f)
+        # A suite that no longer runs in the bpy module keeps no stored result there.
+        for version, suites_run in results.items():
+            if version != SYSTEM:
+                for suite in NOT_IN_BPY:
+                    suites_run.pop(suite, None)
     with open(os.path.join(build, "blender-versions.log"), "a") as log:
         log.write(f"\n######## {time.strftime('%Y-%m-%d %H:%M:%S')} versions {' '.join(versions)}\n")
         runnable = [
