@@ -5,6 +5,7 @@ import json
 import numpy as np
 from mathutils import Vector
 
+from ..core import body_fit
 from . import rig as rig_module
 
 TOLERANCE = 1e-4  # bone coordinates are float32: closer than this to the stored body = unchanged
@@ -69,32 +70,54 @@ def store_body(rig, body):
     rig["kagami_body"] = json.dumps(body)
 
 
+def apply_body(context, rig, body):
+    """Give the rig's bones the rest dimensions of `body` (a body_from_rig with changed lengths,
+    offsets or widths): every bone's head on its joint and its tail on joint + tip, directions and
+    rolls kept where the tip's direction is. The root bone stays where it is, so the keyed root
+    locations (relative to its rest head) keep their meaning; the action is not touched."""
+    import bpy
+
+    index = {link["name"]: i for i, link in enumerate(body["links"])}
+    missing = [link["name"] for link in body["links"] if link["name"] not in rig.data.bones]
+    if missing:
+        raise ValueError(f"{rig.name}: the bone of link {missing[0]!r} was deleted")
+    root = body["links"][0]["name"]
+    joints = np.zeros((len(body["links"]), 3))
+    joints[0] = np.array(rig.data.bones[root].head_local)
+    for i, link in enumerate(body["links"]):
+        if link.get("parent") is not None:
+            joints[i] = joints[index[link["parent"]]] + np.asarray(link["offset"], dtype=float)
+    previous_mode = rig.mode
+    previous_active = context.view_layer.objects.active
+    context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        edit_bones = rig.data.edit_bones
+        for i, link in enumerate(body["links"]):
+            eb = edit_bones[link["name"]]
+            tip = np.asarray(link["tip"], dtype=float)
+            if np.linalg.norm(tip) < rig_module.MIN_BONE_LENGTH:
+                tip = np.array([0.0, 0.0, rig_module.MIN_BONE_LENGTH])
+            roll = eb.roll
+            eb.head = Vector(joints[i].tolist())
+            eb.tail = Vector((joints[i] + tip).tolist())
+            eb.roll = roll
+    finally:
+        bpy.ops.object.mode_set(mode=previous_mode if previous_mode != "EDIT" else "OBJECT")
+        context.view_layer.objects.active = previous_active
+
+
 def set_link_length(context, rig, bone_name, length):
     """Give a link a new length along its direction; children whose joint sits on its tip move
     with the tip (with their whole subtree), as a longer thigh moves the knee down."""
     if length <= 0:
         raise ValueError("the length must be positive")
-    previous_mode = rig.mode
-    previous_active = context.view_layer.objects.active
-    context.view_layer.objects.active = rig
-    import bpy
+    apply_body(context, rig, body_fit.with_link_length(body_from_rig(rig), bone_name, length))
 
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        edit_bones = rig.data.edit_bones
-        eb = edit_bones[bone_name]
-        old_tail = eb.tail.copy()
-        direction = (eb.tail - eb.head).normalized()
-        eb.tail = eb.head + direction * length
-        delta = eb.tail - old_tail
-        for child in eb.children:
-            if (child.head - old_tail).length < 1e-3:
-                for moved in [child] + list(child.children_recursive):
-                    moved.head += delta
-                    moved.tail += delta
-    finally:
-        bpy.ops.object.mode_set(mode=previous_mode if previous_mode != "EDIT" else "OBJECT")
-        context.view_layer.objects.active = previous_active
+
+def set_width(context, rig, which, value):
+    """Set the shoulders' or hips' width (body_fit.WIDTHS) between the pair's joints."""
+    apply_body(context, rig, body_fit.with_width(body_from_rig(rig), which, value))
 
 
 def bone_length(rig, bone_name):

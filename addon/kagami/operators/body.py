@@ -4,14 +4,17 @@ import json
 import os
 
 import bpy
-from bpy.props import FloatProperty, StringProperty
+from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from .. import native
 from ..blender import body as body_module
 from ..blender import overlay
 from ..blender import rig as rig_module
+from ..blender import solve as solve_module
 from ..blender.solve import SolveError, find_rig
+from ..core import body_fit
 from ..properties import BODY_HEIGHT_RANGE, BODY_MASS_RANGE
+from .autopose import _LandmarkOperator
 
 
 def _new_rig(context, body, name):
@@ -144,9 +147,136 @@ class KAGAMI_OT_set_link_length(bpy.types.Operator):
         if name not in rig.data.bones:
             self.report({"ERROR"}, f"Select a bone of '{rig.name}' first (no bone {name!r})")
             return {"CANCELLED"}
-        body_module.set_link_length(context, rig, name, self.length)
+        try:
+            body_module.set_link_length(context, rig, name, self.length)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
         overlay.build(context, rig)
         self.report({"INFO"}, f"{name}: length {self.length:.3f} m (Store Body keeps it for the solve)")
+        return {"FINISHED"}
+
+
+WIDTH_ITEMS = (
+    ("shoulders", "Shoulders", "Distance between the shoulder joints (upperarm_l and upperarm_r)"),
+    ("hips", "Hips", "Distance between the hip joints (thigh_l and thigh_r)"),
+)
+
+
+class KAGAMI_OT_set_body_width(bpy.types.Operator):
+    """Set the distance between the shoulder joints or the hip joints; each side moves by half
+    the change, the arms or legs with it"""
+
+    bl_idname = "kagami.set_body_width"
+    bl_label = "Set Width"
+    bl_options = {"REGISTER", "UNDO"}
+
+    which: EnumProperty(name="Width", items=WIDTH_ITEMS, default="shoulders")
+    width: FloatProperty(
+        name="Width", description="New distance between the two joints", default=0.3, min=0.02, max=1.5, unit="LENGTH"
+    )
+
+    def invoke(self, context, event):
+        rig = _rig_or_report(self, context)
+        if rig is None:
+            return {"CANCELLED"}
+        try:
+            self.width = body_fit.width(body_module.body_from_rig(rig), self.which)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        rig = _rig_or_report(self, context)
+        if rig is None:
+            return {"CANCELLED"}
+        try:
+            body_module.set_width(context, rig, self.which, self.width)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        overlay.build(context, rig)
+        self.report(
+            {"INFO"}, f"{self.which.capitalize()}: {self.width:.3f} m apart (Store Body keeps it for the solve)"
+        )
+        return {"FINISHED"}
+
+
+FIT_ITEMS = (
+    ("SHOULDERS", "Shoulders", "The shoulder joints' distance"),
+    ("HIPS", "Hips", "The hip joints' distance"),
+    ("ARMS", "Arms", "Upper arm and forearm lengths"),
+    ("LEGS", "Legs", "Thigh and shin lengths"),
+    ("FEET", "Feet", "Ankle to toe"),
+    ("TRUNK", "Trunk", "Hips' centre to shoulders' centre (pelvis, spine and chest scaled together)"),
+)
+FIT_DIMENSIONS = {
+    "SHOULDERS": ("shoulders",),
+    "HIPS": ("hips",),
+    "ARMS": ("upperarm", "forearm"),
+    "LEGS": ("thigh", "shin"),
+    "FEET": ("foot",),
+    "TRUNK": ("trunk",),
+}
+
+
+class KAGAMI_OT_fit_body_to_landmarks(_LandmarkOperator, bpy.types.Operator):
+    """Measure the person's shoulder and hip widths and limb lengths on the body landmarks (the
+    network's 3-D estimate, median over the frames around the current one) and give them to the
+    rig, as a start to correct. The keys are not touched. Esc cancels"""
+
+    bl_idname = "kagami.fit_body_to_landmarks"
+    bl_label = "Fit Body to Landmarks"
+
+    frames_around: IntProperty(
+        name="Frames Around",
+        description="Measure over this many frames before and after the current one (within the solve range)",
+        default=30,
+        min=0,
+        max=100000,
+    )
+    dimensions: EnumProperty(
+        name="Dimensions",
+        description="What to fit",
+        items=FIT_ITEMS,
+        options={"ENUM_FLAG"},
+        default={"SHOULDERS", "HIPS", "ARMS", "LEGS", "FEET", "TRUNK"},
+    )
+
+    def _target_frames(self, context):
+        if not self.dimensions:
+            raise SolveError("Choose at least one dimension to fit")
+        begin, end = solve_module.solve_range(context)
+        current = min(max(context.scene.frame_current, begin), end)
+        return [max(begin, current - self.frames_around), min(end, current + self.frames_around)]
+
+    def _apply(self, context, path):
+        rig = bpy.data.objects[self._rig_name]
+        try:
+            with open(path, encoding="utf-8") as f:
+                frames = json.load(f)["frames"]
+            measured = body_fit.measure(frames, *self._frames)
+            wanted = {d for key in self.dimensions for d in FIT_DIMENSIONS[key]}
+            measured = {k: v for k, v in measured.items() if k in wanted}
+            body, changes = body_fit.fit(body_module.body_from_rig(rig), measured)
+            body_module.apply_body(context, rig, body)
+        except (OSError, KeyError, json.JSONDecodeError) as exc:
+            self.report({"ERROR"}, f"{path}: the landmarks file cannot be read ({exc})")
+            return {"CANCELLED"}
+        except ValueError as exc:
+            self.report({"ERROR"}, f"Fit Body to Landmarks: {exc}")
+            return {"CANCELLED"}
+        overlay.build(context, rig)
+        first, last = self._frames
+        used = max(n for _, n in measured.values())
+        largest = max(changes, key=lambda c: abs(c[2] - c[1]))
+        self.report(
+            {"INFO"},
+            f"Body fitted to the landmarks of frames {first}-{last} ({used} measurements at most): "
+            f"{len(changes)} dimension(s), the largest change {largest[0]} {largest[1]:.3f} -> {largest[2]:.3f} m "
+            "(Store Body keeps it for the solve)",
+        )
         return {"FINISHED"}
 
 
@@ -208,6 +338,8 @@ classes = (
     KAGAMI_OT_create_body,
     KAGAMI_OT_body_from_shot,
     KAGAMI_OT_set_link_length,
+    KAGAMI_OT_set_body_width,
+    KAGAMI_OT_fit_body_to_landmarks,
     KAGAMI_OT_store_body,
     KAGAMI_OT_update_overlay,
     KAGAMI_OT_remove_overlay,

@@ -95,6 +95,44 @@ class KAGAMI_PT_body(KagamiPanel, bpy.types.Panel):
         layout.operator("kagami.store_body", icon="FILE_TICK")
 
 
+class KAGAMI_PT_body_dimensions(KagamiPanel, bpy.types.Panel):
+    bl_idname = "KAGAMI_PT_body_dimensions"
+    bl_label = "Dimensions"
+    bl_parent_id = "KAGAMI_PT_body"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _rig(context) is not None
+
+    def draw(self, context):
+        from ..core import body_fit
+
+        layout = self.layout
+        rig = _rig(context)
+        layout.operator("kagami.fit_body_to_landmarks", icon="OUTLINER_OB_ARMATURE")
+        try:
+            body = body_module.body_from_rig(rig)
+        except ValueError as exc:
+            layout.label(text=str(exc), icon="ERROR")
+            return
+        col = layout.column(align=True)
+        for which in body_fit.WIDTHS:
+            if body_fit.width_pair(body, which) is None:
+                continue
+            row = col.row(align=True)
+            row.label(text=f"{which.capitalize()} width")
+            row.label(text=f"{body_fit.width(body, which):.3f} m")
+            op = row.operator("kagami.set_body_width", text="", icon="DRIVER_DISTANCE")
+            op.which = which
+        col = layout.column(align=True)
+        for link in body["links"]:
+            row = col.row(align=True)
+            row.label(text=link["name"])
+            row.label(text=f"{body_fit.link_length(body, link['name']):.3f} m")
+            row.operator("kagami.set_link_length", text="", icon="DRIVER_DISTANCE").bone = link["name"]
+
+
 class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
     bl_idname = "KAGAMI_PT_solve"
     bl_label = "3. Keys and Solve"
@@ -190,4 +228,11 @@ class KAGAMI_PT_files(KagamiPanel, bpy.types.Panel):
         layout.operator("kagami.export_motion", icon="EXPORT")
 
 
-classes = (KAGAMI_PT_footage, KAGAMI_PT_body, KAGAMI_PT_solve, KAGAMI_PT_dress, KAGAMI_PT_files)
+classes = (
+    KAGAMI_PT_footage,
+    KAGAMI_PT_body,
+    KAGAMI_PT_body_dimensions,
+    KAGAMI_PT_solve,
+    KAGAMI_PT_dress,
+    KAGAMI_PT_files,
+)

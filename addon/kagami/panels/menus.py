@@ -18,6 +18,8 @@ class KAGAMI_MT_main(bpy.types.Menu):
         layout.operator("kagami.create_body", icon="ARMATURE_DATA")
         layout.operator("kagami.body_from_shot", icon="IMPORT")
         layout.operator("kagami.set_link_length", icon="DRIVER_DISTANCE")
+        layout.operator("kagami.set_body_width", icon="DRIVER_DISTANCE")
+        layout.operator("kagami.fit_body_to_landmarks", icon="OUTLINER_OB_ARMATURE")
         layout.operator("kagami.store_body", icon="FILE_TICK")
         layout.operator("kagami.update_overlay", icon="MESH_CYLINDER")
         layout.operator("kagami.remove_overlay", icon="HIDE_ON")
