@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Fuzzes the readers of the files Kagami's tools take (shot, motion, body JSON) with libFuzzer,
+# Fuzzes the readers of the files Kagami's tools take (shot, motion, body, landmarks JSON) with libFuzzer,
 # under AddressSanitizer and UndefinedBehaviorSanitizer, from seeds made of the samples.
-#   bash tools/fuzz.sh [SECONDS | -runs=N] [TARGET ...]   (default: 60 s each; targets shot motion body)
+#   bash tools/fuzz.sh [SECONDS | -runs=N] [TARGET ...]   (default: 60 s each; targets shot motion body landmarks)
 # Builds build-fuzz with clang (KAGAMI_FUZZ=ON); the corpus grows in build-fuzz/corpus/TARGET
 # (KAGAMI_FUZZ_FRESH=1: a fresh one from the seeds each run),
 # a crash, hang, leak or stray exception is written to build-fuzz/findings/ and ends the run
@@ -12,10 +12,10 @@ build="${KAGAMI_FUZZ_BUILD:-$here/build-fuzz}"
 budget="${1:-60}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(shot motion body)
+[ ${#targets[@]} -eq 0 ] && targets=(shot motion body landmarks)
 case "$budget" in
   -runs=*) limit=("$budget") ;;
-  *[!0-9]*|"") echo "usage: bash tools/fuzz.sh [SECONDS | -runs=N] [shot|motion|body ...]" >&2; exit 2 ;;
+  *[!0-9]*|"") echo "usage: bash tools/fuzz.sh [SECONDS | -runs=N] [shot|motion|body|landmarks ...]" >&2; exit 2 ;;
   *) limit=("-max_total_time=$budget") ;;
 esac
 
@@ -27,10 +27,18 @@ cmake --build "$build" -j "$(nproc 2>/dev/null || echo 2)" --target \
 # Seeds from the samples: their shots (footage pointed at the fuzz targets' image sequences of
 # the same size), their truths cut to a few frames, their bodies.
 seeds="$build/seeds"
-rm -rf "$seeds" && mkdir -p "$seeds"/{shot,motion,body}
-/usr/bin/python3 - "$here/samples" "$seeds" <<'PY'
+rm -rf "$seeds" && mkdir -p "$seeds"/{shot,motion,body,landmarks}
+/usr/bin/python3 - "$here/samples" "$seeds" "$here/native/tests/data/tiny_landmarks.json" <<'PY'
 import json, os, sys
-samples, seeds = sys.argv[1:]
+samples, seeds, landmarks_file = sys.argv[1:]
+# The tiny sample's landmarks cut to three frames: one with a person, one without, one more.
+with open(landmarks_file) as f:
+    landmarks = json.load(f)
+landmarks["frames"] = landmarks["frames"][:3]
+landmarks["frames"][1] = {"frame": landmarks["frames"][1]["frame"], "score": 0, "source": "none"}
+landmarks["range"] = [landmarks["frames"][0]["frame"], landmarks["frames"][-1]["frame"]]
+with open(os.path.join(seeds, "landmarks", "tiny.json"), "w") as f:
+    json.dump(landmarks, f, separators=(",", ":"))
 for name in sorted(os.listdir(samples)):
     shot_file = os.path.join(samples, name, "shot.json")
     if not os.path.exists(shot_file):

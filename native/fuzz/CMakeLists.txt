@@ -11,7 +11,8 @@ add_library(kagami_readers STATIC
   ${KAGAMI_SRC}/body.cpp ${KAGAMI_SRC}/camera.cpp ${KAGAMI_SRC}/footage.cpp
   ${KAGAMI_SRC}/kinematics.cpp ${KAGAMI_SRC}/motion.cpp ${KAGAMI_SRC}/pose.cpp
   ${KAGAMI_SRC}/settings.cpp ${KAGAMI_SRC}/shot.cpp ${KAGAMI_SRC}/spline.cpp
-  ${KAGAMI_SRC}/atomic_file.cpp)
+  ${KAGAMI_SRC}/atomic_file.cpp ${KAGAMI_SRC}/landmarks/file.cpp
+  ${KAGAMI_SRC}/landmarks/mapping.cpp ${KAGAMI_SRC}/landmarks/sha256.cpp)
 target_include_directories(kagami_readers PUBLIC ${CMAKE_SOURCE_DIR}/native/include
                                                  ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(kagami_readers PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
@@ -19,7 +20,7 @@ target_link_libraries(kagami_readers PUBLIC Eigen3::Eigen nlohmann_json::nlohman
 target_compile_options(kagami_readers PRIVATE ${KAGAMI_FUZZ_FLAGS} -fsanitize=fuzzer-no-link)
 target_link_options(kagami_readers PUBLIC -fsanitize=address,undefined)
 
-foreach(target shot motion body)
+foreach(target shot motion body landmarks)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_link_libraries(fuzz_${target} PRIVATE kagami_readers)
   target_compile_options(fuzz_${target} PRIVATE ${KAGAMI_FUZZ_FLAGS} -fsanitize=fuzzer)
