@@ -52,3 +52,39 @@ def test_contract_pose_conjugates_basis_into_the_parent_frame():
     assert pm.quat_angle_between(pose["rotations"]["spine"], pm.quat_from_axis_angle([0, 0, 1], 0.4)) < 1e-9
     with pytest.raises(ValueError, match="root bone 'hips'"):
         keys.contract_pose(rest, "hips", basis)
+
+
+def test_keys_with_parts_outside_the_image_are_named():
+    import copy
+    import json
+    import os
+
+    from kagami.core import keys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    with open(os.path.join(here, "..", "..", "samples", "tiny", "shot.json"), encoding="utf-8") as f:
+        shot = json.load(f)
+    assert keys.out_of_frame(shot) == [], "the sample's keys are in view"
+    moved = copy.deepcopy(shot)
+    key = moved["keyframes"][1]
+    cam = moved["camera"]
+    # Shift the key to the right until the right edge cuts the body: some links out, not all.
+    import numpy as np
+
+    from kagami.core import pose_math
+
+    r = np.asarray(cam["world_to_camera"], dtype=float)[:3, :3]
+    right = r[0]  # the camera's x axis in world coordinates
+    for step in np.arange(0.05, 3.0, 0.05):
+        key["root_position"] = (np.asarray(shot["keyframes"][1]["root_position"]) + step * right).tolist()
+        found = keys.out_of_frame(moved)
+        if found and 0 < len(found[0][1]) < len(pose_math.link_names(shot["body"])):
+            break
+    frame, links = found[0]
+    assert frame == key["frame"] and links, found
+    notes = keys.out_of_frame_notes(moved)
+    assert len(notes) == 1 and notes[0].startswith(f"at key {frame} ") and "outside the image" in notes[0], notes
+    behind = copy.deepcopy(shot)
+    eye = -r.T @ np.asarray(cam["world_to_camera"], dtype=float)[:3, 3]
+    behind["keyframes"][0]["root_position"] = (eye - 1.0 * r[2]).tolist()  # a metre behind the camera
+    assert keys.out_of_frame(behind)[0][0] == shot["keyframes"][0]["frame"]

@@ -82,3 +82,46 @@ def contract_pose(rest, root, basis, object_matrix=None):
         "root_rotation": [float(v) for v in root_rotation],
         "rotations": {n: [float(v) for v in q] for n, q in rotations.items()},
     }
+
+
+def out_of_frame(shot, margin=0.0):
+    """The shot's keys at which a joint or a link's far end falls outside the image (or behind the
+    camera): [(frame, [link, ...])], the links in body order. The footage cannot show those parts
+    at that key, so the solve there rests on the key alone."""
+    from . import pose_math
+
+    body, camera = shot["body"], shot["camera"]
+    names = pose_math.link_names(body)
+    w, h = camera["width"], camera["height"]
+    out = []
+    for key in shot["keyframes"]:
+        _, joints, tips = pose_math.world_frames(body, key)
+        uv, z = pose_math.project(camera, np.vstack([joints, tips]))
+        with np.errstate(invalid="ignore"):
+            inside = (
+                (z > 1e-6)
+                & (uv[:, 0] >= -0.5 - margin)
+                & (uv[:, 0] <= w - 0.5 + margin)
+                & (uv[:, 1] >= -0.5 - margin)
+                & (uv[:, 1] <= h - 0.5 + margin)
+            )
+        n = len(names)
+        outside = [names[i] for i in range(n) if not (inside[i] and inside[n + i])]
+        if outside:
+            out.append((int(key["frame"]), outside))
+    return out
+
+
+def out_of_frame_notes(shot, most=3):
+    """One line per key with parts outside the image (the first `most`, then a count)."""
+    found = out_of_frame(shot)
+    notes = []
+    for frame, links in found[:most]:
+        shown = ", ".join(links[:4]) + (f" and {len(links) - 4} more" if len(links) > 4 else "")
+        notes.append(
+            f"at key {frame} {shown} {'is' if len(links) == 1 else 'are'} outside the image: the footage cannot "
+            "show them there, so the solve near that key rests on the key alone"
+        )
+    if len(found) > most:
+        notes.append(f"{len(found) - most} more key(s) have parts outside the image")
+    return notes

@@ -6,6 +6,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from .. import native
+from ..core import keys
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
 from . import modal
@@ -72,6 +73,9 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             {"INFO"},
             f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')",
         )
+        # Keys posed partly outside the image: the footage says nothing of those parts there.
+        for note in keys.out_of_frame_notes(run.shot):
+            self.report({"WARNING"}, note[0].upper() + note[1:])
         # Where the footage could not reach a link (in view between two keys, hidden at both):
         # a key there would help (docs/user-guide.md "Solve").
         for note in solve_module.unseen_notes(motion):
