@@ -2,11 +2,12 @@
 """Kills Kagami's writers with SIGKILL at random moments and checks what is left under the
 target name: the previous file byte for byte, or a complete new one, never part of one.
 
-    /usr/bin/python3 tools/kill_test.py BUILD [--kills 20] [--tools solve,overlay,shot_io]
+    /usr/bin/python3 tools/kill_test.py BUILD [--kills 20] [--tools solve,overlay,shot_io,landmarks,camera]
                                         [--seed 1] [--keep DIR]
 
 Tools: solve (kagami-solve -> motion JSON), overlay (kagami-overlay -> MP4), shot_io (the
-add-on's shot and motion export, core.shot_io.write_json), composite (kagami-composite ->
+add-on's shot and motion export, core.shot_io.write_json), landmarks (kagami-landmarks ->
+landmarks JSON), camera (kagami-camera -> camera JSON), composite (kagami-composite ->
 MP4 + report JSON, headless Blender: slow, not in the default list). Each is first run to the
 end once (its duration sets the kill times; half of the kills fall in its last fifth, where it
 writes); every other kill starts with a previous file in place. Prints one line per tool and
@@ -62,6 +63,18 @@ def shot_complete(path, keys):
     return shot.get("format") == "kagami-shot/1" and len(shot["keyframes"]) == keys
 
 
+def landmarks_complete(path, frames=24):
+    with open(path, encoding="utf-8") as f:
+        landmarks = json.load(f)
+    return landmarks.get("format") == "kagami-landmarks/1" and len(landmarks["frames"]) == frames
+
+
+def camera_complete(path):
+    with open(path, encoding="utf-8") as f:
+        camera = json.load(f)
+    return camera.get("format") == "kagami-camera/1" and len(camera["camera"]["world_to_camera"]) == 4
+
+
 class Tool:
     """One writer: the command that writes `targets` in `work`, and how a complete one looks."""
 
@@ -96,6 +109,32 @@ def tools(build, work):
             lambda t: [sys.executable, "-c", shot_writer, t[0]],
             ["shot.json"],
             lambda t: shot_complete(t[0], big_keys),
+        ),
+        "landmarks": Tool(
+            "landmarks",
+            lambda t: [os.path.join(build, "kagami-landmarks"), os.path.join(TINY, "shot.json"), "-o", t[0], "--quiet"],
+            ["landmarks.json"],
+            lambda t: landmarks_complete(t[0]),
+        ),
+        # The camera from the person with the focal length known (the tiny sample is too short a
+        # walk to fix it), from landmarks made once before (kill-tested as "landmarks").
+        "camera": Tool(
+            "camera",
+            lambda t: [
+                os.path.join(build, "kagami-camera"),
+                os.path.join(TINY, "footage.mp4"),
+                "--height",
+                "1.64",
+                "--focal",
+                "368",
+                "--landmarks",
+                os.path.join(work, "reference-landmarks.json"),
+                "-o",
+                t[0],
+                "--quiet",
+            ],
+            ["camera.json"],
+            lambda t: camera_complete(t[0]),
         ),
         "composite": Tool(
             "composite",
@@ -144,7 +183,11 @@ def try_tool(tool, work, kills, rng):
     os.makedirs(folder, exist_ok=True)
     targets = [os.path.join(folder, t) for t in tool.targets]
     t0 = time.time()
-    if run(tool.command(targets), timeout=1800).returncode != 0 or not tool.complete(targets):
+    if (
+        run(tool.command(targets), timeout=1800).returncode != 0
+        or not all(os.path.exists(t) for t in targets)
+        or not tool.complete(targets)
+    ):
         raise SystemExit(f"kill-test {tool.name}: the tool did not complete when left alone")
     duration = time.time() - t0
     previous = {t: open(t, "rb").read() for t in targets}
@@ -200,7 +243,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("build", help="the build folder (kagami-solve, kagami-overlay, ...)")
     p.add_argument("--kills", type=int, default=20)
-    p.add_argument("--tools", default="solve,overlay,shot_io")
+    p.add_argument("--tools", default="solve,overlay,shot_io,landmarks,camera")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--keep", help="work in this folder and keep it")
     a = p.parse_args()
@@ -222,6 +265,18 @@ def main():
             != 0
         ):
             raise SystemExit("kill-test: kagami-solve --interpolate-only failed on samples/tiny")
+        if "camera" in a.tools.split(","):
+            made = run(
+                [
+                    os.path.join(a.build, "kagami-landmarks"),
+                    os.path.join(TINY, "shot.json"),
+                    "-o",
+                    os.path.join(work, "reference-landmarks.json"),
+                    "--quiet",
+                ]
+            )
+            if made.returncode != 0:
+                raise SystemExit("kill-test: kagami-landmarks failed on samples/tiny")
         rng = random.Random(a.seed)
         available = tools(os.path.abspath(a.build), work)
         ok = True
