@@ -166,6 +166,26 @@ def panel_shot(panel, name, where=(0.80, 0.55)):
     return [move, open_panel, shoot]
 
 
+def step_floor():
+    """For the screenshots only: the floor shown over the footage (the sample's floor is z = 0)."""
+    if ARGS.screenshots:
+        with _override():
+            assert bpy.ops.kagami.show_floor() == {"FINISHED"}
+        _redraw()
+    return 0.5
+
+
+def step_floor_remove():
+    """The walkthrough's solve runs without a floor, as the GUI test's does."""
+    from kagami.blender import floor as floor_module
+
+    floor = floor_module.find_floor(bpy.context.scene)
+    if floor is not None:
+        bpy.data.objects.remove(floor)
+    _redraw()
+    return 0.3
+
+
 def step_body():
     from kagami.blender import rig as rig_module
 
@@ -408,6 +428,9 @@ STEPS = [
     step_footage,
     step_timeline,
     *panel_shot("KAGAMI_PT_footage", "01-footage"),
+    step_floor,
+    *panel_shot("KAGAMI_PT_footage", "01-floor", where=(0.80, 0.75)),
+    step_floor_remove,
     step_body,
     *panel_shot("KAGAMI_PT_body", "02-body"),
     step_keys,
