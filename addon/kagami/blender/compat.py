@@ -204,3 +204,23 @@ def set_file_format(settings, fmt):
     if hasattr(settings, "media_type"):
         settings.media_type = media or ("VIDEO" if fmt == "FFMPEG" else "IMAGE")
     settings.file_format = fmt
+
+
+# Annotations (the Annotate tool's strokes): the legacy grease-pencil data in 3.4-4.5
+# (bpy.data.grease_pencils, scene.grease_pencil), their own Annotation type from 5.0
+# (bpy.data.annotations, scene.annotation); layers, frames, strokes and points the same.
+def scene_annotation(scene):
+    return scene.annotation if hasattr(scene, "annotation") else scene.grease_pencil
+
+
+def new_scene_annotation(scene, name="Annotations"):
+    data = (bpy.data.annotations if hasattr(bpy.data, "annotations") else bpy.data.grease_pencils).new(name)
+    if hasattr(scene, "annotation"):
+        scene.annotation = data
+    else:
+        scene.grease_pencil = data
+    return data
+
+
+def annotation_layer_hidden(layer):
+    return bool(getattr(layer, "annotation_hide", getattr(layer, "hide", False)))

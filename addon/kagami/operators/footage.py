@@ -332,6 +332,45 @@ class KAGAMI_OT_camera_from_person(bpy.types.Operator):
         modal.status(context, None)
 
 
+LINE_GROUPS = (
+    ("FLOOR", "Floor", "The second layer's lines lie on the floor too, perpendicular to the first layer's"),
+    ("VERTICAL", "Vertical", "The second layer's lines are vertical (poles, door frames, wall corners)"),
+)
+MAX_FOCAL_SPREAD = 0.25  # lines that fix the focal length worse than this are refused
+
+
+class KAGAMI_OT_camera_from_lines(bpy.types.Operator):
+    """Find the scene camera's focal length, pitch and roll from lines drawn over the footage with
+    the Annotate tool looking through the camera: the first layer's lines parallel on the floor,
+    the second layer's perpendicular to them (on the floor, or vertical). The camera keeps its
+    place and heading"""
+
+    bl_idname = "kagami.camera_from_lines"
+    bl_label = "Camera from Floor Lines"
+    bl_options = {"REGISTER", "UNDO"}
+
+    second: EnumProperty(name="Second Layer", items=LINE_GROUPS, default="FLOOR")
+
+    def execute(self, context):
+        from ..blender import camera_lines as lines_module
+        from ..core.camera_lines import CameraLinesError
+
+        scene = context.scene
+        try:
+            result, spread, groups, camera, names = lines_module.from_scene(scene, self.second)
+            if spread["fx_share"] > MAX_FOCAL_SPREAD:
+                raise CameraLinesError(
+                    f"the lines fix the focal length only to ±{100 * min(spread['fx_share'], 9.99):.0f} % (a pixel's "
+                    "error on their ends): draw longer lines, more of them, spread over the view"
+                )
+            lines_module.apply(scene, result, camera)
+        except (CameraLinesError, ValueError) as exc:
+            self.report({"ERROR"}, f"Camera from Floor Lines: {exc}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, lines_module.summary(result, spread, groups, names))
+        return {"FINISHED"}
+
+
 class KAGAMI_OT_show_floor(bpy.types.Operator):
     """Show the shot's floor over the footage: a horizontal grid at the floor's height (made at
     z = 0, where Camera from Person puts the floor) to move up or down onto the footage's floor;
@@ -361,5 +400,6 @@ classes = (
     KAGAMI_OT_set_camera_intrinsics,
     KAGAMI_OT_camera_from_shot,
     KAGAMI_OT_camera_from_person,
+    KAGAMI_OT_camera_from_lines,
     KAGAMI_OT_show_floor,
 )

@@ -53,7 +53,9 @@ class KAGAMI_PT_footage(KagamiPanel, bpy.types.Panel):
         else:
             row.operator("kagami.camera_from_person", icon="OUTLINER_OB_CAMERA")
             row.prop(settings, "camera_keep_focal", text="Keep Focal")
-        layout.operator("kagami.camera_from_shot", icon="IMPORT")
+        row = layout.row(align=True)
+        row.operator("kagami.camera_from_lines", icon="GREASEPENCIL")
+        row.operator("kagami.camera_from_shot", text="From Shot", icon="IMPORT")
         from ..blender import floor as floor_module
 
         floor = floor_module.find_floor(context.scene)
