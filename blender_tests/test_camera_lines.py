@@ -25,6 +25,19 @@ def _angles(camera):
     return np.degrees(np.arcsin(axis[2])), np.degrees(np.arcsin(x[2])), np.degrees(np.arctan2(axis[1], axis[0])), eye
 
 
+def _can_draw():
+    """Blender 4.3-4.5's Python cannot add annotation strokes (their frames' strokes have no new();
+    the artist's strokes read the same as in the other versions)."""
+    from kagami.blender import compat
+
+    scene = bpy.data.scenes.new("probe")
+    try:
+        frame = compat.new_scene_annotation(scene, "probe").layers.new("probe").frames.new(1)
+        return hasattr(frame.strokes, "new")
+    finally:
+        bpy.data.scenes.remove(scene)
+
+
 def _draw(scene, camera, groups, depth=3.0):
     """Annotation strokes (one layer per group) on `camera`'s rays through the segments' pixels."""
     from kagami.blender import compat
@@ -70,6 +83,9 @@ def test_lines_give_the_true_focal_pitch_and_roll():
 
     truth, wrong, groups = _scene_with_wrong_camera()
     scene = bpy.context.scene
+    if not _can_draw():
+        print(f"SKIP drawing strokes: Blender {bpy.app.version_string}'s Python cannot add annotation strokes")
+        return
     _draw(scene, camera_module.read_camera(scene.camera, scene), groups)
     assert bpy.ops.kagami.camera_from_lines() == {"FINISHED"}
     got = camera_module.read_camera(scene.camera, scene)
@@ -102,9 +118,10 @@ def test_too_few_lines_or_no_camera_is_one_message():
     before = camera_module.read_camera(scene.camera, scene)
     message = harness.error_message(lambda: bpy.ops.kagami.camera_from_lines())
     assert "two annotation layers with lines are needed" in message and "found 0" in message, message
-    _draw(scene, before, [groups[0], groups[1][:1]])
-    message = harness.error_message(lambda: bpy.ops.kagami.camera_from_lines())
-    assert "two lines at least in each group" in message, message
+    if _can_draw():
+        _draw(scene, before, [groups[0], groups[1][:1]])
+        message = harness.error_message(lambda: bpy.ops.kagami.camera_from_lines())
+        assert "two lines at least in each group" in message, message
     after = camera_module.read_camera(scene.camera, scene)
     assert all(np.allclose(after[k], before[k], atol=1e-6) for k in before), (before, after)
     bpy.data.objects.remove(scene.camera)
