@@ -159,6 +159,20 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         default=dress_core.DEFAULT_BOTTOM,
     )
     dress_seed: IntProperty(name="Hair Colour Seed", description="Picks the hair cards' colour", default=3, min=0)
+    dress_hair_own_colour: BoolProperty(
+        name="Hair Colour",
+        description="Give the hair cards the colour below (off: the seed picks it)",
+        default=False,
+    )
+    dress_hair_colour: FloatVectorProperty(
+        name="Hair",
+        description="Colour of the hair cards",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        max=1.0,
+        default=(0.22, 0.13, 0.07),
+    )
     composite_samples: IntProperty(
         name="Samples",
         description="Cycles samples per pixel of the composite (no denoiser: more is smoother)",

@@ -6,7 +6,8 @@
 #     group in scene.compositing_node_group, whose Group Output takes the image;
 #   - the Principled BSDF: 4.0 renamed inputs ("Sheen" is "Sheen Weight");
 #   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
-#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0.
+#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
+#   - EEVEE Next (4.2) replaced blend_method / shadow_method by surface_render_method.
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -204,3 +205,21 @@ def set_file_format(settings, fmt):
     if hasattr(settings, "media_type"):
         settings.media_type = media or ("VIDEO" if fmt == "FFMPEG" else "IMAGE")
     settings.file_format = fmt
+
+
+# --- EEVEE's transparency ---------------------------------------------------------------------
+
+EEVEE_NEXT = hasattr(bpy.types.Material, "surface_render_method")  # 4.2+
+
+
+def alpha_cards(material):
+    """See-through cards (hair) in EEVEE: 3.4-4.1 alpha-hashed surface and shadow (blend_method,
+    shadow_method); 4.2+ (EEVEE Next) the dithered render method with transparent shadows.
+    Cycles needs nothing: it traces through the material's alpha. Back faces stay drawn."""
+    if EEVEE_NEXT:
+        material.surface_render_method = "DITHERED"
+        material.use_transparent_shadow = True
+    else:
+        material.blend_method = "HASHED"
+        material.shadow_method = "HASHED"
+    material.use_backface_culling = False

@@ -34,6 +34,7 @@ def use_cycles_cpu(scene, samples):
     cy.samples = samples
     cy.use_denoising = False
     cy.max_bounces = 4
+    cy.transparent_max_bounces = max(cy.transparent_max_bounces, 32)  # hair cards stack many layers
     for layer in scene.view_layers:
         layer.cycles.denoising_store_passes = False
     scene.view_settings.view_transform = "Standard"

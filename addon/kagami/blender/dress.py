@@ -9,6 +9,7 @@ import bpy
 import numpy as np
 
 from ..core import dress as dress_core
+from ..core import hair as hair_core
 from ..core import makehuman, retarget
 from . import compat, materials
 from . import rig as rig_glue
@@ -102,9 +103,11 @@ def dress(
     simulate=True,
     top_colour=dress_core.DEFAULT_TOP,
     bottom_colour=dress_core.DEFAULT_BOTTOM,
+    hair_colour=None,
 ):
     """Dress `rig` (a Kagami body rig with the 17 default links): returns {role: object}.
-    `garment` is a key of core.dress.GARMENTS or None, `hair` a key of HAIRS or None. The cloth
+    `garment` is a key of core.dress.GARMENTS or None, `hair` a key of HAIRS or None; the hair is
+    `hair_colour` (R,G,B) or, when None, the colour `seed` picks. The cloth
     caches span the scene's frame range; they fill as frames are stepped in order (bake()).
     The new dressing is *pending* (its own collection) until commit() replaces the rig's earlier
     dressing with it, so a cancelled simulation leaves that one as it was (discard())."""
@@ -126,7 +129,9 @@ def dress(
 
     undress(rig, pending=True)
     try:
-        return _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour)
+        if hair_colour is None:
+            hair_colour = materials.seeded_hair_colour(seed)
+        return _build(context, rig, mh, maps, pieces, hair_colour, simulate, top_colour, bottom_colour)
     except BaseException:
         undress(rig, pending=True)  # never half a dressing
         raise
@@ -193,7 +198,7 @@ def _collision_proxy(skin, rig, coll, ratio=0.25):
     return proxy
 
 
-def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_colour):
+def _build(context, rig, mh, maps, pieces, hair_colour, simulate, top_colour, bottom_colour):
     scene = context.scene
     coll = bpy.data.collections.new(collection_name(rig, pending=True))
     scene.collection.children.link(coll)
@@ -225,7 +230,8 @@ def _build(context, rig, mh, maps, pieces, seed, simulate, top_colour, bottom_co
         if role == "hair":
             scalp = skin_vertices[mh.weights[:, head] > 0.5]
             pins = dress_core.pin_weights(v, scalp, dress_core.HAIR_PIN_NEAR, dress_core.HAIR_PIN_FAR)
-            obj.data.materials.append(materials.hair_card_material(seed, size))
+            metres_per_uv = hair_core.uv_metres(v, piece.faces, piece.face_uvs)
+            obj.data.materials.append(materials.hair_material(hair_colour, metres_per_uv))
         else:
             pins = dress_core.pin_weights(v, skin_vertices)
             obj.data.materials.append(materials.garment_material(f"Kagami {piece.name} top", top_colour, size))

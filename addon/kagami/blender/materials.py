@@ -195,6 +195,7 @@ def clothing_materials(seed, size):
         bsdf.inputs["Base Color"],
     )
     bsdf.inputs["Roughness"].default_value = 0.45
+    m["kagami_colour"] = hair[:3]
     mats["hair"] = m
     return mats
 
@@ -238,8 +239,9 @@ def plain_material(name, colour, pattern=None, scale=4.0, seed=0):
 
 
 def hair_card_material(seed, size):
-    """Hair cards: the scalp hair's colour (same seed) in fine strands along the cards, the gaps
-    between strands see-through (cards have no texture images here)."""
+    """The ground-truth person's hair cards (tools/make_shot.py): the scalp hair's colour (same
+    seed) in coarse wavy bands across the cards, the gaps see-through. The dressing's cards use
+    hair_material()."""
     rng = random.Random(seed)
     body = clothing_materials(seed, size)  # same draws, so the cards match the painted scalp
     m = body["hair"]
@@ -286,4 +288,64 @@ def garment_material(name, colour, size, sheen=0.3):
         bsdf.inputs["Base Color"],
     )
     m.diffuse_color = colour  # the viewport's solid colour
+    return m
+
+
+def seeded_hair_colour(seed):
+    """The hair colour `seed` picks: the same draw as the ground-truth person's hair (clothing_materials)."""
+    mats = clothing_materials(seed, (1.0, 1.0, 1.0))
+    colour = tuple(mats["hair"]["kagami_colour"])
+    for m in mats.values():
+        bpy.data.materials.remove(m)
+    return colour
+
+
+STRAND_WIDTH = 0.0015  # m: a clump of a few hairs, across the card
+STRAND_LENGTH = 0.04  # m: how far a strand's shade runs along the card
+LOCK_WIDTH = 0.012  # m: locks of lighter and darker hair
+HAIR_COVER = 0.8  # share of a card that is hair (the rest lets the cards behind show through)
+
+
+def _uv_noise(nt, uv, across, along, metres_per_uv, detail=2.0):
+    """Noise on the cards' UVs stretched along the strands (the MakeHuman atlases run them along v),
+    `across` and `along` in metres."""
+    mp = nt.nodes.new("ShaderNodeMapping")
+    mp.inputs["Scale"].default_value = (metres_per_uv / across, metres_per_uv / along, 1.0)
+    nt.links.new(uv, mp.inputs["Vector"])
+    return _noise(nt, mp.outputs["Vector"], 1.0, detail=detail, roughness=0.5)
+
+
+def hair_material(colour, metres_per_uv, name="Kagami hair cards"):
+    """The dressing's hair cards: fine strands along the cards in `colour` with lighter and darker
+    locks, see-through between strands (the Principled BSDF's Alpha: Cycles traces through, EEVEE
+    dithers, compat.alpha_cards), an anisotropic highlight across the strands and a soft sheen.
+    `metres_per_uv` is core.hair.uv_metres() of the cards, so strands are as wide on every style."""
+    m = bpy.data.materials.new(name)
+    nt, bsdf = _nodes(m)
+    uv = nt.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = "UVMap"
+    colour = tuple(colour[:3]) + (1.0,)
+    fine = _uv_noise(nt, uv.outputs["UV"], STRAND_WIDTH, STRAND_LENGTH, metres_per_uv)
+    locks = _uv_noise(nt, uv.outputs["UV"], LOCK_WIDTH, 4 * STRAND_LENGTH, metres_per_uv, detail=1.0)
+    gaps = _uv_noise(nt, uv.outputs["UV"], 0.6 * STRAND_WIDTH, 2 * STRAND_LENGTH, metres_per_uv, detail=1.0)
+    shade = _mix(nt, colour, _ramp(nt, locks.outputs["Fac"], 0.3, 0.7, (0.45, 0.45, 0.45, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY")
+    shade = _mix(nt, shade, _ramp(nt, fine.outputs["Fac"], 0.35, 0.65, (0.6, 0.6, 0.6, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY")
+    nt.links.new(shade, bsdf.inputs["Base Color"])
+    # The noise's Fac sits around 0.5 with a spread of about +-0.1: the ramp's window puts HAIR_COVER
+    # of the card above it.
+    lo = 0.5 - 0.12 * (HAIR_COVER - 0.5) / 0.5 - 0.04
+    alpha = _ramp(nt, gaps.outputs["Fac"], lo, lo + 0.05)
+    nt.links.new(alpha, bsdf.inputs["Alpha"])  # black to white: the colour's value is the alpha
+    bsdf.inputs["Roughness"].default_value = 0.35
+    compat.principled_input(bsdf, "Specular").default_value = 0.45
+    bsdf.inputs["Anisotropic"].default_value = 0.8
+    bsdf.inputs["Anisotropic Rotation"].default_value = 0.25  # the tangent is the cards' u: turn it along v
+    tangent = nt.nodes.new("ShaderNodeTangent")
+    tangent.direction_type = "UV_MAP"
+    tangent.uv_map = "UVMap"
+    nt.links.new(tangent.outputs["Tangent"], bsdf.inputs["Tangent"])
+    compat.principled_input(bsdf, "Sheen").default_value = 0.4
+    compat.alpha_cards(m)
+    m.diffuse_color = colour
+    m["kagami_colour"] = colour[:3]
     return m

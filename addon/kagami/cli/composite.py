@@ -59,7 +59,13 @@ def make_parser():
         metavar="R,G,B",
         help="colour of the garment's lower piece (default: charcoal)",
     )
-    p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour")
+    p.add_argument(
+        "--hair-colour",
+        type=_colour,
+        metavar="R,G,B",
+        help="colour of the hair cards, 0-1 each (default: the one --seed picks)",
+    )
+    p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour unless --hair-colour is given")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
@@ -128,6 +134,7 @@ def dress_motion(args, motion_path, label):
         assets=args.assets,
         top_colour=args.top,
         bottom_colour=args.bottom,
+        hair_colour=args.hair_colour,
     )
     n = scene.frame_end - scene.frame_start + 1
     last = [0.0]

@@ -23,6 +23,7 @@ def _request(context):
         "top_colour": tuple(settings.dress_top_colour),
         "bottom_colour": tuple(settings.dress_bottom_colour),
         "seed": settings.dress_seed,
+        "hair_colour": tuple(settings.dress_hair_colour) if settings.dress_hair_own_colour else None,
     }
 
 

@@ -156,7 +156,11 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         col.prop(settings, "dress_hair")
         row = col.row(align=True)
         row.enabled = settings.dress_hair != "NONE"
-        row.prop(settings, "dress_seed")
+        row.prop(settings, "dress_hair_own_colour", text="")
+        if settings.dress_hair_own_colour:
+            row.prop(settings, "dress_hair_colour", text="Hair Colour")
+        else:
+            row.prop(settings, "dress_seed")
         if dress_operator.running:
             layout.label(text="Simulating cloth… (Esc to cancel)", icon="SORTTIME")
         else:
