@@ -92,6 +92,13 @@ def parse_args(argv):
         help="something crossing in front of the camera during the clip",
     )
     p.add_argument("--light-change", action="store_true", help="the key light dims and warms mid-clip")
+    p.add_argument("--key-energy", type=float, default=2.6, help="the key sun's strength (W/m²)")
+    p.add_argument("--key-elevation", type=float, default=40.0, help="the key sun's elevation (degrees)")
+    p.add_argument(
+        "--key-azimuth", type=float, default=35.0, help="the key sun's azimuth (degrees) from the camera's azimuth"
+    )
+    p.add_argument("--fill-energy", type=float, default=300.0, help="the fill area light's power (W; 0: no fill)")
+    p.add_argument("--sky", type=float, default=0.6, help="the grey sky's strength")
     p.add_argument(
         "--arm-raises",
         action="store_true",
@@ -162,7 +169,7 @@ def reset_scene(args):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA" if args.background == "none" else "RGB"
     scene.render.use_motion_blur = False
-    composite.grey_sky(scene, 0.6, name="kagami_world")
+    composite.grey_sky(scene, args.sky, name="kagami_world")
     return scene
 
 
@@ -258,31 +265,36 @@ def assign_clothes(obj, mh, seed):
 
 def add_lights(scene, target, args, frames):
     key_data = bpy.data.lights.new("kagami_key", "SUN")
-    key_data.energy = 2.6
+    key_data.energy = args.key_energy
     key_data.angle = math.radians(8.0)
     key = bpy.data.objects.new("kagami_key", key_data)
-    key.rotation_euler = (math.radians(50), 0.0, math.radians(35 + args.camera_azimuth))
+    key.rotation_euler = (
+        math.radians(90 - args.key_elevation),
+        0.0,
+        math.radians(args.key_azimuth + args.camera_azimuth),
+    )
     scene.collection.objects.link(key)
-    fill_data = bpy.data.lights.new("kagami_fill", "AREA")
-    fill_data.energy = 300.0
-    fill_data.size = 3.0
-    fill = bpy.data.objects.new("kagami_fill", fill_data)
-    az = math.radians(args.camera_azimuth - 70)
-    fill.location = Vector((target[0] + 4 * math.sin(az), target[1] - 4 * math.cos(az), 2.5))
-    direction = Vector(target) - fill.location
-    fill.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
-    scene.collection.objects.link(fill)
+    if args.fill_energy > 0:
+        fill_data = bpy.data.lights.new("kagami_fill", "AREA")
+        fill_data.energy = args.fill_energy
+        fill_data.size = 3.0
+        fill = bpy.data.objects.new("kagami_fill", fill_data)
+        az = math.radians(args.camera_azimuth - 70)
+        fill.location = Vector((target[0] + 4 * math.sin(az), target[1] - 4 * math.cos(az), 2.5))
+        direction = Vector(target) - fill.location
+        fill.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+        scene.collection.objects.link(fill)
     if args.light_change:
         # A cloud passes: the key dims to a quarter and warms between 30 % and 70 % of the clip.
         f0, f1 = frames[0], frames[-1]
         span = max(1, f1 - f0)
         for frac, energy, colour in (
-            (0.0, 2.6, (1, 1, 1)),
-            (0.3, 2.6, (1, 1, 1)),
-            (0.45, 0.7, (1, 0.8, 0.6)),
-            (0.6, 0.7, (1, 0.8, 0.6)),
-            (0.75, 2.6, (1, 1, 1)),
-            (1.0, 2.6, (1, 1, 1)),
+            (0.0, args.key_energy, (1, 1, 1)),
+            (0.3, args.key_energy, (1, 1, 1)),
+            (0.45, 0.27 * args.key_energy, (1, 0.8, 0.6)),
+            (0.6, 0.27 * args.key_energy, (1, 0.8, 0.6)),
+            (0.75, args.key_energy, (1, 1, 1)),
+            (1.0, args.key_energy, (1, 1, 1)),
         ):
             f = f0 + frac * span
             key_data.energy = energy
@@ -594,7 +606,8 @@ def make_shot(args):
     cam_obj = camera_glue.create_camera(cam, name="kagami_camera")
     cam = camera_glue.read_camera(cam_obj)  # what Blender will render, read back
     eye = -np.asarray(cam["world_to_camera"])[:3, :3].T @ np.asarray(cam["world_to_camera"])[:3, 3]
-    add_lights(scene, target, args, frames)
+    key = add_lights(scene, target, args, frames)
+    key_towards = [float(x) for x in key.rotation_euler.to_matrix().col[2]]
     add_background(scene, args.background, target, eye, args.seed)
     add_occluder(scene, args.occluder, eye, target, frames, args.seed)
     if args.blend:
@@ -661,6 +674,8 @@ def make_shot(args):
             },
             "options": {k: v for k, v in vars(args).items() if k not in ("out", "blend", "assets")},
             "ground_offset_m": info["ground_offset"],
+            "key_light": {"towards": key_towards, "energy": args.key_energy, "colour": [1.0, 1.0, 1.0]},
+            "ambient": {"sky_strength": args.sky, "sky_colour": [0.55, 0.6, 0.68], "fill_energy": args.fill_energy},
             "render_seconds_per_frame": float(np.mean(render_seconds)),
             "seconds": time.time() - t_start,
             "blender": bpy.app.version_string,

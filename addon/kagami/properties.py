@@ -20,6 +20,18 @@ BODY_HEIGHT_RANGE = {"default": 1.75, "min": 0.5, "max": 2.5, "unit": "LENGTH"}
 BODY_MASS_RANGE = {"default": 70.0, "min": 10.0, "max": 250.0}
 
 
+def _light_changed(_self, context):
+    """The Kagami key light and world follow the panel's light settings once they exist."""
+    from .blender import lighting
+
+    scene = context.scene
+    if scene is not None and (
+        scene.objects.get(lighting.KEY_LIGHT) is not None
+        or (scene.world and scene.world.name.startswith(lighting.WORLD))
+    ):
+        lighting.apply(scene, key_light=False)
+
+
 def _is_kagami_rig(_self, obj):
     return body_module.is_kagami_rig(obj)
 
@@ -172,6 +184,56 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         min=0.0,
         max=1.0,
         default=(0.22, 0.13, 0.07),
+    )
+    light_source: EnumProperty(
+        name="Light",
+        description="Where the composite's key light and ambient come from",
+        items=[
+            (
+                "ESTIMATED",
+                "Estimated",
+                "Set Up Composite estimates them from the footage (the person's shading on the dressed body)",
+            ),
+            ("MANUAL", "Manual", "As set below (Estimate Light fills them in)"),
+        ],
+        default="ESTIMATED",
+    )
+    light_direction: FloatVectorProperty(
+        name="Direction",
+        description="Direction towards the key light (a sun), world axes",
+        subtype="DIRECTION",
+        size=3,
+        default=(-0.35, -0.5, 0.79),
+        update=_light_changed,
+    )
+    light_strength: FloatProperty(
+        name="Strength",
+        description="The key light's irradiance (a sun's strength, W/m²)",
+        default=3.0,
+        min=0.0,
+        soft_max=20.0,
+        update=_light_changed,
+    )
+    light_colour: FloatVectorProperty(
+        name="Colour",
+        description="The key light's colour",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        max=1.0,
+        default=(1.0, 1.0, 1.0),
+        update=_light_changed,
+    )
+    light_ambient: FloatVectorProperty(
+        name="Ambient",
+        description="The world's light all around (its colour times strength)",
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        soft_max=1.0,
+        max=100.0,
+        default=(0.44, 0.48, 0.544),
+        update=_light_changed,
     )
     composite_samples: IntProperty(
         name="Samples",

@@ -2,15 +2,13 @@
 # body itself a holdout, so a body part in front of the garment cuts it away; the compositor lays
 # that over the footage (Movie Clip node, the same clip the camera shows). Rendering the
 # animation from the timeline then writes the composite.
-import math
-
 import bpy
 import numpy as np
 
-from . import compat
+from . import compat, lighting
 
 NODE_PREFIX = "Kagami "
-LIGHT_NAME = "Kagami Key Light"
+LIGHT_NAME = lighting.KEY_LIGHT
 DEFAULT_OUTPUTS = ("", "/tmp/", "/tmp\\")  # Blender's own default output path
 
 
@@ -63,19 +61,7 @@ def setup(context, samples=32, key_light=True):
     scene.cycles.use_adaptive_sampling = True
     scene.render.film_transparent = True
     scene.render.use_compositing = True
-    if scene.world is None:
-        grey_sky(scene, 0.8)
-    if key_light and not any(o.type == "LIGHT" for o in scene.objects):
-        data = bpy.data.lights.new(LIGHT_NAME, "SUN")
-        data.energy = 3.0
-        data.angle = math.radians(10.0)
-        light = bpy.data.objects.new(LIGHT_NAME, data)
-        # From above and behind the camera's left shoulder.
-        cam = scene.camera.matrix_world
-        forward = -(cam.to_3x3().col[2])
-        yaw = math.atan2(forward.y, forward.x)
-        light.rotation_euler = (math.radians(45), 0.0, yaw + math.radians(90 - 30))
-        scene.collection.objects.link(light)
+    lighting.light_scene(context, key_light)  # the key light and world, from the footage or the panel
 
     tree = compat.compositor_tree(scene)
     for node in list(tree.nodes):

@@ -328,8 +328,12 @@ def hair_material(colour, metres_per_uv, name="Kagami hair cards"):
     fine = _uv_noise(nt, uv.outputs["UV"], STRAND_WIDTH, STRAND_LENGTH, metres_per_uv)
     locks = _uv_noise(nt, uv.outputs["UV"], LOCK_WIDTH, 4 * STRAND_LENGTH, metres_per_uv, detail=1.0)
     gaps = _uv_noise(nt, uv.outputs["UV"], 0.6 * STRAND_WIDTH, 2 * STRAND_LENGTH, metres_per_uv, detail=1.0)
-    shade = _mix(nt, colour, _ramp(nt, locks.outputs["Fac"], 0.3, 0.7, (0.45, 0.45, 0.45, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY")
-    shade = _mix(nt, shade, _ramp(nt, fine.outputs["Fac"], 0.35, 0.65, (0.6, 0.6, 0.6, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY")
+    shade = _mix(
+        nt, colour, _ramp(nt, locks.outputs["Fac"], 0.3, 0.7, (0.45, 0.45, 0.45, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY"
+    )
+    shade = _mix(
+        nt, shade, _ramp(nt, fine.outputs["Fac"], 0.35, 0.65, (0.6, 0.6, 0.6, 1), (1, 1, 1, 1)), 1.0, "MULTIPLY"
+    )
     nt.links.new(shade, bsdf.inputs["Base Color"])
     # The noise's Fac sits around 0.5 with a spread of about +-0.1: the ramp's window puts HAIR_COVER
     # of the card above it.

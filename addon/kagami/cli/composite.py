@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 
 import kagami
-from kagami.blender import compat, composite, dress
+from kagami.blender import compat, composite, dress, lighting
 from kagami.blender import solve as solve_glue
 from kagami.core import dress as dress_core
 from kagami.core import atomic_write, shot_io
@@ -35,6 +35,26 @@ def _colour(text):
         c = ()
     if len(c) != 3 or not all(0.0 <= x <= 1.0 for x in c):
         raise argparse.ArgumentTypeError(f"{text!r}: expected R,G,B with each in 0-1, e.g. 0.4,0.1,0.1")
+    return c
+
+
+def _direction(text):
+    try:
+        d = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        d = np.zeros(0)
+    if d.shape != (3,) or not np.linalg.norm(d) > 1e-9:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected X,Y,Z towards the light (world axes), e.g. -0.3,-0.5,0.8")
+    return tuple(d / np.linalg.norm(d))
+
+
+def _ambient(text):
+    try:
+        c = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        c = ()
+    if len(c) != 3 or not all(0.0 <= x <= 100.0 for x in c):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected R,G,B radiance, each 0-100, e.g. 0.3,0.32,0.36")
     return c
 
 
@@ -67,6 +87,13 @@ def make_parser():
     )
     p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour unless --hair-colour is given")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
+    light = p.add_argument_group(
+        "light", "the key light (a sun) and ambient are estimated from the footage; these override a part of it"
+    )
+    light.add_argument("--light-direction", type=_direction, metavar="X,Y,Z", help="towards the key light, world axes")
+    light.add_argument("--light-strength", type=float, metavar="W", help="the key light's strength (a sun's, W/m²)")
+    light.add_argument("--light-colour", type=_colour, metavar="R,G,B", help="the key light's colour, 0-1 each")
+    light.add_argument("--ambient", type=_ambient, metavar="R,G,B", help="the world's radiance all around")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
     p.add_argument("--report", help="write what was made (JSON)")
@@ -77,6 +104,8 @@ def make_parser():
 def check_args(a):
     if a.samples < 1:
         raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
+    if a.light_strength is not None and a.light_strength < 0:
+        raise CompositeOptionError(f"--light-strength {a.light_strength}: must not be negative")
     return a
 
 
@@ -222,15 +251,52 @@ def prepare(args):
     kagami.register()
     scene = build_scene(args, args.shot, shot)
     objs = dress_motion(args, args.motion, "motion")
+    estimate = override_light(args, scene)
     composite.setup(bpy.context, samples=args.samples)
+    light = scene["kagami_light"].to_dict()
+    d = light["direction"]
+    print(
+        f"kagami-composite: light ({light['source']}): towards ({d[0]:.2f}, {d[1]:.2f}, {d[2]:.2f}), "
+        f"strength {light['key_strength']:.2f}, ambient {', '.join(f'{x:.3f}' for x in light['ambient'])}"
+        + (f" ({light['why']})" if "why" in light else ""),
+        flush=True,
+    )
     report = {
         "shot": os.path.abspath(args.shot),
         "motion": os.path.abspath(args.motion),
         "garment": args.garment,
         "hair": args.hair,
         "frames": [scene.frame_start, scene.frame_end],
+        "light": light,
     }
+    if estimate is not None:
+        report["light_estimate"] = estimate
     return scene, objs, report
+
+
+def override_light(args, scene):
+    """With any --light-* / --ambient option the light is Manual: the footage's estimate (when it
+    can be made) with the options given in its place. Returns the estimate or None."""
+    given = {
+        "light_direction": args.light_direction,
+        "light_strength": args.light_strength,
+        "light_colour": args.light_colour,
+        "light_ambient": args.ambient,
+    }
+    if all(v is None for v in given.values()):
+        return None
+    estimate = None
+    if any(v is None for v in given.values()):
+        try:
+            estimate = lighting.estimate(bpy.context)
+            lighting.store(scene, estimate)
+        except lighting.LightEstimateError as e:
+            print(f"kagami-composite: light not estimated ({e}): the defaults fill in", flush=True)
+    for name, value in given.items():
+        if value is not None:
+            setattr(scene.kagami, name, value)
+    scene.kagami.light_source = "MANUAL"
+    return estimate
 
 
 def save_masks(path, scene, visible, silhouette):

@@ -26,7 +26,7 @@ def uv_metres(vertices, faces, face_uvs):
 
 
 def parse_colour(text, what="colour"):
-    """"R,G,B" with each in 0-1 -> a tuple, or ValueError naming what is wrong."""
+    """ "R,G,B" with each in 0-1 -> a tuple, or ValueError naming what is wrong."""
     try:
         c = tuple(float(x) for x in text.split(","))
     except ValueError:

@@ -5,8 +5,10 @@ import time
 import bpy
 from bpy.props import FloatProperty
 
+from ..blender import compat
 from ..blender import composite as composite_module
 from ..blender import dress as dress_module
+from ..blender import lighting as lighting_module
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
 from ..core.dress import DressError
@@ -179,4 +181,36 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (KAGAMI_OT_dress, KAGAMI_OT_undress, KAGAMI_OT_setup_composite)
+class KAGAMI_OT_estimate_light(bpy.types.Operator):
+    """Estimate the key light's direction, strength and colour and the ambient from the footage
+    (the person's shading on the dressed body at a few frames) and set the light to them (Manual,
+    to adjust from there)"""
+
+    bl_idname = "kagami.estimate_light"
+    bl_label = "Estimate Light"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        try:
+            est = lighting_module.estimate(context, progress=lambda f: wm.progress_update(int(100 * f)))
+        except (SolveError, lighting_module.LightEstimateError, RuntimeError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        scene = context.scene
+        lighting_module.store(scene, est)
+        scene.kagami.light_source = "MANUAL"
+        lighting_module.apply(scene, key_light=compat.compositing(scene))
+        d = est["direction"]
+        self.report(
+            {"INFO"},
+            f"Key light towards ({d[0]:.2f}, {d[1]:.2f}, {d[2]:.2f}), strength {est['key_strength']:.2f}, "
+            f"{est['ratio']:.1f}x the ambient ({est['pixels']} pixels of frames {est['frames']})",
+        )
+        return {"FINISHED"}
+
+
+classes = (KAGAMI_OT_dress, KAGAMI_OT_undress, KAGAMI_OT_setup_composite, KAGAMI_OT_estimate_light)

@@ -176,6 +176,16 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
                 box = layout.box()
                 box.alert = True
                 box.label(text=why, icon="ERROR")
+        box = layout.box()
+        row = box.row(align=True)
+        row.prop(settings, "light_source", expand=True)
+        row.operator("kagami.estimate_light", text="", icon="LIGHT_SUN")
+        col = box.column(align=True)
+        col.enabled = settings.light_source == "MANUAL"
+        col.prop(settings, "light_direction", text="")
+        col.prop(settings, "light_strength")
+        col.prop(settings, "light_colour")
+        col.prop(settings, "light_ambient")
         layout.prop(settings, "composite_samples")
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
         if dressed and compat.compositing(context.scene):
