@@ -335,6 +335,9 @@ def test_5_command_line_composite_and_comparison():
     # All of the body that truly shows (hands, face) holds its parts in front of the garment.
     assert r["visible_body_pixels"] > r["occluding_body_pixels"] > 0, r
     assert 0.0 < r["occluding_body_kept"] <= 1.0 and 0.5 < r["visible_body_kept"] <= 1.0, r
+    # The light came from the footage: a sun above the horizon, read from the person's pixels.
+    assert r["light"]["source"] == "estimated" and r["light"]["pixels"] > 500, r["light"]
+    assert r["light"]["direction"][2] > 0.0 and r["light"]["key_strength"] > 0.0, r["light"]
     m = np.load(masks)
     assert m["visible"].shape == (6, 240, 320) and m["visible"].any()
     if not bpy.app.binary_path:
@@ -364,6 +367,11 @@ def test_5_command_line_composite_and_comparison():
     )
     lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
     assert bad.returncode == 2 and len(lines) == 1 and "no pose for frame 4" in lines[0], bad.stderr
+    bad = subprocess.run(
+        cmd + [SHOT, interp, "-o", video, "--light-direction", "0,0,0"], capture_output=True, text=True, timeout=120
+    )
+    lines = [x for x in bad.stderr.splitlines() if x.startswith("kagami-composite")]
+    assert bad.returncode == 2 and len(lines) == 1 and "--light-direction" in lines[0], bad.stderr
 
 
 harness.install_addon()

@@ -316,5 +316,5 @@ def light_scene(context, key_light=True):
         key_colour=list(s.light_colour),
         ambient=list(s.light_ambient),
     )
-    scene["kagami_light"] = {k: v for k, v in used.items() if k != "frames"}
+    scene["kagami_light"] = {k: v for k, v in used.items() if k != "frames" and v is not None}
     return used

@@ -4,8 +4,9 @@
 with the folder holding the kagami package on PYTHONPATH (build/kagami-composite does both):
 
     PYTHONPATH=build/addon blender -b --factory-startup -noaudio --python build/addon/kagami/cli/composite.py -- \\
-        SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--samples 32]
-        [--masks masks.npz] [--report report.json] [--frames A B]
+        SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--hair-colour R,G,B]
+        [--samples 32] [--masks masks.npz] [--report report.json] [--frames A B]
+        [--light-direction X,Y,Z] [--light-strength W] [--light-colour R,G,B] [--ambient R,G,B]
 """
 import argparse
 import json
