@@ -29,6 +29,7 @@ OPERATORS = (
     "dress",
     "undress",
     "setup_composite",
+    "estimate_light",
 )
 STATE = {}
 
