@@ -253,6 +253,28 @@ def test_6_every_garment_and_hairstyle_fits_the_shot_body_and_a_created_one():
     assert not [c for c in bpy.data.collections if c.name.startswith("Kagami Dressing")]
 
 
+def test_7_hair_colour_from_the_panel_or_the_seed():
+    from kagami.blender import dress, materials
+
+    harness.empty_scene()
+    assert bpy.ops.kagami.create_body(height=1.75, mass=70.0) == {"FINISHED"}
+    rig = bpy.context.active_object
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 2
+    scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "bob02"
+    scene.kagami.dress_seed = 5
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    cards = dress.dressing_objects(rig)["hair"].data.materials[0]
+    assert np.allclose(cards["kagami_colour"], materials.seeded_hair_colour(5))
+    bsdf = next(n for n in cards.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    assert bsdf.inputs["Alpha"].is_linked  # see-through between the strands
+    scene.kagami.dress_hair_own_colour = True
+    scene.kagami.dress_hair_colour = (0.3, 0.17, 0.08)
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    cards = dress.dressing_objects(rig)["hair"].data.materials[0]
+    assert np.allclose(cards["kagami_colour"], (0.3, 0.17, 0.08)), tuple(cards["kagami_colour"])
+
+
 def test_4_failures_are_one_message():
     scene, rig = _scene()
     scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "NONE"

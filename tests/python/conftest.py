@@ -22,3 +22,8 @@ def makehuman_body(walk_bvh):
     from kagami.core import makehuman, retarget
 
     return makehuman.load_makehuman(ASSET_DIR, leg_length=retarget.bvh_leg_length(walk_bvh))
+
+
+@pytest.fixture(scope="module")
+def asset_dir():
+    return ASSET_DIR
