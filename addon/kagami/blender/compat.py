@@ -6,7 +6,8 @@
 #     group in scene.compositing_node_group, whose Group Output takes the image;
 #   - the Principled BSDF: 4.0 renamed inputs ("Sheen" is "Sheen Weight");
 #   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
-#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0.
+#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
+#   - EEVEE Next (4.2) replaced blend_method / shadow_method by surface_render_method.
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -224,3 +225,21 @@ def new_scene_annotation(scene, name="Annotations"):
 
 def annotation_layer_hidden(layer):
     return bool(getattr(layer, "annotation_hide", getattr(layer, "hide", False)))
+
+
+# --- EEVEE's transparency ---------------------------------------------------------------------
+
+EEVEE_NEXT = hasattr(bpy.types.Material, "surface_render_method")  # 4.2+
+
+
+def alpha_cards(material):
+    """See-through cards (hair) in EEVEE: 3.4-4.1 alpha-hashed surface and shadow (blend_method,
+    shadow_method); 4.2+ (EEVEE Next) the dithered render method with transparent shadows.
+    Cycles needs nothing: it traces through the material's alpha. Back faces stay drawn."""
+    if EEVEE_NEXT:
+        material.surface_render_method = "DITHERED"
+        material.use_transparent_shadow = True
+    else:
+        material.blend_method = "HASHED"
+        material.shadow_method = "HASHED"
+    material.use_backface_culling = False

@@ -196,7 +196,11 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         col.prop(settings, "dress_hair")
         row = col.row(align=True)
         row.enabled = settings.dress_hair != "NONE"
-        row.prop(settings, "dress_seed")
+        row.prop(settings, "dress_hair_own_colour", text="")
+        if settings.dress_hair_own_colour:
+            row.prop(settings, "dress_hair_colour", text="Hair Colour")
+        else:
+            row.prop(settings, "dress_seed")
         if dress_operator.running:
             layout.label(text="Simulating cloth… (Esc to cancel)", icon="SORTTIME")
         else:
@@ -212,6 +216,16 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
                 box = layout.box()
                 box.alert = True
                 box.label(text=why, icon="ERROR")
+        box = layout.box()
+        row = box.row(align=True)
+        row.prop(settings, "light_source", expand=True)
+        row.operator("kagami.estimate_light", text="", icon="LIGHT_SUN")
+        col = box.column(align=True)
+        col.enabled = settings.light_source == "MANUAL"
+        col.prop(settings, "light_direction", text="")
+        col.prop(settings, "light_strength")
+        col.prop(settings, "light_colour")
+        col.prop(settings, "light_ambient")
         layout.prop(settings, "composite_samples")
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
         if dressed and compat.compositing(context.scene):
