@@ -5,6 +5,7 @@ import importlib
 import importlib.abc
 import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 import traceback
@@ -67,6 +68,16 @@ def install_addon():
         raise RuntimeError(f"installing {ADDON_ZIP} returned {result}, nothing at {installed}")
     INSTALLED["package"] = installed
     return installed
+
+
+def remove_installed():
+    """Remove the throw-away folder the zip was installed into (a few hundred MB per run; the
+    loaded module needs no file of it any more)."""
+    package = INSTALLED.pop("package", None)
+    if package is not None:
+        folder = os.path.dirname(package) if AS_EXTENSION else os.path.dirname(os.path.dirname(package))
+        if os.path.basename(folder).startswith("kagami-user-scripts-"):
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def enable_addon():
@@ -163,5 +174,6 @@ def run(namespace):
             print(f"FAIL {name}", flush=True)
             traceback.print_exc()
     print(f"{len(tests) - failed} passed, {failed} failed", flush=True)
+    remove_installed()
     if failed or not tests:
         sys.exit(1)

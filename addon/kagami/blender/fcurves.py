@@ -13,6 +13,11 @@ ERROR_PATH = f'["{ERROR_PROPERTY}"]'
 ROTATION_CHANNELS = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}
 
 
+class KeyValueError(ValueError):
+    """A key of the artist's action that gives no pose (not a number, a zero-length rotation),
+    naming the bone and the frame."""
+
+
 def rest_frames(rig):
     """{bone: (B 3x3, head_rest)} in armature space, and the root bone's name."""
     body = rig_module.body_of(rig)
@@ -76,13 +81,28 @@ def poses_at(rig, action, frames, fallback_modes=None):
     for frame in frames:
         basis = {}
         for name, pb, channels, mode in bones:
-            q = keys.basis_quaternion(
-                mode,
-                quaternion=_channel_value(pb, channels, "rotation_quaternion", frame),
-                euler=_channel_value(pb, channels, "rotation_euler", frame),
-                axis_angle=_channel_value(pb, channels, "rotation_axis_angle", frame),
-            )
-            basis[name] = (q, _channel_value(pb, channels, "location", frame))
+            values = {
+                channel: _channel_value(pb, channels, channel, frame)
+                for channel in ("rotation_quaternion", "rotation_euler", "rotation_axis_angle", "location")
+            }
+            used = (ROTATION_CHANNELS.get(mode, "rotation_euler"), "location")
+            if not all(np.all(np.isfinite(values[channel])) for channel in used):
+                raise KeyValueError(
+                    f"The key of '{name}' at frame {frame:g} is not a number (NaN or infinite): "
+                    "fix or delete it in the Graph Editor"
+                )
+            try:
+                q = keys.basis_quaternion(
+                    mode,
+                    quaternion=values["rotation_quaternion"],
+                    euler=values["rotation_euler"],
+                    axis_angle=values["rotation_axis_angle"],
+                )
+            except ValueError:
+                raise KeyValueError(
+                    f"The key of '{name}' at frame {frame:g} is a zero-length rotation: key a real rotation there"
+                ) from None
+            basis[name] = (q, values["location"])
         poses.append(keys.contract_pose(rest, root, basis, object_matrix))
     return poses
 

@@ -31,6 +31,41 @@ def find_rig(context):
     return obj
 
 
+def rig_again(pointer, name):
+    """The rig a job started on, found again once it ends: by its data (the artist may have
+    renamed it meanwhile), else by its name (an undo gives it new data); None once deleted."""
+    for obj in bpy.data.objects:
+        if obj.as_pointer() == pointer and body_module.is_kagami_rig(obj):
+            return obj
+    obj = bpy.data.objects.get(name)
+    return obj if body_module.is_kagami_rig(obj) else None
+
+
+def placement_problem(rig):
+    """Why the rig's object transform cannot carry a solve (None when it can): the solver's body
+    is in metres, so a scale (its own or a parent's) would stretch it, and the keys are read
+    through the rig's world matrix at one frame, so a parent that moves would be frozen there."""
+    scale = rig.matrix_world.to_scale()
+    if max(abs(s - 1.0) for s in scale) > 1e-4:
+        shown = " x ".join(f"{s:.3g}" for s in scale)
+        return (
+            f"'{rig.name}' is scaled ({shown}, with its parents): set its scale to 1 "
+            "(the body's size comes from its links, Kagami > Body)"
+        )
+    parent = rig.parent
+    while parent is not None:
+        ad = parent.animation_data
+        if (ad is not None and (ad.action is not None or len(ad.drivers) or len(ad.nla_tracks))) or len(
+            parent.constraints
+        ):
+            return (
+                f"'{rig.name}' is parented to '{parent.name}', which moves: clear the parent "
+                "(Object > Parent > Clear and Keep Transformation) to solve the rig's own motion"
+            )
+        parent = parent.parent
+    return None
+
+
 def artist_action(rig):
     """The artist's keyed action: the assigned one, or the remembered one when the solved action
     is showing."""
@@ -54,6 +89,14 @@ def solve_range(context):
     if begin > end:
         raise SolveError(f"The solve range [{begin}, {end}] is empty")
     return begin, end
+
+
+def solve_range_now(context):
+    """The solve range as the scene now has it, None when it is empty."""
+    try:
+        return solve_range(context)
+    except SolveError:
+        return None
 
 
 def footage_path(context):
@@ -90,6 +133,9 @@ def build_shot(context, shot_path, frame_range=None):
     if scene.camera is None:
         raise SolveError("No camera: the scene needs a camera looking at the footage (Kagami > Footage)")
     rig = find_rig(context)
+    problem = placement_problem(rig)
+    if problem:
+        raise SolveError(problem)
     action = artist_action(rig)
     begin, end = frame_range or solve_range(context)
     frames = fcurves.key_frames(rig, action, (begin, end)) if action is not None else []
@@ -99,7 +145,11 @@ def build_shot(context, shot_path, frame_range=None):
             f"[{begin}, {end}]; key at least two poses in Pose Mode"
         )
     modes = fcurves.remembered_modes(rig)
-    keyframes = [{"frame": f, **pose} for f, pose in zip(frames, fcurves.poses_at(rig, action, frames, modes))]
+    try:
+        poses = fcurves.poses_at(rig, action, frames, modes)
+    except fcurves.KeyValueError as exc:
+        raise SolveError(f"{exc} (in '{action.name}')") from None
+    keyframes = [{"frame": f, **pose} for f, pose in zip(frames, poses)]
     try:
         camera = camera_module.read_camera(scene.camera, scene)
         body = body_module.body_from_rig(rig)
@@ -135,6 +185,7 @@ class SolveRun:
             self.close()
             raise
         self.rig_name = rig.name
+        self.rig_pointer = rig.as_pointer()
         self.artist_action_name = action.name
         self.interpolate_only = interpolate_only
         shot_io.write_json(self.shot_path, self.shot)

@@ -18,6 +18,20 @@ class FormatError(ValueError):
     """A shot or motion that breaks the contract; the message names the field."""
 
 
+def check_format(doc, expected):
+    """FormatError when a file's "format" is not `expected` ("kagami-shot/1"), saying so plainly
+    for a newer version of the same format; a file without the field passes (its other fields are
+    checked)."""
+    found = doc.get("format") if isinstance(doc, dict) else None
+    if found is None or found == expected:
+        return
+    kind, _, version = expected.rpartition("/")
+    head, _, theirs = str(found).rpartition("/")
+    if head == kind and theirs.isdigit() and int(theirs) > int(version):
+        raise FormatError(f"format: {found} is newer than this Kagami reads ({expected}): update Kagami")
+    raise FormatError(f"format: expected {expected!r}, got {found!r}")
+
+
 def _vec(value, size, where):
     if not isinstance(value, (list, tuple)) or len(value) != size:
         raise FormatError(f"{where}: expected {size} numbers")
@@ -191,6 +205,7 @@ def read_motion(path):
 
 
 def validate_motion(motion):
+    check_format(motion, MOTION_FORMAT)
     if not isinstance(motion, dict) or motion.get("format") != MOTION_FORMAT:
         raise FormatError(f"format: expected {MOTION_FORMAT!r}")
     if not isinstance(motion.get("fps"), (int, float)) or motion["fps"] <= 0:

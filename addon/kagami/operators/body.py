@@ -11,6 +11,7 @@ from ..blender import body as body_module
 from ..blender import overlay
 from ..blender import rig as rig_module
 from ..blender.solve import SolveError, find_rig
+from ..core import shot_io
 from ..properties import BODY_HEIGHT_RANGE, BODY_MASS_RANGE
 
 
@@ -91,6 +92,7 @@ class KAGAMI_OT_body_from_shot(bpy.types.Operator):
                 shot = json.load(f)
             if not isinstance(shot, dict):
                 raise ValueError("not a kagami-shot/1 file (expected a JSON object)")
+            shot_io.check_format(shot, shot_io.SHOT_FORMAT)
             body = shot.get("body")
             if not isinstance(body, dict) or not body.get("links"):
                 raise ValueError("body: missing or without links")

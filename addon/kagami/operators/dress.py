@@ -40,7 +40,10 @@ class KAGAMI_OT_dress(bpy.types.Operator):
 
     _sim = None
     _timer = None
-    _rig = None
+    _rig_name = ""
+    _rig_pointer = 0
+    _pending = ""  # the new dressing's collection, by the name it was made under
+    _frames = (0, 0)
 
     def _start(self, context):
         try:
@@ -49,52 +52,88 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             if request["garment"] is None and request["hair"] is None:
                 raise DressError("Choose a garment or a hairstyle to dress the person in")
             dress_module.dress(context, rig, **request)
-            return rig, dress_module.Simulation(context, rig)
         except (SolveError, DressError, FileNotFoundError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
-            return None, None
+            return None
+        self._rig_name, self._rig_pointer = rig.name, rig.as_pointer()
+        self._pending = dress_module.collection_name(rig, pending=True)
+        self._frames = (context.scene.frame_start, context.scene.frame_end)
+        return dress_module.Simulation(context, rig)
 
-    def _done(self, context, rig, sim, started):
+    def _drop_pending(self):
+        coll = bpy.data.collections.get(self._pending)
+        if coll is not None:
+            dress_module.remove_collection(coll)
+
+    def _step(self, context):
+        """One frame of cloth (a timer tick of the modal path): None while frames are left, else
+        the operator's result. The artist may rename or delete the rig between two frames."""
+        rig = solve_module.rig_again(self._rig_pointer, self._rig_name)
+        if rig is None:
+            self._sim.stop()
+            self._drop_pending()
+            self.report({"ERROR"}, f"The rig '{self._rig_name}' was deleted during dressing; nothing was dressed")
+            return {"CANCELLED"}
+        try:
+            if self._sim.step():
+                return None
+        except Exception as exc:  # a simulation that breaks must not leave half a dressing
+            self._sim.stop()
+            self._drop_pending()
+            self.report({"ERROR"}, f"The cloth simulation failed: {exc}")
+            return {"CANCELLED"}
+        return self._done(context, rig)
+
+    def _done(self, context, rig):
+        sim = self._sim
         sim.finish()
+        coll = bpy.data.collections.get(self._pending)
+        if coll is not None and rig.name != self._rig_name:  # renamed while the cloth ran
+            coll.name = dress_module.collection_name(rig, pending=True)
         objs = dress_module.commit(rig)
         names = ", ".join(sorted(o.name for role, o in objs.items() if role in ("garment", "hair")))
-        self.report(
-            {"INFO"},
-            f"Dressed '{rig.name}' ({names}): {len(sim.frames)} frames simulated " f"in {time.time() - started:.1f} s",
+        done = (
+            f"Dressed '{rig.name}' ({names}): {len(sim.frames)} frames simulated "
+            f"in {time.time() - self._started:.1f} s"
         )
+        scene = context.scene
+        if (scene.frame_start, scene.frame_end) != self._frames:
+            # The cloth covers the range it was simulated over; the panel then says it is stale.
+            simulated = f"{self._frames[0]}-{self._frames[1]}"
+            bpy.data.collections[dress_module.collection_name(rig)]["kagami_motion"]["frames"] = simulated
+            self.report(
+                {"WARNING"},
+                f"{done}, frames {simulated}; the scene's range changed to {scene.frame_start}-{scene.frame_end} "
+                "during the simulation: Dress again for it",
+            )
+        else:
+            self.report({"INFO"}, done)
         return {"FINISHED"}
 
-    def _cancelled(self, rig, sim):
-        sim.stop()
-        dress_module.discard(rig)
+    def _cancelled(self):
+        self._sim.stop()
+        self._drop_pending()
         self.report({"WARNING"}, "Dressing cancelled; the scene is unchanged")
         return {"CANCELLED"}
 
-    def _failed(self, rig, sim, exc):
-        """A simulation that breaks must not leave half a dressing."""
-        sim.stop()
-        dress_module.discard(rig)
-        self.report({"ERROR"}, f"The cloth simulation failed: {exc}")
-        return {"CANCELLED"}
-
     def execute(self, context):
-        started = time.time()
-        rig, sim = self._start(context)
-        if sim is None:
+        self._started = time.time()
+        self._sim = self._start(context)
+        if self._sim is None:
             return {"CANCELLED"}
-        try:
-            while sim.step():
-                if 0.0 <= self.cancel_at_fraction <= sim.fraction:
-                    return self._cancelled(rig, sim)
-        except Exception as exc:
-            return self._failed(rig, sim, exc)
-        return self._done(context, rig, sim, started)
+        while True:
+            result = self._step(context)
+            if result is not None:
+                return result
+            if 0.0 <= self.cancel_at_fraction <= self._sim.fraction:
+                return self._cancelled()
+            modal.run_step_hooks("kagami.dress", self._sim.fraction)
 
     def invoke(self, context, event):
         if context.window is None:
             return self.execute(context)
         self._started = time.time()
-        self._rig, self._sim = self._start(context)
+        self._sim = self._start(context)
         if self._sim is None:
             return {"CANCELLED"}
         global running
@@ -111,26 +150,22 @@ class KAGAMI_OT_dress(bpy.types.Operator):
     def modal(self, context, event):
         if event.type == "ESC" and event.value == "PRESS":
             self._cleanup(context)
-            return self._cancelled(self._rig, self._sim)
+            return self._cancelled()
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        sim = self._sim
-        try:
-            more = sim.step()
-        except Exception as exc:
+        result = self._step(context)
+        if result is not None:
             self._cleanup(context)
-            return self._failed(self._rig, sim, exc)
+            return result
+        sim = self._sim
         context.window_manager.progress_update(int(round(100 * sim.fraction)))
         modal.status(context, f"dress: simulating cloth, frame {sim.done}/{len(sim.frames)}")
-        if more:
-            return {"RUNNING_MODAL"}
-        self._cleanup(context)
-        return self._done(context, self._rig, sim, self._started)
+        return {"RUNNING_MODAL"}
 
     def cancel(self, context):  # Blender closing the window mid-simulation
         if self._sim is not None:
             self._sim.stop()
-            dress_module.discard(self._rig)
+            self._drop_pending()
         self._cleanup(context)
 
 
@@ -167,6 +202,7 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
             rig = solve_module.find_rig(context)
             if not dress_module.dressing_objects(rig):
                 raise DressError(f"'{rig.name}' is not dressed yet: Dress Person first")
+            solve_module.footage_path(context)  # the footage still where it was imported from
             composite_module.setup(context, samples=context.scene.kagami.composite_samples)
         except (SolveError, DressError, composite_module.CompositeError) as exc:
             self.report({"ERROR"}, str(exc))

@@ -109,7 +109,7 @@ class KAGAMI_OT_export_motion(bpy.types.Operator, ExportHelper):
                 rig, action, range(begin, end + 1), scene.render.fps / scene.render.fps_base, modes
             )
             shot_io.write_json(bpy.path.abspath(self.filepath), motion)
-        except SolveError as exc:
+        except (SolveError, fcurves.KeyValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         except OSError as exc:

@@ -233,6 +233,7 @@ class KAGAMI_OT_camera_from_shot(bpy.types.Operator, ImportHelper):
                 shot = json.load(f)
             if not isinstance(shot, dict):
                 raise ValueError("not a kagami-shot/1 file (expected a JSON object)")
+            shot_io.check_format(shot, shot_io.SHOT_FORMAT)
             shot_io.validate_camera(shot.get("camera"))
             scene = context.scene
             if scene.camera is None:

@@ -27,3 +27,15 @@ def status(context, text, header=False):
         context.workspace.status_text_set(f"Kagami {text} — Esc to cancel" if text else None)
     if header and context.area is not None:
         context.area.header_text_set(f"Kagami {text}" if text else None)
+
+
+# Called by the blocking paths of Solve and Dress Person (scripts, background mode) between two
+# steps, where the modal path would return to Blender between two timer ticks: what an artist can
+# do to the scene mid-solve (delete or rename the rig, change the frame range) a script or test
+# does here, on the main thread, at the same point. Each is called as hook(bl_idname, fraction).
+step_hooks = []
+
+
+def run_step_hooks(idname, fraction):
+    for hook in list(step_hooks):
+        hook(idname, fraction)

@@ -54,9 +54,10 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         if state["state"] == "failed":
             self.report({"ERROR"}, f"The solve failed: {state.get('message') or 'no reason given'}")
             return {"CANCELLED"}
-        rig = bpy.data.objects.get(run.rig_name)
-        if rig is None:
-            self.report({"ERROR"}, f"The rig '{run.rig_name}' was deleted during the solve")
+        # The artist may have renamed or deleted the rig while the job ran.
+        rig = solve_module.rig_again(run.rig_pointer, run.rig_name)
+        if rig is None or state["state"] == "rig deleted":
+            self.report({"ERROR"}, f"The rig '{run.rig_name}' was deleted during the solve; the scene is unchanged")
             return {"CANCELLED"}
         try:
             motion = run.result()
@@ -68,15 +69,32 @@ class KAGAMI_OT_solve(bpy.types.Operator):
         seconds = motion.get("report", {}).get("seconds")
         took = f" in {seconds:.1f} s" if isinstance(seconds, (int, float)) else ""
         begin, end = run.frame_range
-        self.report(
-            {"INFO"},
-            f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')",
-        )
+        done = f"Solved frames {begin}-{end}{took}: action '{action.name}' (keys kept in '{run.artist_action_name}')"
+        now = solve_module.solve_range_now(context)
+        if now != run.frame_range:
+            shown = f"{now[0]}-{now[1]}" if now else "empty"
+            self.report({"WARNING"}, f"{done}; the solve range changed to {shown} during the solve: Solve again for it")
+        else:
+            self.report({"INFO"}, done)
         # Where the footage could not reach a link (in view between two keys, hidden at both):
         # a key there would help (docs/user-guide.md "Solve").
         for note in solve_module.unseen_notes(motion):
             self.report({"INFO"}, f"Tip: {note}")
         return {"FINISHED"}
+
+    def _step(self, context):
+        """One look at the job (a timer tick of the modal path, a poll of the blocking one): None
+        while it runs, else the operator's result once its motion is applied."""
+        run = self._run
+        state = run.poll()
+        if state["state"] == "running":
+            if solve_module.rig_again(run.rig_pointer, run.rig_name) is not None:
+                return None
+            run.cancel()  # the rig is gone: its motion has nowhere to go
+            while run.poll()["state"] == "running":
+                time.sleep(0.01)
+            run.state["state"] = "rig deleted"
+        return self._finish(context, run)
 
     @staticmethod
     def _outcome(outcome):
@@ -85,18 +103,19 @@ class KAGAMI_OT_solve(bpy.types.Operator):
 
     # -- blocking path (scripts, background mode) -----------------------------------------------
     def execute(self, context):
-        run = self._start(context)
-        if run is None:
+        self._run = self._start(context)
+        if self._run is None:
             return {"CANCELLED"}
         while True:
-            state = run.poll()
-            if state["state"] != "running":
-                break
-            if 0.0 <= self.cancel_at_fraction <= state.get("fraction", 0.0):
-                run.cancel()
+            result = self._step(context)
+            if result is not None:
+                return result
+            fraction = self._run.state.get("fraction", 0.0)
+            if 0.0 <= self.cancel_at_fraction <= fraction:
+                self._run.cancel()
                 self.cancel_at_fraction = -1.0
+            modal.run_step_hooks("kagami.solve", fraction)
             time.sleep(0.02)
-        return self._finish(context, run)
 
     # -- modal path (the artist's click) --------------------------------------------------------
     def invoke(self, context, event):
@@ -134,8 +153,9 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        state = run.poll()
-        if state["state"] == "running":
+        result = self._step(context)
+        if result is None:
+            state = run.state
             fraction = float(state.get("fraction", 0.0))
             context.window_manager.progress_update(int(round(100 * fraction)))
             message = state.get("message") or "solving"
@@ -146,7 +166,7 @@ class KAGAMI_OT_solve(bpy.types.Operator):
                         area.tag_redraw()
             return {"RUNNING_MODAL"}
         self._cleanup(context)
-        return self._finish(context, run)
+        return result
 
     def cancel(self, context):  # Blender closing the window mid-solve
         if self._run is not None:
