@@ -88,8 +88,8 @@ def poses_at(rig, action, frames, fallback_modes=None):
             used = (ROTATION_CHANNELS.get(mode, "rotation_euler"), "location")
             if not all(np.all(np.isfinite(values[channel])) for channel in used):
                 raise KeyValueError(
-                    f"The key of '{name}' at frame {frame:g} is not a number (NaN or infinite): "
-                    "fix or delete it in the Graph Editor"
+                    f"The keys of '{name}' give no number (NaN or infinite) at frame {frame:g}: "
+                    "fix or delete the bad key in the Graph Editor"
                 )
             try:
                 q = keys.basis_quaternion(
@@ -100,7 +100,7 @@ def poses_at(rig, action, frames, fallback_modes=None):
                 )
             except ValueError:
                 raise KeyValueError(
-                    f"The key of '{name}' at frame {frame:g} is a zero-length rotation: key a real rotation there"
+                    f"The keys of '{name}' give a zero-length rotation at frame {frame:g}: key a real rotation there"
                 ) from None
             basis[name] = (q, values["location"])
         poses.append(keys.contract_pose(rest, root, basis, object_matrix))

@@ -43,6 +43,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
     _rig_name = ""
     _rig_pointer = 0
     _pending = ""  # the new dressing's collection, by the name it was made under
+    _earlier = ""  # the rig's dressing before this one, by its name then
     _frames = (0, 0)
 
     def _start(self, context):
@@ -57,6 +58,7 @@ class KAGAMI_OT_dress(bpy.types.Operator):
             return None
         self._rig_name, self._rig_pointer = rig.name, rig.as_pointer()
         self._pending = dress_module.collection_name(rig, pending=True)
+        self._earlier = dress_module.collection_name(rig)
         self._frames = (context.scene.frame_start, context.scene.frame_end)
         return dress_module.Simulation(context, rig)
 
@@ -87,9 +89,11 @@ class KAGAMI_OT_dress(bpy.types.Operator):
     def _done(self, context, rig):
         sim = self._sim
         sim.finish()
-        coll = bpy.data.collections.get(self._pending)
-        if coll is not None and rig.name != self._rig_name:  # renamed while the cloth ran
-            coll.name = dress_module.collection_name(rig, pending=True)
+        if rig.name != self._rig_name:  # renamed while the cloth ran: its dressings follow
+            for pending, name in ((True, self._pending), (False, self._earlier)):
+                coll = bpy.data.collections.get(name)
+                if coll is not None:
+                    coll.name = dress_module.collection_name(rig, pending=pending)
         objs = dress_module.commit(rig)
         names = ", ".join(sorted(o.name for role, o in objs.items() if role in ("garment", "hair")))
         done = (
