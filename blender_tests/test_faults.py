@@ -461,13 +461,15 @@ def test_8_dress_under_fault():
     )
     situation("Dress Person on a dressed rig", lambda: bpy.ops.kagami.dress(), "Info", "Dressed 'KagamiBody'")
     assert _dressings() == ["Kagami Dressing (KagamiBody)"], _dressings()
-    os.remove(footage)
+    moved = os.path.join(OUT, "footage_moved.mp4")
+    os.replace(footage, moved)
     situation(
-        "the footage deleted after import: Set Up Composite",
+        "the footage moved after import: Set Up Composite",
         lambda: bpy.ops.kagami.setup_composite(),
         "Error",
         f"The footage {footage} does not exist any more: import it again",
     )
+    os.remove(moved)
     situation("the footage deleted after import: Solve", _solve(), "Error", "does not exist any more: import it again")
 
     def shorten():
