@@ -133,3 +133,19 @@ def test_read_motion_names_the_file(tmp_path):
         shot_io.read_motion(str(path))
     with pytest.raises(shot_io.FormatError, match="missing.json: cannot read"):
         shot_io.read_motion(str(tmp_path / "missing.json"))
+
+
+def test_a_newer_format_version_is_named_as_newer():
+    shot = {"format": "kagami-shot/2"}
+    with pytest.raises(
+        shot_io.FormatError, match=r"format: kagami-shot/2 is newer than this Kagami reads \(kagami-shot/1\)"
+    ):
+        shot_io.check_format(shot, shot_io.SHOT_FORMAT)
+    with pytest.raises(shot_io.FormatError, match=r"format: expected 'kagami-shot/1', got 'kagami-motion/1'"):
+        shot_io.check_format({"format": "kagami-motion/1"}, shot_io.SHOT_FORMAT)
+    with pytest.raises(shot_io.FormatError, match=r"expected 'kagami-shot/1', got 'kagami-shot/0'"):
+        shot_io.check_format({"format": "kagami-shot/0"}, shot_io.SHOT_FORMAT)
+    shot_io.check_format({"format": "kagami-shot/1"}, shot_io.SHOT_FORMAT)
+    shot_io.check_format({}, shot_io.SHOT_FORMAT)  # no field: the other fields are checked
+    with pytest.raises(shot_io.FormatError, match=r"format: kagami-motion/3 is newer than this Kagami reads"):
+        shot_io.validate_motion({"format": "kagami-motion/3", "fps": 30, "frames": []})

@@ -24,6 +24,7 @@ class _LandmarkOperator:
     def _begin(self, context):
         try:
             self._rig = solve_module.find_rig(context)
+            self._rig_pointer = self._rig.as_pointer()
             self._frames = self._target_frames(context)
             self._run = landmarks_module.LandmarkRun(context)
         except (native.NativeMissing, SolveError) as exc:
@@ -41,9 +42,11 @@ class _LandmarkOperator:
         if state != "done":
             self.report({"ERROR"}, f"The landmark pass failed: {run.state.get('message') or 'no reason given'}")
             return {"CANCELLED"}
-        if bpy.data.objects.get(self._rig_name) is None:
+        rig = solve_module.rig_again(self._rig_pointer, self._rig_name)  # renamed meanwhile, or deleted
+        if rig is None:
             self.report({"ERROR"}, f"The rig '{self._rig_name}' was deleted while the landmarks were found")
             return {"CANCELLED"}
+        self._rig_name = rig.name
         return self._apply(context, run.path)
 
     def invoke(self, context, event):
