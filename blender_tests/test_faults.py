@@ -13,6 +13,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 
 import bpy
 
@@ -64,7 +65,9 @@ def situation(name, call, level, expected, result=None):
     "Info") containing `expected`, the operator's `result` (ERROR: it raised), no traceback, and
     the artist's keys as they were. Returns the message."""
     before = repr(_artist_keys())  # repr: exact, and a NaN key equals itself
+    started = time.monotonic()
     got, text = _captured(call)
+    seconds = time.monotonic() - started
     assert "Traceback" not in text, f"{name}: a traceback\n{text}"
     reports = [(lvl, msg) for lvl, msg in REPORT.findall(text) if not msg.startswith("Tip: ")]
     assert len(reports) == 1, f"{name}: expected one report, got {reports}\n{text}"
@@ -76,7 +79,7 @@ def situation(name, call, level, expected, result=None):
         assert got == (result or {"FINISHED"}), f"{name}: returned {got}"
     assert repr(_artist_keys()) == before, f"{name}: the artist's keys changed"
     TABLE.append((name, lvl.upper(), msg))
-    print(f"FAULT | {name} | {lvl.upper()} | {msg}", flush=True)
+    print(f"FAULT | {name} | {lvl.upper()} | {msg} | {seconds:.2f} s", flush=True)
     return msg
 
 
@@ -157,6 +160,9 @@ def _hair_only(frames=(1, 3)):
     scene = bpy.context.scene
     scene.kagami.dress_garment, scene.kagami.dress_hair = "NONE", "short02"
     scene.frame_start, scene.frame_end = frames
+
+
+STARTED = time.monotonic()
 
 
 def test_1_what_is_selected():
@@ -546,7 +552,7 @@ def test_zz_blender_still_solves_and_the_table():
     print("| situation | report |\n| --- | --- |", flush=True)
     for name, level, message in TABLE:
         print(f"| {name} | {level}: {message} |", flush=True)
-    print(f"{len(TABLE)} situations", flush=True)
+    print(f"{len(TABLE)} situations, {time.monotonic() - STARTED:.1f} s from the first", flush=True)
     assert len(TABLE) >= 25, len(TABLE)
 
 
