@@ -6,6 +6,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty
 
 from .. import native
+from ..core import keys
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
 from . import modal
@@ -76,6 +77,9 @@ class KAGAMI_OT_solve(bpy.types.Operator):
             self.report({"WARNING"}, f"{done}; the solve range changed to {shown} during the solve: Solve again for it")
         else:
             self.report({"INFO"}, done)
+        # Keys posed partly outside the image: the footage says nothing of those parts there.
+        for note in keys.out_of_frame_notes(run.shot):
+            self.report({"WARNING"}, note[0].upper() + note[1:])
         # Where the footage could not reach a link (in view between two keys, hidden at both):
         # a key there would help (docs/user-guide.md "Solve").
         for note in solve_module.unseen_notes(motion):
