@@ -250,7 +250,7 @@ def test_3_where_the_rig_is():
     rig = _keyed_scene()
     holder = bpy.data.objects.new("Holder", None)
     bpy.context.scene.collection.objects.link(holder)
-    holder.location = (1.0, 0.5, 0.0)
+    holder.location = (0.05, 0.03, 0.0)  # the person stays in the image
     rig.parent = holder
     bpy.context.view_layer.update()
     root = rig.pose.bones[0].name
