@@ -66,9 +66,10 @@ std::string occluded_footage(const kagami::Shot& shot, const fs::path& dir) {
                                                        shot.frame_begin, shot.frame_end, 0);
   const int n = footage.frame_count();
   const int width = footage.width, half = std::max(4, width / 14);
-  for (int i = 0; i < n; ++i) {
+  footage.each([&](int frame, const kagami::FootageImage& image) {
+    const int i = frame - footage.frame_begin;
     cv::Mat img;
-    footage.levels[0][i].convertTo(img, CV_8U, 255.0);
+    kagami::Footage::grey_at(image, 0).convertTo(img, CV_8U, 255.0);
     const double t = n > 1 ? double(i) / (n - 1) : 0.5;
     const int centre = static_cast<int>(-half + t * (width + 2 * half));
     for (int y = 0; y < img.rows; ++y) {
@@ -80,7 +81,7 @@ std::string occluded_footage(const kagami::Shot& shot, const fs::path& dir) {
     char name[32];
     std::snprintf(name, sizeof name, "%05d.png", i + shot.first_frame);
     cv::imwrite((dir / name).string(), img);
-  }
+  });
   return (dir / "%05d.png").string();
 }
 

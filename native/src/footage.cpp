@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <memory>
 #include <regex>
 
 #include "footage_files.hpp"
@@ -52,8 +53,10 @@ double unit_scale(const cv::Mat& image) {
   return image.depth() == CV_16U ? 1.0 / 65535.0 : image.depth() == CV_8U ? 1.0 / 255.0 : 1.0;
 }
 
-// BGR float 0-1, halved `level` times as cv::pyrDown does.
-cv::Mat to_colour_float(const cv::Mat& image, int level) {
+// BGR in the image's own depth, halved `level` times as cv::pyrDown does. Halved in that depth:
+// an 8-bit pyrDown is much cheaper than a float one, and its rounding (half a grey level) is far
+// below what the masks tell apart.
+cv::Mat to_colour(const cv::Mat& image, int level) {
   cv::Mat bgr;
   if (image.channels() == 3) {
     bgr = image;
@@ -62,30 +65,33 @@ cv::Mat to_colour_float(const cv::Mat& image, int level) {
   } else {
     cv::cvtColor(image, bgr, cv::COLOR_GRAY2BGR);
   }
-  // Halved in the image's own depth first: an 8-bit pyrDown is much cheaper than a
-  // float one, and its rounding (half a grey level) is far below what the masks tell apart.
   cv::Mat small = bgr;
   for (int l = 0; l < level; ++l) {
     cv::Mat down;
     cv::pyrDown(small, down);
     small = down;
   }
-  cv::Mat out;
-  small.convertTo(out, CV_32FC3, unit_scale(small));
-  return out;
+  // Its own pixels: a video's decoded image is overwritten by the next.
+  return small.data == image.data ? small.clone() : small;
 }
 
-cv::Mat to_grey_float(const cv::Mat& image) {
+// Grey in the image's own depth.
+cv::Mat to_grey(const cv::Mat& image) {
   cv::Mat grey;
   if (image.channels() == 3) {
     cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
   } else if (image.channels() == 4) {
     cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
   } else {
-    grey = image;
+    grey = image.clone();
   }
-  cv::Mat out;
-  grey.convertTo(out, CV_32F, unit_scale(grey));
+  return grey;
+}
+
+FootageImage footage_image(const cv::Mat& decoded, int colour_level) {
+  FootageImage out;
+  out.grey = to_grey(decoded);
+  if (colour_level >= 0) out.colour = to_colour(decoded, colour_level);
   return out;
 }
 
@@ -101,6 +107,81 @@ FootageError video_read_error(const std::string& path, int first_frame, int imag
   }
   return FootageError(path + ": the video ends after " + std::to_string(images_read) +
                       " images, before frame " + std::to_string(frame));
+}
+
+}  // namespace
+
+// Where a pass over the footage is: a video stays open at the image reached, so that passes
+// asking for frame after frame (a stretch at a time) decode each once. Frames before the one
+// reached reopen the video.
+struct FootageCursor {
+  std::string path;
+  int first_frame = 1;
+  bool sequence = false;
+  int start = -1;  // the sequence's image 0 number
+  cv::VideoCapture capture;
+  int promised = 0;
+  int index = 0;  // footage image index of the video's next decoded image
+  cv::Mat image;
+
+  FootageCursor(const std::string& p, int first) : path(p), first_frame(first) {
+    sequence = is_image_sequence(path);
+    if (sequence) {
+      start = sequence_start(path, first_frame);
+      if (start < 0) throw FootageError(path + ": no image of the sequence exists");
+    } else {
+      open();
+    }
+  }
+
+  void open() {
+    capture = open_video(path);
+    if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
+    promised = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_COUNT));
+    index = 0;
+  }
+
+  // Decodes the shot frames `frames` (ascending) and hands each to `each(frame, image, file)`,
+  // `file` the sequence's image named in messages ("" for a video). The video's images before and
+  // between the asked ones are grabbed without conversion.
+  void read(const std::vector<int>& frames, const std::atomic<bool>* cancel,
+            const std::function<void(int, const cv::Mat&, const std::string&)>& each) {
+    auto check_cancel = [&] {
+      if (cancel && cancel->load()) throw Cancelled();
+    };
+    for (int frame : frames) {
+      check_cancel();
+      if (sequence) {
+        const std::string file = sequence_file(path, start + (frame - first_frame));
+        const std::string problem = footage_file_problem(file);
+        if (!problem.empty()) {
+          throw FootageError(path + ": frame " + std::to_string(frame) + " ('" + file + "') " +
+                             problem);
+        }
+        each(frame, cv::imread(file, cv::IMREAD_UNCHANGED), file);
+        continue;
+      }
+      const int wanted = frame - first_frame;
+      if (wanted < index) open();
+      while (index < wanted) {
+        check_cancel();
+        if (!capture.grab()) throw video_read_error(path, first_frame, index, promised);
+        ++index;
+      }
+      if (!capture.read(image)) throw video_read_error(path, first_frame, index, promised);
+      ++index;
+      each(frame, image, "");
+    }
+  }
+};
+
+namespace {
+
+// The frames [begin, end].
+std::vector<int> frame_range(int begin, int end) {
+  std::vector<int> frames;
+  for (int f = begin; f <= end; ++f) frames.push_back(f);
+  return frames;
 }
 
 }  // namespace
@@ -199,78 +280,131 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
   return info;
 }
 
+size_t Footage::kept_bytes() const {
+  size_t n = 0;
+  for (const FootageImage& image : kept) n += image.bytes();
+  return n;
+}
+
+cv::Size Footage::level_size(int level) const {
+  cv::Size size(width, height);
+  for (int l = 0; l < level; ++l) size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);
+  return size;
+}
+
+FootageReader::FootageReader(const Footage& footage) : footage_(footage) {}
+FootageReader::~FootageReader() = default;
+
+void FootageReader::each(const std::vector<int>& frames,
+                         const std::function<void(int, const FootageImage&)>& fn) {
+  const Footage& f = footage_;
+  for (int frame : frames) {
+    if (frame < f.frame_begin || frame > f.frame_end)
+      throw std::logic_error("footage: frame " + std::to_string(frame) + " is outside the range");
+  }
+  if (!f.kept.empty() || f.path.empty()) {
+    for (int frame : frames) {
+      if (f.cancel && f.cancel->load()) throw Cancelled();
+      fn(frame, f.kept.at(frame - f.frame_begin));
+    }
+    return;
+  }
+  if (!cursor_) cursor_ = std::make_unique<FootageCursor>(f.path, f.first_frame);
+  cursor_->read(frames, f.cancel, [&](int frame, const cv::Mat& decoded, const std::string& file) {
+    const std::string what =
+        "frame " + std::to_string(frame) + (file.empty() ? "" : " ('" + file + "')");
+    if (decoded.empty()) throw FootageError(f.path + ": " + what + " could not be decoded");
+    if (decoded.cols != f.width || decoded.rows != f.height) {
+      throw FootageError(f.path + ": " + what + " is now " + std::to_string(decoded.cols) + "x" +
+                         std::to_string(decoded.rows) + ", first read as " +
+                         std::to_string(f.width) + "x" + std::to_string(f.height));
+    }
+    fn(frame, footage_image(decoded, f.colour_level));
+  });
+}
+
+void Footage::each(const std::vector<int>& frames,
+                   const std::function<void(int, const FootageImage&)>& fn) const {
+  FootageReader(*this).each(frames, fn);
+}
+
+void Footage::each(const std::function<void(int, const FootageImage&)>& fn) const {
+  each(frame_range(frame_begin, frame_end), fn);
+}
+
+cv::Mat Footage::grey_at(const FootageImage& image, int level) {
+  cv::Mat out;
+  image.grey.convertTo(out, CV_32F, unit_scale(image.grey));
+  for (int l = 0; l < level; ++l) {
+    cv::Mat down;
+    cv::pyrDown(out, down);
+    out = down;
+  }
+  return out;
+}
+
+cv::Mat Footage::colour_at(const FootageImage& image, int level) const {
+  if (colour_level < 0 || level < colour_level)
+    throw std::logic_error("footage: no colour kept at pyramid level " + std::to_string(level));
+  cv::Mat out;
+  image.colour.convertTo(out, CV_32FC3, unit_scale(image.colour));
+  for (int l = colour_level; l < level; ++l) {
+    cv::Mat down;
+    cv::pyrDown(out, down);
+    out = down;
+  }
+  return out;
+}
+
+cv::Mat Footage::image(int level, int frame) const {
+  cv::Mat out;
+  each({frame}, [&](int, const FootageImage& im) { out = grey_at(im, level); });
+  return out;
+}
+
+cv::Mat Footage::colour_image(int level, int frame) const {
+  cv::Mat out;
+  each({frame}, [&](int, const FootageImage& im) { out = colour_at(im, level); });
+  return out;
+}
+
 Footage read_footage(const std::string& path, int first_frame, int frame_begin, int frame_end,
                      int max_level, const std::atomic<bool>* cancel,
-                     const std::function<void(double)>& progress, int colour_level) {
+                     const std::function<void(double)>& progress, int colour_level,
+                     size_t keep_bytes) {
   Footage footage;
+  footage.path = path;
+  footage.first_frame = first_frame;
   footage.frame_begin = frame_begin;
   footage.frame_end = frame_end;
+  footage.max_level = max_level;
+  footage.colour_level = colour_level;
+  footage.cancel = cancel;
   const int count = frame_end - frame_begin + 1;
   if (count < 1) throw FootageError(path + ": empty frame range");
-  footage.levels.assign(max_level + 1, std::vector<cv::Mat>(count));
-  footage.colour_level = colour_level;
-  if (colour_level >= 0) footage.colour.assign(count, cv::Mat());
-
-  // `file`: the sequence's image for the frame, named in messages ("" for a video).
-  auto store = [&](int index, const cv::Mat& image, const std::string& file) {
-    const std::string frame =
-        "frame " + std::to_string(frame_begin + index) + (file.empty() ? "" : " ('" + file + "')");
-    if (image.empty()) throw FootageError(path + ": " + frame + " could not be decoded");
-    cv::Mat grey = to_grey_float(image);
-    if (index == 0) {
-      footage.width = grey.cols;
-      footage.height = grey.rows;
-    } else if (grey.cols != footage.width || grey.rows != footage.height) {
-      throw FootageError(path + ": " + frame + " is " + std::to_string(grey.cols) + "x" +
-                         std::to_string(grey.rows) + ", the others " +
-                         std::to_string(footage.width) + "x" + std::to_string(footage.height));
-    }
-    footage.levels[0][index] = grey;
-    for (int l = 1; l <= max_level; ++l) {
-      cv::pyrDown(footage.levels[l - 1][index], footage.levels[l][index]);
-    }
-    if (colour_level >= 0) footage.colour[index] = to_colour_float(image, colour_level);
-    if (progress) progress(double(index + 1) / count);
-  };
-  auto check_cancel = [&] {
-    if (cancel && cancel->load()) throw Cancelled();
-  };
-
-  if (is_image_sequence(path)) {
-    const int start = sequence_start(path, first_frame);
-    if (start < 0) throw FootageError(path + ": no image of the sequence exists");
-    for (int i = 0; i < count; ++i) {
-      check_cancel();
-      const std::string file = sequence_file(path, start + (frame_begin + i - first_frame));
-      const std::string problem = footage_file_problem(file);
-      if (!problem.empty()) {
-        throw FootageError(path + ": frame " + std::to_string(frame_begin + i) + " ('" + file +
-                           "') " + problem);
-      }
-      store(i, cv::imread(file, cv::IMREAD_UNCHANGED), file);
-    }
-    return footage;
-  }
-
-  cv::VideoCapture capture = open_video(path);
-  if (!capture.isOpened()) throw FootageError(path + ": not a video OpenCV can read");
-  const int promised = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_COUNT));
-  auto unreadable = [&](int images_read) {
-    return video_read_error(path, first_frame, images_read, promised);
-  };
-  int index = 0;  // footage image index of the next decoded image
-  cv::Mat image;
-  const int skip = frame_begin - first_frame;
-  while (index < skip) {
-    check_cancel();
-    if (!capture.grab()) throw unreadable(index);
-    ++index;
-  }
-  for (int i = 0; i < count; ++i) {
-    check_cancel();
-    if (!capture.read(image)) throw unreadable(skip + i);
-    store(i, image, "");
-  }
+  bool keep = false;
+  FootageCursor(path, first_frame).read(frame_range(frame_begin, frame_end), cancel,
+                [&](int f, const cv::Mat& decoded, const std::string& file) {
+                  const int index = f - frame_begin;
+                  const std::string frame = "frame " + std::to_string(f) +
+                                            (file.empty() ? "" : " ('" + file + "')");
+                  if (decoded.empty()) throw FootageError(path + ": " + frame + " could not be decoded");
+                  if (index == 0) {
+                    footage.width = decoded.cols;
+                    footage.height = decoded.rows;
+                  } else if (decoded.cols != footage.width || decoded.rows != footage.height) {
+                    throw FootageError(path + ": " + frame + " is " + std::to_string(decoded.cols) +
+                                       "x" + std::to_string(decoded.rows) + ", the others " +
+                                       std::to_string(footage.width) + "x" +
+                                       std::to_string(footage.height));
+                  }
+                  if (index == 0 || keep) {
+                    FootageImage image = footage_image(decoded, colour_level);
+                    if (index == 0) keep = image.bytes() * size_t(count) <= keep_bytes;
+                    if (keep) footage.kept.push_back(std::move(image));
+                  }
+                  if (progress) progress(double(index + 1) / count);
+                });
   return footage;
 }
 

@@ -22,7 +22,7 @@ kagami::Footage footage_of_squares(int n) {
   footage.width = 48;
   footage.height = 24;
   footage.colour_level = 0;
-  for (int i = 0; i < n; ++i) footage.colour.push_back(frame_with_square(i));
+  for (int i = 0; i < n; ++i) footage.kept.push_back({cv::Mat(), frame_with_square(i)});
   return footage;
 }
 

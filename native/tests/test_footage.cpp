@@ -2,6 +2,7 @@
 // and cancellation.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
@@ -44,7 +45,7 @@ TEST(Footage, ImageSequenceIsReadAsGreyFloatWithPyramid) {
 
   const kagami::Footage footage = kagami::read_footage(pattern, 1, 2, 4, 2);
   ASSERT_EQ(footage.frame_count(), 3);
-  ASSERT_EQ(footage.levels.size(), 3u);
+  ASSERT_EQ(footage.max_level, 2);
   EXPECT_EQ(footage.image(0, 3).type(), CV_32F);
   EXPECT_NEAR(footage.image(0, 3).at<float>(0, 0), 120 / 255.0, 1e-6);
   EXPECT_NEAR(footage.image(0, 2).at<float>(10, 20), 1.0, 1e-6);
@@ -53,13 +54,13 @@ TEST(Footage, ImageSequenceIsReadAsGreyFloatWithPyramid) {
   EXPECT_NEAR(footage.image(2, 4).at<float>(5, 5), 160 / 255.0, 1e-5);
 
   // Colour kept at one pyramid level on request (BGR, 0-1).
-  EXPECT_TRUE(footage.colour.empty());
+  EXPECT_EQ(footage.colour_level, -1);
   const kagami::Footage coloured = kagami::read_footage(pattern, 1, 2, 4, 1, nullptr, {}, 1);
-  ASSERT_EQ(coloured.colour.size(), 3u);
   EXPECT_EQ(coloured.colour_level, 1);
-  EXPECT_EQ(coloured.colour[1].type(), CV_32FC3);
-  EXPECT_EQ(coloured.colour[1].cols, 32);
-  EXPECT_NEAR(coloured.colour[1].at<cv::Vec3f>(20, 25)[2], 120 / 255.0, 1e-5);
+  const cv::Mat colour = coloured.colour_image(1, 3);
+  EXPECT_EQ(colour.type(), CV_32FC3);
+  EXPECT_EQ(colour.cols, 32);
+  EXPECT_NEAR(colour.at<cv::Vec3f>(20, 25)[2], 120 / 255.0, 1e-5);
 
   // A sequence numbered from 0 with first_frame 1: image 0 is frame 1.
   EXPECT_THROW(kagami::read_footage(pattern, 1, 4, 6, 0), kagami::FootageError);
@@ -86,6 +87,51 @@ TEST(Footage, VideoIsDecodedAndItsEndChecked) {
   } catch (const kagami::FootageError& e) {
     EXPECT_NE(std::string(e.what()).find("ends after 24 images"), std::string::npos) << e.what();
   }
+}
+
+// The footage's bytes per frame are bounded: 8-bit footage is kept as 8-bit grey (a quarter of
+// float) with its colour at the colour level, and above keep_bytes nothing is kept at all; a pass
+// sees the same images either way, to the bit.
+TEST(Footage, KeptImagesAreCompactAndDecodingAgainGivesTheSameImages) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("kagami-test-footage-store-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string clip = (dir / "long.mp4").string();
+  // 100 frames of the tiny sample, played four times over, re-encoded.
+  const std::string cmd = "ffmpeg -v error -y -stream_loop 4 -i '" + kTinyVideo +
+                          "' -frames:v 100 -c:v libx264 -pix_fmt yuv420p '" + clip + "'";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  const int w = 320, h = 240, frames = 100;
+  const kagami::Footage kept = kagami::read_footage(clip, 1, 1, frames, 2, nullptr, {}, 1);
+  ASSERT_EQ(kept.kept.size(), size_t(frames));
+  // Grey 1 byte a pixel, colour 3 bytes a pixel at half size: 1.75 bytes a full-size pixel.
+  const size_t bound = size_t(frames) * (w * h + 3 * (w / 2) * (h / 2));
+  EXPECT_LE(kept.kept_bytes(), bound);
+  EXPECT_GE(kept.kept_bytes(), bound * 9 / 10);
+  const kagami::Footage streamed = kagami::read_footage(clip, 1, 1, frames, 2, nullptr, {}, 1, 0);
+  EXPECT_TRUE(streamed.kept.empty());
+  EXPECT_EQ(streamed.kept_bytes(), 0u);
+  // Frames 40..60 in two calls of one reader, as the tracks read their stretches.
+  std::vector<cv::Mat> grey, colour;
+  kagami::FootageReader reader(streamed);
+  auto take = [&](int, const kagami::FootageImage& image) {
+    grey.push_back(kagami::Footage::grey_at(image, 2));
+    colour.push_back(streamed.colour_at(image, 2));
+  };
+  std::vector<int> first, second;
+  for (int f = 40; f <= 50; ++f) first.push_back(f);
+  for (int f = 51; f <= 60; ++f) second.push_back(f);
+  reader.each(first, take);
+  reader.each(second, take);
+  ASSERT_EQ(grey.size(), 21u);
+  for (int f = 40; f <= 60; ++f) {
+    const cv::Mat a = kept.image(2, f), b = grey[f - 40];
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << "frame " << f;
+    EXPECT_EQ(cv::norm(kept.colour_image(2, f), colour[f - 40], cv::NORM_INF), 0.0) << f;
+  }
+  EXPECT_EQ(kept.image(0, 60).type(), CV_32F);
+  fs::remove_all(dir);
 }
 
 TEST(Footage, MissingFilesAreNamed) {

@@ -10,6 +10,7 @@ void compute_views(const SolveModel& m, SolveData& d) {
     v.pose = d.spline.pose(m.body, f);
     forward_kinematics(m.body, v.pose, v.kin);
     render_link_ids(m.body, d.camera(), v.kin, v.ids);
+    v.ids.clear_depth();  // only the ids are looked up: half the bytes of a long shot's views
   }
 }
 

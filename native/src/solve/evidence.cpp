@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -14,17 +15,40 @@ void check(const std::atomic<bool>* cancel) {
   if (cancel && cancel->load()) throw Cancelled();
 }
 
+// The frames median_background samples of a range of n: up to 31, spread evenly.
+std::vector<int> median_samples(const Footage& footage) {
+  const int n = footage.frame_count();
+  const int samples = std::min(n, 31);
+  std::vector<int> frames;
+  for (int i = 0; i < samples; ++i)
+    frames.push_back(footage.frame_begin + (samples > 1 ? i * (n - 1) / (samples - 1) : 0));
+  return frames;
+}
+
+// The median background of the range's images made by `image` (one pass over the sampled frames,
+// holding only them).
+cv::Mat footage_background(const Footage& footage,
+                           const std::function<cv::Mat(const FootageImage&)>& image,
+                           const std::atomic<bool>* cancel) {
+  std::vector<cv::Mat> sampled;
+  footage.each(median_samples(footage),
+               [&](int, const FootageImage& im) { sampled.push_back(image(im)); });
+  return median_background(sampled, cancel);
+}
+
 // The foreground likelihood of every frame: how far a pixel is from the background, 1 - exp(-(i -
 // b)^2 / tau^2), blurred to widen the basin.
-std::vector<std::unique_ptr<ImageSampler>> foreground_likelihood(const std::vector<cv::Mat>& level,
+std::vector<std::unique_ptr<ImageSampler>> foreground_likelihood(const Footage& footage,
+                                                                 int pyramid,
                                                                  const SolverSettings& s,
                                                                  const std::atomic<bool>* cancel) {
   std::vector<std::unique_ptr<ImageSampler>> out;
-  const cv::Mat background = median_background(level, cancel);
+  auto grey = [&](const FootageImage& im) { return Footage::grey_at(im, pyramid); };
+  const cv::Mat background = footage_background(footage, grey, cancel);
   const float inv_tau2 = static_cast<float>(1.0 / (s.foreground_tau * s.foreground_tau));
-  for (const cv::Mat& image : level) {
+  footage.each([&](int, const FootageImage& im) {
     check(cancel);
-    cv::Mat diff = image - background;
+    cv::Mat diff = grey(im) - background;
     cv::Mat fg(diff.size(), CV_32F);
     for (int y = 0; y < diff.rows; ++y) {
       for (int x = 0; x < diff.cols; ++x) {
@@ -38,7 +62,7 @@ std::vector<std::unique_ptr<ImageSampler>> foreground_likelihood(const std::vect
       fg = blurred;
     }
     out.push_back(std::make_unique<ImageSampler>(fg));
-  }
+  });
   return out;
 }
 
@@ -66,27 +90,23 @@ cv::Mat median_background(const std::vector<cv::Mat>& frames, const std::atomic<
 
 std::vector<cv::Mat> foreground_masks(const Footage& footage, int pyramid, double tau,
                                       const std::atomic<bool>* cancel) {
-  const int n = footage.frame_count();
-  std::vector<cv::Mat> colour(n);
-  for (int i = 0; i < n; ++i) {
-    cv::Mat image = footage.colour[i];
-    for (int l = footage.colour_level; l < pyramid; ++l) {
-      cv::Mat down;
-      cv::pyrDown(image, down);
-      image = down;
-    }
-    // Into a new image: `image` may still be the footage's own.
-    cv::GaussianBlur(image, colour[i], cv::Size(), 1.0);
-  }
-  const cv::Mat background = median_background(colour, cancel);
+  // Each frame's colour at the level, lightly blurred: made twice for the sampled frames (once
+  // for the background, once for the mask) so that only the samples are held at a time.
+  auto colour = [&](const FootageImage& im) {
+    cv::Mat blurred;
+    cv::GaussianBlur(footage.colour_at(im, pyramid), blurred, cv::Size(), 1.0);
+    return blurred;
+  };
+  const cv::Mat background = footage_background(footage, colour, cancel);
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
   const float tau2 = static_cast<float>(tau * tau);
-  std::vector<cv::Mat> masks(n);
-  for (int i = 0; i < n; ++i) {
+  std::vector<cv::Mat> masks;
+  footage.each([&](int, const FootageImage& im) {
     check(cancel);
+    const cv::Mat c_image = colour(im);
     cv::Mat mask(background.size(), CV_8U);
     for (int y = 0; y < mask.rows; ++y) {
-      const cv::Vec3f* c = colour[i].ptr<cv::Vec3f>(y);
+      const cv::Vec3f* c = c_image.ptr<cv::Vec3f>(y);
       const cv::Vec3f* bg = background.ptr<cv::Vec3f>(y);
       unsigned char* m = mask.ptr<unsigned char>(y);
       for (int x = 0; x < mask.cols; ++x) {
@@ -94,8 +114,9 @@ std::vector<cv::Mat> foreground_masks(const Footage& footage, int pyramid, doubl
         m[x] = d.dot(d) > tau2 ? 255 : 0;
       }
     }
-    cv::morphologyEx(mask, masks[i], cv::MORPH_OPEN, kernel);
-  }
+    masks.emplace_back();
+    cv::morphologyEx(mask, masks.back(), cv::MORPH_OPEN, kernel);
+  });
   return masks;
 }
 
@@ -103,18 +124,18 @@ FittedImages fitted_images(const Camera& full, const Footage& footage, int pyram
                            const SolverSettings& s, const std::atomic<bool>* cancel) {
   FittedImages out;
   out.camera = pyramid_camera(full, pyramid);
-  for (int f = footage.frame_begin; f <= footage.frame_end; ++f) {
+  footage.each([&](int, const FootageImage& im) {
     check(cancel);
-    cv::Mat img = footage.image(pyramid, f);
+    cv::Mat img = Footage::grey_at(im, pyramid);
     if (s.blur > 0) {
       cv::Mat blurred;
       cv::GaussianBlur(img, blurred, cv::Size(), s.blur);
       img = blurred;
     }
     out.images.push_back(std::make_unique<ImageSampler>(img));
-  }
+  });
   if (s.silhouette > 0) out.masks = foreground_masks(footage, pyramid, s.silhouette_tau, cancel);
-  if (s.foreground > 0) out.foreground = foreground_likelihood(footage.levels[pyramid], s, cancel);
+  if (s.foreground > 0) out.foreground = foreground_likelihood(footage, pyramid, s, cancel);
   return out;
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 namespace kagami {
 
@@ -58,6 +59,7 @@ Camera pyramid_camera(const Camera& camera, int level) {
 
 void render_link_ids(const Model& model, const Camera& camera, const Kinematics& kin,
                      LinkIdBuffer& out) {
+  if (model.size() > 32767) throw std::invalid_argument("render_link_ids: more than 32767 links");
   out.width = camera.width;
   out.height = camera.height;
   const size_t n = static_cast<size_t>(out.width) * out.height;
@@ -107,7 +109,7 @@ void render_link_ids(const Model& model, const Camera& camera, const Kinematics&
         const size_t k = static_cast<size_t>(y) * out.width + x;
         if (depth < out.depth[k]) {
           out.depth[k] = static_cast<float>(depth);
-          out.id[k] = l;
+          out.id[k] = static_cast<std::int16_t>(l);
         }
       }
     }

@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cstdint>
 #include <memory>
 #include <opencv2/core.hpp>
 #include <vector>
@@ -33,10 +34,14 @@ std::vector<std::vector<SurfacePoint>> link_surface_points(const Model& model, i
 Camera pyramid_camera(const Camera& camera, int level);
 
 // Z-buffer of link ids of the cylinder model: per pixel the front-most link (-1: background).
+// Two bytes a pixel for the id (a body has far fewer than 32,767 links); the depth is what the
+// render leaves, and a store of many frames' buffers may drop it (clear_depth).
 struct LinkIdBuffer {
   int width = 0, height = 0;
-  std::vector<int> id;
+  std::vector<std::int16_t> id;
   std::vector<float> depth;
+  // Frees the depths (the ids stay): for buffers kept per frame that only look up ids.
+  void clear_depth() { std::vector<float>().swap(depth); }
   int at(double u, double v) const {
     const int x = static_cast<int>(u + 0.5), y = static_cast<int>(v + 0.5);
     if (x < 0 || y < 0 || x >= width || y >= height) return -1;

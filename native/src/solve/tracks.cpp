@@ -15,29 +15,43 @@ namespace kagami {
 
 namespace {
 
-// The frames' grey images at the flow's level and, for frame pair (i, i + 1), the box the flow is
-// computed in: the keyframe spline's joints and tips at both frames, widened by a third of the
-// box's size + 16 px (the spline can be that far off between keys).
+// The frames' grey images at the flow's level (one stretch's at a time: grey_stretch) and, for
+// frame pair (i, i + 1), the box the flow is computed in: the keyframe spline's joints and tips at
+// both frames, widened by a third of the box's size + 16 px (the spline can be that far off
+// between keys).
 struct FlowInput {
-  std::vector<cv::Mat> grey;
+  std::vector<cv::Mat> grey;  // [frame index]: empty outside the stretch being tracked
   std::vector<cv::Rect> rect;
   std::vector<double> person_height;  // of the spline's joints and tips, pixels
 };
+
+// The grey images of frame indices [a, b] at the flow's level, the others released (the one at a
+// is kept from the stretch before). Blurred first (track_blur): rendered and real footage is
+// grainy, and on low-contrast parts (a bare foot on tiles) the noise alone breaks the
+// forward-backward check within a frame.
+void grey_stretch(const SolveModel& m, FootageReader& footage, int level, int a, int b,
+                  FlowInput& in) {
+  for (int i = 0; i < static_cast<int>(in.grey.size()); ++i)
+    if (i < a || i > b) in.grey[i].release();
+  std::vector<int> frames;
+  for (int i = a; i <= b; ++i)
+    if (in.grey[i].empty()) frames.push_back(m.begin + i);
+  footage.each(frames, [&](int f, const FootageImage& image) {
+    cv::Mat& grey = in.grey[f - m.begin];
+    Footage::grey_at(image, level).convertTo(grey, CV_8U, 255.0);
+    if (m.settings.track_blur > 0)
+      cv::GaussianBlur(grey, grey, cv::Size(0, 0), m.settings.track_blur);
+  });
+}
 
 FlowInput flow_input(const SolveModel& m, const Footage& footage, int level, const Camera& camera) {
   const int n = m.frames();
   FlowInput in;
   in.grey.resize(n);
-  // Blurred first (track_blur): rendered and real footage is grainy, and on low-contrast parts (a
-  // bare foot on tiles) the noise alone breaks the forward-backward check within a frame.
-  for (int i = 0; i < n; ++i) {
-    footage.image(level, m.begin + i).convertTo(in.grey[i], CV_8U, 255.0);
-    if (m.settings.track_blur > 0)
-      cv::GaussianBlur(in.grey[i], in.grey[i], cv::Size(0, 0), m.settings.track_blur);
-  }
   in.rect.resize(n);
   in.person_height.assign(n, 0.0);
-  const int W = in.grey[0].cols, H = in.grey[0].rows;
+  const cv::Size size = footage.level_size(level);
+  const int W = size.width, H = size.height;
   for (int i = 0; i + 1 < n; ++i) {
     const auto [x0, y0, x1, y1] = image_box(m.body, m.initial_kin[i + 1], camera,
                                             image_box(m.body, m.initial_kin[i], camera));
@@ -279,10 +293,11 @@ void compute_tracks(const SolveModel& m, const Footage& footage, const Spline& s
   // With retrack the first tracks (for the level pass) are made at half size, if the flow's level
   // is the full one: the second pass makes the full-size ones.
   const int wanted = m.retracking() && !predicted ? std::max(m.track_level(), 1) : m.track_level();
-  const int level = std::min<int>(wanted, static_cast<int>(footage.levels.size()) - 1);
+  const int level = std::min<int>(wanted, footage.max_level);
   out.camera = pyramid_camera(m.shot.camera, level);
   const int n = m.frames();
-  const FlowInput in = flow_input(m, footage, level, out.camera);
+  FlowInput in = flow_input(m, footage, level, out.camera);
+  FootageReader reader(footage);  // the stretches' images, decoded once each in order
   out.targets.assign(n, std::vector<std::array<TrackTarget, 2>>(m.point_count()));
   // Segment by segment between the keys (and the ends of the range), so that only one segment's
   // flows are held at a time: its forward and backward flows in two threads (DIS itself is mostly
@@ -299,6 +314,7 @@ void compute_tracks(const SolveModel& m, const Footage& footage, const Spline& s
   out.dropped_at_keys = 0;
   for (size_t si = 0; si + 1 < stops.size(); ++si) {
     const int a = stops[si] - m.begin, b = stops[si + 1] - m.begin;
+    grey_stretch(m, reader, level, a, b, in);
     flows.finest = finest_scale(s, in, a, b);
     out.finest_scales.push_back(flows.finest);
     std::thread other([&] { flows.run(a, b, false); });
