@@ -8,10 +8,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
-#include <memory>
 #include <regex>
 
 #include "footage_files.hpp"
@@ -383,28 +383,30 @@ Footage read_footage(const std::string& path, int first_frame, int frame_begin, 
   const int count = frame_end - frame_begin + 1;
   if (count < 1) throw FootageError(path + ": empty frame range");
   bool keep = false;
-  FootageCursor(path, first_frame).read(frame_range(frame_begin, frame_end), cancel,
-                [&](int f, const cv::Mat& decoded, const std::string& file) {
-                  const int index = f - frame_begin;
-                  const std::string frame = "frame " + std::to_string(f) +
-                                            (file.empty() ? "" : " ('" + file + "')");
-                  if (decoded.empty()) throw FootageError(path + ": " + frame + " could not be decoded");
-                  if (index == 0) {
-                    footage.width = decoded.cols;
-                    footage.height = decoded.rows;
-                  } else if (decoded.cols != footage.width || decoded.rows != footage.height) {
-                    throw FootageError(path + ": " + frame + " is " + std::to_string(decoded.cols) +
-                                       "x" + std::to_string(decoded.rows) + ", the others " +
-                                       std::to_string(footage.width) + "x" +
-                                       std::to_string(footage.height));
-                  }
-                  if (index == 0 || keep) {
-                    FootageImage image = footage_image(decoded, colour_level);
-                    if (index == 0) keep = image.bytes() * size_t(count) <= keep_bytes;
-                    if (keep) footage.kept.push_back(std::move(image));
-                  }
-                  if (progress) progress(double(index + 1) / count);
-                });
+  FootageCursor(path, first_frame)
+      .read(frame_range(frame_begin, frame_end), cancel,
+            [&](int f, const cv::Mat& decoded, const std::string& file) {
+              const int index = f - frame_begin;
+              const std::string frame =
+                  "frame " + std::to_string(f) + (file.empty() ? "" : " ('" + file + "')");
+              if (decoded.empty())
+                throw FootageError(path + ": " + frame + " could not be decoded");
+              if (index == 0) {
+                footage.width = decoded.cols;
+                footage.height = decoded.rows;
+              } else if (decoded.cols != footage.width || decoded.rows != footage.height) {
+                throw FootageError(path + ": " + frame + " is " + std::to_string(decoded.cols) +
+                                   "x" + std::to_string(decoded.rows) + ", the others " +
+                                   std::to_string(footage.width) + "x" +
+                                   std::to_string(footage.height));
+              }
+              if (index == 0 || keep) {
+                FootageImage image = footage_image(decoded, colour_level);
+                if (index == 0) keep = image.bytes() * size_t(count) <= keep_bytes;
+                if (keep) footage.kept.push_back(std::move(image));
+              }
+              if (progress) progress(double(index + 1) / count);
+            });
   return footage;
 }
 

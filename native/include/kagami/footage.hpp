@@ -45,7 +45,9 @@ FootageInfo probe_footage(const std::string& path, int first_frame, const std::s
 // in the same depth, halved colour_level times as cv::pyrDown does.
 struct FootageImage {
   cv::Mat grey, colour;
-  size_t bytes() const { return grey.total() * grey.elemSize() + colour.total() * colour.elemSize(); }
+  size_t bytes() const {
+    return grey.total() * grey.elemSize() + colour.total() * colour.elemSize();
+  }
 };
 
 // The shot frames [frame_begin, frame_end] of the footage: grey float 0-1 at pyramid levels
@@ -60,8 +62,8 @@ struct Footage {
   int frame_begin = 0, frame_end = -1;
   int width = 0, height = 0;
   int max_level = 0;
-  int colour_level = -1;                   // pyramid level of the colour images (-1: none)
-  std::vector<FootageImage> kept;          // [frame index], or empty when decoded per pass
+  int colour_level = -1;                      // pyramid level of the colour images (-1: none)
+  std::vector<FootageImage> kept;             // [frame index], or empty when decoded per pass
   const std::atomic<bool>* cancel = nullptr;  // checked between the images of a pass
 
   int frame_count() const { return frame_end - frame_begin + 1; }
