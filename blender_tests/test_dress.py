@@ -116,6 +116,10 @@ def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_fron
     scene, rig = _scene()
     assert bpy.ops.kagami.dress() == {"FINISHED"}
     scene.kagami.composite_samples = 4
+    # The plain composite (the realism steps are test_composite's): the footage outside the garment.
+    settings = scene.kagami
+    settings.composite_erase = settings.composite_shadows = False
+    settings.composite_shutter = settings.composite_grain = 0.0
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
     nodes = compat.compositor_tree(scene, create=False).nodes
     assert nodes["Kagami Footage"].clip == scene.kagami.footage_clip

@@ -166,6 +166,31 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         min=1,
         max=4096,
     )
+    composite_erase: BoolProperty(
+        name="Erase Own Clothes",
+        description="Paint the footage's clean background (the median of its frames) where the person's own body "
+        "and clothes show outside the new garment and the bare skin kept (a still camera only)",
+        default=True,
+    )
+    composite_shadows: BoolProperty(
+        name="Shadows on Floor",
+        description="A shadow catcher on the floor: the garment's and hair's shadows darken the footage",
+        default=True,
+    )
+    composite_shutter: FloatProperty(
+        name="Shutter",
+        description="Motion blur over this share of a frame (0.5: a 180° shutter, as most video; 0: none)",
+        default=0.5,
+        min=0.0,
+        max=1.0,
+    )
+    composite_grain: FloatProperty(
+        name="Grain",
+        description="Noise added to the render, as a multiple of the footage's own noise level (0: none)",
+        default=1.0,
+        min=0.0,
+        max=4.0,
+    )
     solve_start: IntProperty(name="Start", description="First frame to solve", default=1, min=0)
     solve_end: IntProperty(name="End", description="Last frame to solve", default=120, min=0)
 

@@ -161,6 +161,15 @@ def alpha_over(tree):
     return over, over.inputs[1], over.inputs[2]
 
 
+def set_shadow_catcher(obj, value=True):
+    """Make an object a Cycles shadow catcher (3.0+: Object.is_shadow_catcher; before, the
+    Cycles object settings' is_shadow_catcher)."""
+    if "is_shadow_catcher" in obj.bl_rna.properties:
+        obj.is_shadow_catcher = value
+    else:
+        obj.cycles.is_shadow_catcher = value
+
+
 # --- materials and node-based data ------------------------------------------------------------
 
 # Principled BSDF inputs by their 3.x names, with what 4.0 calls them.

@@ -7,7 +7,7 @@ import math
 import bpy
 import numpy as np
 
-from . import compat
+from . import compat, realism
 
 NODE_PREFIX = "Kagami "
 LIGHT_NAME = "Kagami Key Light"
@@ -49,11 +49,13 @@ def grey_sky(scene, strength, name="Kagami World"):
     return world
 
 
-def setup(context, samples=32, key_light=True):
-    """Cycles on the CPU with a transparent film, and a compositor tree footage -> Alpha Over
-    (render on top) -> Composite. Kagami's nodes replace its earlier ones; other nodes stay. An
-    output path still at Blender's default becomes an H.264 movie beside the .blend.
-    Returns the Alpha Over node."""
+def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter=0.5, grain=1.0):
+    """Cycles on the CPU with a transparent film, and a compositor tree footage -> (realism:
+    erase, shadows) -> Alpha Over (render on top) -> (grain) -> Composite. Kagami's nodes replace
+    its earlier ones; other nodes stay. An output path still at Blender's default becomes an H.264
+    movie beside the .blend. `erase`, `shadows`, `shutter` (frames; 0 no motion blur) and `grain`
+    (times the footage's noise; 0 none) are realism.setup()'s. Returns the Alpha Over node; the
+    realism report is realism.last_report(scene)."""
     scene = context.scene
     clip = _footage_clip(scene)
     if scene.camera is None:
@@ -81,15 +83,20 @@ def setup(context, samples=32, key_light=True):
         if node.name.startswith(NODE_PREFIX):
             tree.nodes.remove(node)
     layers = next((n for n in tree.nodes if n.type == "R_LAYERS"), None) or tree.nodes.new("CompositorNodeRLayers")
+    layers.layer = scene.view_layers[0].name
     composite_in = compat.compositor_output(tree)
     footage = tree.nodes.new("CompositorNodeMovieClip")
     footage.name = footage.label = NODE_PREFIX + "Footage"
     footage.clip = clip
     over, background, foreground = compat.alpha_over(tree)
     over.name = over.label = NODE_PREFIX + "Dressing over Footage"
-    tree.links.new(footage.outputs["Image"], background)
+    plate_side, finish, report = realism.setup(
+        context, tree, footage.outputs["Image"], layers, erase=erase, shadows=shadows, shutter=shutter, grain=grain
+    )
+    realism.store_report(scene, report)
+    tree.links.new(plate_side, background)
     tree.links.new(layers.outputs["Image"], foreground)
-    tree.links.new(over.outputs["Image"], composite_in)
+    tree.links.new(finish(over.outputs["Image"]), composite_in)
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, composite_in.node.location = (0, 0), (250, 0)
     if scene.render.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead
@@ -129,7 +136,8 @@ def render_mask(scene, path):
         compat.set_file_format(r.image_settings, "PNG")
         r.image_settings.color_mode = "RGBA"
         r.filepath = path
-        bpy.ops.render.render(write_still=True)
+        with realism.only_the_main_layer(scene):  # the main layer's coverage alone
+            bpy.ops.render.render(write_still=True)
     finally:
         (
             cy.samples,

@@ -6,6 +6,7 @@ with the folder holding the kagami package on PYTHONPATH (build/kagami-composite
     PYTHONPATH=build/addon blender -b --factory-startup -noaudio --python build/addon/kagami/cli/composite.py -- \\
         SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--samples 32]
         [--masks masks.npz] [--report report.json] [--frames A B]
+        [--shutter 0.5] [--grain 1] [--no-erase] [--no-shadows]
 """
 import argparse
 import json
@@ -19,6 +20,7 @@ import numpy as np
 
 import kagami
 from kagami.blender import compat, composite, dress
+from kagami.blender import realism as realism_module
 from kagami.blender import solve as solve_glue
 from kagami.core import dress as dress_core
 from kagami.core import atomic_write, shot_io
@@ -62,6 +64,17 @@ def make_parser():
     p.add_argument("--seed", type=int, default=3, help="picks the hair cards' colour")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples of the composite")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
+    p.add_argument(
+        "--shutter",
+        type=float,
+        default=0.5,
+        help="motion blur over this share of a frame (default 0.5, a 180-degree shutter; 0: none)",
+    )
+    p.add_argument(
+        "--grain", type=float, default=1.0, help="noise added to the render, times the footage's own (0: none)"
+    )
+    p.add_argument("--no-erase", action="store_true", help="leave the person's own clothes outside the garment")
+    p.add_argument("--no-shadows", action="store_true", help="no shadow catcher on the floor")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
     p.add_argument("--report", help="write what was made (JSON)")
     p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
@@ -71,6 +84,10 @@ def make_parser():
 def check_args(a):
     if a.samples < 1:
         raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
+    if not 0.0 <= a.shutter <= 1.0:
+        raise CompositeOptionError(f"--shutter {a.shutter}: must be 0-1 (a share of a frame)")
+    if not 0.0 <= a.grain <= 4.0:
+        raise CompositeOptionError(f"--grain {a.grain}: must be 0-4 (times the footage's noise)")
     return a
 
 
@@ -215,13 +232,24 @@ def prepare(args):
     kagami.register()
     scene = build_scene(args, args.shot, shot)
     objs = dress_motion(args, args.motion, "motion")
-    composite.setup(bpy.context, samples=args.samples)
+    composite.setup(
+        bpy.context,
+        samples=args.samples,
+        erase=not args.no_erase,
+        shadows=not args.no_shadows,
+        shutter=args.shutter,
+        grain=args.grain,
+    )
+    realism = realism_module.last_report(scene)
+    for warning in realism["warnings"]:
+        print(f"kagami-composite: warning: {warning}", flush=True)
     report = {
         "shot": os.path.abspath(args.shot),
         "motion": os.path.abspath(args.motion),
         "garment": args.garment,
         "hair": args.hair,
         "frames": [scene.frame_start, scene.frame_end],
+        "realism": realism,
     }
     return scene, objs, report
 
@@ -263,6 +291,7 @@ def main(argv=None, parse=parse_args, execute=run):
         shot_io.FormatError,
         dress_core.DressError,
         composite.CompositeError,
+        realism_module.RealismError,
         FileNotFoundError,
         OSError,
     ) as e:

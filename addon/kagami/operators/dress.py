@@ -6,6 +6,7 @@ import bpy
 from bpy.props import FloatProperty
 
 from ..blender import composite as composite_module
+from ..blender import realism
 from ..blender import dress as dress_module
 from ..blender import solve as solve_module
 from ..blender.solve import SolveError
@@ -167,10 +168,20 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
             rig = solve_module.find_rig(context)
             if not dress_module.dressing_objects(rig):
                 raise DressError(f"'{rig.name}' is not dressed yet: Dress Person first")
-            composite_module.setup(context, samples=context.scene.kagami.composite_samples)
-        except (SolveError, DressError, composite_module.CompositeError) as exc:
+            settings = context.scene.kagami
+            composite_module.setup(
+                context,
+                samples=settings.composite_samples,
+                erase=settings.composite_erase,
+                shadows=settings.composite_shadows,
+                shutter=settings.composite_shutter,
+                grain=settings.composite_grain,
+            )
+        except (SolveError, DressError, composite_module.CompositeError, realism.RealismError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        for warning in realism.last_report(context.scene)["warnings"]:
+            self.report({"WARNING"}, warning)
         self.report(
             {"INFO"},
             "Composite ready: Render > Render Animation (Ctrl F12) writes it to " f"{context.scene.render.filepath}",

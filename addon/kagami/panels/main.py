@@ -142,6 +142,7 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
 
     def draw(self, context):
         from ..blender import dress as dress_module
+        from ..blender import realism
         from ..operators import dress as dress_operator
 
         layout = self.layout
@@ -172,8 +173,16 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
                 box = layout.box()
                 box.alert = True
                 box.label(text=why, icon="ERROR")
-        layout.prop(settings, "composite_samples")
+        col = layout.column(align=True)
+        col.prop(settings, "composite_samples")
+        col.prop(settings, "composite_shutter")
+        col.prop(settings, "composite_grain")
+        row = col.row(align=True)
+        row.prop(settings, "composite_erase", toggle=True)
+        row.prop(settings, "composite_shadows", toggle=True)
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
+        for warning in realism.last_report(context.scene).get("warnings", []):
+            layout.label(text=warning, icon="ERROR")
         if dressed and compat.compositing(context.scene):
             layout.label(text="Render Animation (Ctrl F12) writes the composite", icon="RENDER_ANIMATION")
 

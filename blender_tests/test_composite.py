@@ -1,0 +1,153 @@
+# The composite's realism steps in a real Blender on the tiny sample with its true motion: the
+# compositor tree erases with the clean plate and darkens the floor with the shadow catcher pass,
+# the clean plate is the per-pixel median of the footage, the person's own clothes outside the new
+# garment become background, the garment's shadow darkens the floor, and a moving camera skips
+# the erase with a warning.
+import os
+import sys
+
+import bpy
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+import harness  # noqa: E402
+
+SAMPLE = os.path.join(harness.SOURCE_DIR, "samples", "tiny")
+SHOT = os.path.join(SAMPLE, "shot.json")
+TRUTH = os.path.join(SAMPLE, "truth.json")
+OUT = os.path.join(harness.BUILD_DIR, "test_composite")
+LAST_FRAME = 6
+FRAME = 4
+
+
+def _dressed_scene(shift=0.0):
+    """The tiny sample dressed on its true motion moved `shift` m to the camera's right (a solve
+    that misses the person: their own body and clothes then stick out on the left)."""
+    _, rig = harness.scene_from_shot(SHOT)
+    scene = bpy.context.scene
+    assert bpy.ops.kagami.import_motion(filepath=TRUTH) == {"FINISHED"}
+    rig.location = rig.location + shift * scene.camera.matrix_world.col[0].xyz
+    scene.frame_start, scene.frame_end = 1, LAST_FRAME
+    scene.kagami.dress_garment, scene.kagami.dress_hair = "casual", "NONE"
+    assert bpy.ops.kagami.dress() == {"FINISHED"}
+    scene.kagami.composite_samples = 2
+    return scene, rig
+
+
+def _pixels(img):
+    w, h = img.size
+    px = np.empty(w * h * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    return px.reshape(h, w, 4)[::-1, :, :3]
+
+
+def _render(scene, name):
+    from kagami.blender import compat
+
+    path = os.path.join(OUT, name)
+    scene.render.filepath = path
+    compat.set_file_format(scene.render.image_settings, "PNG")
+    scene.render.image_settings.color_mode = "RGB"
+    bpy.ops.render.render(write_still=True)
+    img = bpy.data.images.load(path, check_existing=False)
+    px = _pixels(img)
+    bpy.data.images.remove(img)
+    return px
+
+
+def _linked_from(socket):
+    return {link.from_node.name for link in socket.links}
+
+
+def test_1_tree_plate_erase_and_shadow():
+    from kagami import native
+    from kagami.blender import compat, composite, realism
+
+    scene, rig = _dressed_scene(shift=0.1)
+    assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
+    report = realism.last_report(scene)
+    assert report["erase"] and report["shadows"] and not report["warnings"], report
+    assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
+    nodes = compat.compositor_tree(scene, create=False).nodes
+    erase, over = nodes["Kagami Erase"], nodes["Kagami Dressing over Footage"]
+    assert _linked_from(erase.inputs[1]) == {"Kagami Footage"} and _linked_from(erase.inputs[2]) == {
+        "Kagami Clean Plate"
+    }
+    assert _linked_from(erase.inputs[0]) == {"Kagami Erase Soften"}
+    assert _linked_from(nodes["Kagami Shadow on Footage"].inputs[1]) == {"Kagami Erase"}
+    assert _linked_from(nodes["Kagami Shadow Clamp"].inputs[0]) == {"Render Layers"}
+    assert nodes["Kagami Shadow Clamp"].inputs[0].links[0].from_socket.name == "Shadow Catcher"
+    assert _linked_from(over.inputs[1]) == {"Kagami Shadow on Footage"}
+    assert nodes["Kagami Body Masks"].layer == realism.MASK_LAYER
+    assert _linked_from(compat.compositor_output(nodes.id_data)) == {"Kagami Grain"}
+    catcher = next(o for o in scene.objects if o.get(realism.CATCHER_TAG))
+    assert catcher.is_shadow_catcher and scene.render.use_motion_blur and scene.render.motion_blur_shutter == 0.5
+    # The same tree again, not a second one.
+    count = len([n for n in nodes if n.name.startswith("Kagami")])
+    assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
+    assert len([n for n in nodes if n.name.startswith("Kagami")]) == count
+    assert len([o for o in scene.objects if o.get(realism.CATCHER_TAG)]) == 1 and len(scene.view_layers) == 2
+
+    # The clean plate is the per-pixel median of the footage's frames, as the solver decodes them.
+    frames = native.require("footage_images").footage_images(bpy.path.abspath(scene.kagami.footage_path), 1, 1, 24)
+    median = np.median(np.stack([np.asarray(f)[..., :3] for f in frames]), axis=0)
+    plate = _pixels(nodes["Kagami Clean Plate"].image) * 255.0
+    nodes["Kagami Clean Plate"].image.save_render(os.path.join(OUT, "plate.png"))
+    assert np.abs(plate - median).max() <= 0.51, np.abs(plate - median).max()
+
+    # Before (today's composite) and after, on one frame.
+    scene.frame_set(FRAME)
+    after = _render(scene, "after.png")
+    garment = composite.render_mask(scene, os.path.join(OUT, "garment.png"))
+    skin = next(o for o in scene.objects if o.get("kagami_dress_role") == "skin")
+    holdout = skin.data.materials[0]
+    skin.data.materials[0] = skin.data.materials[1]  # the whole dressed body, bare skin included
+    dressed = composite.render_mask(scene, os.path.join(OUT, "dressed.png"))
+    skin.data.materials[0] = holdout
+    composite.setup(bpy.context, samples=2, erase=False, shadows=False, shutter=0.0, grain=0.0)
+    assert len(scene.view_layers) == 1 and not any(o.get(realism.CATCHER_TAG) for o in scene.objects)
+    before = _render(scene, "before.png")
+    plate = (plate / 255.0) ** 2.2  # roughly linear, as the PNGs are not: compare in display values
+    before_d, after_d = np.abs(before**2.2 - plate).max(axis=2), np.abs(after**2.2 - plate).max(axis=2)
+    grown, dressed_grown = garment.copy(), dressed.copy()
+    for axis in (0, 1):
+        for shift in (-2, -1, 1, 2):
+            grown |= np.roll(garment, shift, axis=axis)
+            dressed_grown |= np.roll(dressed, shift, axis=axis)
+    person = (before_d > 0.08) & ~dressed_grown  # the person's own body and clothes outside the dressed body
+    person[np.nonzero(dressed.any(axis=1))[0].max() - 4 :] = False  # not their shadow on the floor
+    erased = person & (after_d < 0.03)
+    print(f"person outside the garment: {person.sum()} px, erased {erased.sum()} px", flush=True)
+    assert person.sum() > 150, person.sum()
+    assert erased.sum() > 0.6 * person.sum(), (erased.sum(), person.sum())
+    before_share = (person & (before_d < 0.03)).sum() / person.sum()
+    assert before_share < 0.05, before_share
+    # The garment's shadow darkens the floor under it, outside the garment (and never brightens).
+    rows = np.nonzero(garment.any(axis=1))[0]
+    floor = ~grown & ~person
+    floor[: rows.max() - 10] = False
+    darker = floor & ((after.mean(axis=2) < 0.9 * before.mean(axis=2) - 0.01))
+    print(f"floor pixels below the person darkened: {darker.sum()} of {floor.sum()}", flush=True)
+    assert darker.sum() > 20, darker.sum()
+    assert (after.mean(axis=2)[floor] > before.mean(axis=2)[floor] + 0.03).mean() < 0.01
+
+
+def test_2_moving_camera_skips_the_erase():
+    from kagami.blender import realism
+
+    rng = np.random.default_rng(1)
+    still = rng.integers(0, 255, (40, 60, 3), dtype=np.uint8)
+    frames = [np.roll(still, 3 * i, axis=1) for i in range(9)]  # a pan
+    stats = realism.plate_statistics(frames)
+    assert stats["moving_camera"] and stats["foreground_share"] > 0.5, stats["foreground_share"]
+    person = [still.copy() for _ in range(9)]
+    for i, f in enumerate(person):
+        f[10:30, 5 * i : 5 * i + 6] = 255 - f[10:30, 5 * i : 5 * i + 6]
+    stats = realism.plate_statistics(person)
+    assert not stats["moving_camera"] and np.array_equal(stats["plate"], still), stats["foreground_share"]
+
+
+harness.install_addon()
+harness.enable_addon()
+os.makedirs(OUT, exist_ok=True)
+harness.run(globals())
