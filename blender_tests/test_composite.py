@@ -66,8 +66,12 @@ def test_1_tree_plate_erase_and_shadow():
     scene, rig = _dressed_scene(shift=0.1)
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
     report = realism.last_report(scene)
+    if not compat.LEGACY_COMPOSITOR_NODES:  # 5.0+: composited without them, and said so
+        assert not report["erase"] and "lacks the nodes" in report["warnings"][0], report
+        return
     assert report["erase"] and report["shadows"] and not report["warnings"], report
     assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
+    assert 0.0 < report["grain"] < 0.05 and report["plate_seconds"] < 10, report
     nodes = compat.compositor_tree(scene, create=False).nodes
     erase, over = nodes["Kagami Erase"], nodes["Kagami Dressing over Footage"]
     assert _linked_from(erase.inputs[1]) == {"Kagami Footage"} and _linked_from(erase.inputs[2]) == {

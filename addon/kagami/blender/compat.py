@@ -6,7 +6,8 @@
 #     group in scene.compositing_node_group, whose Group Output takes the image;
 #   - the Principled BSDF: 4.0 renamed inputs ("Sheen" is "Sheen Weight");
 #   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
-#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0.
+#   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
+#   - the compositor's own Mix, Math and Texture nodes are gone in 5.0 (the realism steps skip).
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -14,6 +15,8 @@ NEWEST_TESTED = (5, 3)  # the newest major.minor whose test suites pass; see doc
 LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # 4.4+
 COMPOSITOR_NODE_GROUP = "compositing_node_group" in bpy.types.Scene.bl_rna.properties  # 5.0+
 NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
+# 3.4-4.5 compositors have Mix (RGB), Math and Texture nodes of their own; 5.0 removed them.
+LEGACY_COMPOSITOR_NODES = hasattr(bpy.types, "CompositorNodeMixRGB")
 
 
 def _version_text(version):

@@ -93,10 +93,10 @@ def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter
     plate_side, finish, report = realism.setup(
         context, tree, footage.outputs["Image"], layers, erase=erase, shadows=shadows, shutter=shutter, grain=grain
     )
-    realism.store_report(scene, report)
     tree.links.new(plate_side, background)
     tree.links.new(layers.outputs["Image"], foreground)
     tree.links.new(finish(over.outputs["Image"]), composite_in)
+    realism.store_report(scene, report)
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, composite_in.node.location = (0, 0), (250, 0)
     if scene.render.filepath in DEFAULT_OUTPUTS:  # Blender's default: a movie beside the .blend instead

@@ -5,6 +5,7 @@
 # tune in the node editor; composite.setup() calls realism.setup().
 import json
 import os
+import time
 
 import bpy
 import numpy as np
@@ -308,12 +309,20 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
     scene = context.scene
     report = {"erase": False, "shadows": False, "shutter": shutter, "grain": 0.0, "warnings": []}
     motion_blur(scene, shutter)
+    if not compat.LEGACY_COMPOSITOR_NODES and (erase or shadows or grain > 0):
+        report["warnings"].append(
+            f"Blender {bpy.app.version_string}'s compositor lacks the nodes the erase, shadows and grain are "
+            "built from (tested in 3.4-4.5): composited without them"
+        )
+        erase, shadows, grain = False, False, 0.0
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
     stats = None
     if erase or grain > 0:
+        t0 = time.time()
         try:
             plate, stats = clean_plate(scene)
+            report["plate_seconds"] = time.time() - t0
         except RealismError as exc:
             report["warnings"].append(f"No clean plate, so no erase or grain: {exc}")
             plate = None
