@@ -26,6 +26,7 @@ PLATE_FRAMES = 31  # frames the median looks at (spread over the range), as the 
 FOREGROUND_LEVEL = 12.0 / 255.0  # footage - plate above this (any channel) is foreground
 MOVING_SHARE = 0.35  # a median frame with this share of foreground: the camera moves
 FOREGROUND_THRESHOLD = 0.03  # the compositor's foreground level (linear luminance difference)
+CATCHER_MARGIN = 2.5  # m beyond the body's path: a 1.8 m person's shadow under a sun 36° high
 SRGB_TO_LINEAR_MID = 0.93  # d(linear)/d(sRGB) about mid-grey: the grain's amplitude in linear
 
 
@@ -163,42 +164,44 @@ def mask_layer(scene):
     return layer
 
 
-def floor_height(scene):
-    """The shot's floor (floor.py), else the lowest point of the dressed body over the range."""
-    z = floor_module.floor_height(scene)
-    if z is not None:
-        return z
+def body_extent(scene):
+    """(lowest z, [x0, y0, x1, y1]) of the dressed body over the range (ten frames of it)."""
     skin = dressing_objects(scene).get("skin")
     if skin is None:
-        raise RealismError("No floor and no dressed body to find one: add the shot's floor (Kagami > Floor)")
-    keep, lowest = scene.frame_current, np.inf
+        raise RealismError("No dressed body to put a shadow catcher under: Dress Person first")
+    keep, points = scene.frame_current, []
     frames = range(scene.frame_start, scene.frame_end + 1)
     for f in frames[:: max(1, len(frames) // 10)]:
         scene.frame_set(f)
         ev = skin.evaluated_get(bpy.context.evaluated_depsgraph_get())
         m = np.array(ev.matrix_world)
-        corners = np.array([tuple(c) for c in ev.bound_box]) @ m[:3, :3].T + m[:3, 3]
-        lowest = min(lowest, float(corners[:, 2].min()))
+        points.append(np.array([tuple(c) for c in ev.bound_box]) @ m[:3, :3].T + m[:3, 3])
     scene.frame_set(keep)
-    return lowest
+    points = np.concatenate(points)
+    return float(points[:, 2].min()), [*points[:, :2].min(axis=0), *points[:, :2].max(axis=0)]
 
 
-def shadow_catcher(scene):
-    """A large plane on the floor that only catches shadows (Cycles' shadow catcher), drawn as a
-    wire in the viewport; the main layer gets the Shadow Catcher pass."""
-    z = floor_height(scene)
+def shadow_catcher(scene, margin=CATCHER_MARGIN):
+    """A plane on the floor (the shot's, floor.py, else under the body's lowest point) that only
+    catches shadows (Cycles' shadow catcher), `margin` m beyond where the body goes: every pixel
+    on it costs shading, so it is no larger than the shadows need. Drawn as a wire in the
+    viewport; the main layer gets the Shadow Catcher pass."""
+    lowest, (x0, y0, x1, y1) = body_extent(scene)
+    z = floor_module.floor_height(scene)
+    z = lowest if z is None else z
     catcher = next((o for o in scene.objects if o.get(CATCHER_TAG)), None)
     if catcher is None:
-        mesh = bpy.data.meshes.new(CATCHER_NAME)
-        s = 20.0
-        mesh.from_pydata([(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)], [], [(0, 1, 2, 3)])
-        catcher = bpy.data.objects.new(CATCHER_NAME, mesh)
+        catcher = bpy.data.objects.new(CATCHER_NAME, bpy.data.meshes.new(CATCHER_NAME))
         catcher[CATCHER_TAG] = True
         catcher.display_type = "WIRE"
         catcher.hide_select = True
         scene.collection.objects.link(catcher)
-    cam = scene.camera.matrix_world.translation
-    catcher.location = (cam.x, cam.y, z)
+    mesh = catcher.data
+    mesh.clear_geometry()
+    x0, y0, x1, y1 = x0 - margin, y0 - margin, x1 + margin, y1 + margin
+    mesh.from_pydata([(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)], [], [(0, 1, 2, 3)])
+    mesh.update()
+    catcher.location = (0.0, 0.0, z)
     compat.set_shadow_catcher(catcher, True)
     scene.view_layers[0].cycles.use_pass_shadow_catcher = True
     return catcher
