@@ -29,6 +29,7 @@ from kagami.core import shot_io
 NONE = ["--no-erase", "--no-shadows", "--shutter", "0", "--grain", "0"]
 VARIANTS = {
     "before": NONE,
+    "erase": ["--no-shadows", "--shutter", "0", "--grain", "0"],
     "after": ["--shutter", "0"],  # make_shot renders without motion blur: the footage's shutter is 0
 }
 # --costs: each addition alone, for its render time per frame.
@@ -240,7 +241,7 @@ def main():
         cmd = ["ffmpeg", "-y", "-loglevel", "error"]
         for path in inputs:
             cmd += ["-i", path]
-        cmd += ["-filter_complex", "[0][1][2][3]hstack=4", "-q:v", "4", args.image]
+        cmd += ["-filter_complex", "[0][1][2][3]hstack=4", "-q:v", "4", args.image]  # footage before after perfect
         subprocess.run(cmd, check=True)
 
 
