@@ -8,6 +8,7 @@
 #   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
 #   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
 #   - EEVEE Next (4.2) replaced blend_method / shadow_method by surface_render_method.
+#   - the compositor's own Mix, Math and Texture nodes are gone in 5.0 (the realism steps skip).
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -15,6 +16,8 @@ NEWEST_TESTED = (5, 3)  # the newest major.minor whose test suites pass; see doc
 LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # 4.4+
 COMPOSITOR_NODE_GROUP = "compositing_node_group" in bpy.types.Scene.bl_rna.properties  # 5.0+
 NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
+# 3.4-4.5 compositors have Mix (RGB), Math and Texture nodes of their own; 5.0 removed them.
+LEGACY_COMPOSITOR_NODES = hasattr(bpy.types, "CompositorNodeMixRGB")
 
 
 def _version_text(version):
@@ -160,6 +163,15 @@ def alpha_over(tree):
     over.use_premultiply = False
     over.premul = 0.0
     return over, over.inputs[1], over.inputs[2]
+
+
+def set_shadow_catcher(obj, value=True):
+    """Make an object a Cycles shadow catcher (3.0+: Object.is_shadow_catcher; before, the
+    Cycles object settings' is_shadow_catcher)."""
+    if "is_shadow_catcher" in obj.bl_rna.properties:
+        obj.is_shadow_catcher = value
+    else:
+        obj.cycles.is_shadow_catcher = value
 
 
 # --- materials and node-based data ------------------------------------------------------------

@@ -7,6 +7,7 @@ with the folder holding the kagami package on PYTHONPATH (build/kagami-composite
         SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--hair-colour R,G,B]
         [--samples 32] [--masks masks.npz] [--report report.json] [--frames A B]
         [--light-direction X,Y,Z] [--light-strength W] [--light-colour R,G,B] [--ambient R,G,B]
+        [--shutter 0.5] [--grain 1] [--no-erase] [--no-shadows]
 """
 import argparse
 import json
@@ -20,6 +21,7 @@ import numpy as np
 
 import kagami
 from kagami.blender import compat, composite, dress, lighting
+from kagami.blender import realism as realism_module
 from kagami.blender import solve as solve_glue
 from kagami.core import dress as dress_core
 from kagami.core import atomic_write, shot_io
@@ -96,6 +98,17 @@ def make_parser():
     light.add_argument("--light-colour", type=_colour, metavar="R,G,B", help="the key light's colour, 0-1 each")
     light.add_argument("--ambient", type=_ambient, metavar="R,G,B", help="the world's radiance all around")
     p.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"), help="sub-range to composite")
+    p.add_argument(
+        "--shutter",
+        type=float,
+        default=0.5,
+        help="motion blur over this share of a frame (default 0.5, a 180-degree shutter; 0: none)",
+    )
+    p.add_argument(
+        "--grain", type=float, default=1.0, help="noise added to the render, times the footage's own (0: none)"
+    )
+    p.add_argument("--no-erase", action="store_true", help="leave the person's own clothes outside the garment")
+    p.add_argument("--no-shadows", action="store_true", help="no shadow catcher on the floor")
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
     p.add_argument("--report", help="write what was made (JSON)")
     p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
@@ -107,6 +120,10 @@ def check_args(a):
         raise CompositeOptionError(f"--samples {a.samples}: must be at least 1")
     if a.light_strength is not None and a.light_strength < 0:
         raise CompositeOptionError(f"--light-strength {a.light_strength}: must not be negative")
+    if not 0.0 <= a.shutter <= 1.0:
+        raise CompositeOptionError(f"--shutter {a.shutter}: must be 0-1 (a share of a frame)")
+    if not 0.0 <= a.grain <= 4.0:
+        raise CompositeOptionError(f"--grain {a.grain}: must be 0-4 (times the footage's noise)")
     return a
 
 
@@ -253,7 +270,14 @@ def prepare(args):
     scene = build_scene(args, args.shot, shot)
     objs = dress_motion(args, args.motion, "motion")
     estimate = override_light(args, scene)
-    composite.setup(bpy.context, samples=args.samples)
+    composite.setup(
+        bpy.context,
+        samples=args.samples,
+        erase=not args.no_erase,
+        shadows=not args.no_shadows,
+        shutter=args.shutter,
+        grain=args.grain,
+    )
     light = scene["kagami_light"].to_dict()
     d = light["direction"]
     print(
@@ -262,6 +286,9 @@ def prepare(args):
         + (f" ({light['why']})" if "why" in light else ""),
         flush=True,
     )
+    realism = realism_module.last_report(scene)
+    for warning in realism["warnings"]:
+        print(f"kagami-composite: warning: {warning}", flush=True)
     report = {
         "shot": os.path.abspath(args.shot),
         "motion": os.path.abspath(args.motion),
@@ -269,6 +296,7 @@ def prepare(args):
         "hair": args.hair,
         "frames": [scene.frame_start, scene.frame_end],
         "light": light,
+        "realism": realism,
     }
     if estimate is not None:
         report["light_estimate"] = estimate
@@ -337,6 +365,7 @@ def main(argv=None, parse=parse_args, execute=run):
         shot_io.FormatError,
         dress_core.DressError,
         composite.CompositeError,
+        realism_module.RealismError,
         FileNotFoundError,
         OSError,
     ) as e:

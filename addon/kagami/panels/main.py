@@ -182,6 +182,7 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
 
     def draw(self, context):
         from ..blender import dress as dress_module
+        from ..blender import realism
         from ..operators import dress as dress_operator
 
         layout = self.layout
@@ -226,8 +227,16 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         col.prop(settings, "light_strength")
         col.prop(settings, "light_colour")
         col.prop(settings, "light_ambient")
-        layout.prop(settings, "composite_samples")
+        col = layout.column(align=True)
+        col.prop(settings, "composite_samples")
+        col.prop(settings, "composite_shutter")
+        col.prop(settings, "composite_grain")
+        row = col.row(align=True)
+        row.prop(settings, "composite_erase", toggle=True)
+        row.prop(settings, "composite_shadows", toggle=True)
         layout.operator("kagami.setup_composite", icon="NODE_COMPOSITING")
+        for warning in realism.last_report(context.scene).get("warnings", []):
+            layout.label(text=warning, icon="ERROR")
         if dressed and compat.compositing(context.scene):
             layout.label(text="Render Animation (Ctrl F12) writes the composite", icon="RENDER_ANIMATION")
 
