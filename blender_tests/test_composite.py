@@ -66,18 +66,22 @@ def test_1_tree_plate_erase_and_shadow():
     scene, rig = _dressed_scene(shift=0.1)
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
     report = realism.last_report(scene)
+    if not compat.LEGACY_COMPOSITOR_NODES:  # 5.0+: composited without them, and said so
+        assert not report["erase"] and "lacks the nodes" in report["warnings"][0], report
+        return
     assert report["erase"] and report["shadows"] and not report["warnings"], report
     assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
     assert 0.0 < report["grain"] < 0.05 and report["plate_seconds"] < 10, report
     nodes = compat.compositor_tree(scene, create=False).nodes
-    erase, over = realism.mix_sockets(nodes["Kagami Erase"]), nodes["Kagami Dressing over Footage"]
-    assert _linked_from(erase[1]) == {"Kagami Footage"} and _linked_from(erase[2]) == {"Kagami Clean Plate"}
-    assert _linked_from(erase[0]) == {"Kagami Erase Soften"}
-    assert _linked_from(realism.mix_sockets(nodes["Kagami Shadow on Footage"])[1]) == {"Kagami Erase"}
+    erase, over = nodes["Kagami Erase"], nodes["Kagami Dressing over Footage"]
+    assert _linked_from(erase.inputs[1]) == {"Kagami Footage"} and _linked_from(erase.inputs[2]) == {
+        "Kagami Clean Plate"
+    }
+    assert _linked_from(erase.inputs[0]) == {"Kagami Erase Soften"}
+    assert _linked_from(nodes["Kagami Shadow on Footage"].inputs[1]) == {"Kagami Erase"}
     assert _linked_from(nodes["Kagami Shadow Clamp"].inputs[0]) == {"Render Layers"}
     assert nodes["Kagami Shadow Clamp"].inputs[0].links[0].from_socket.name == "Shadow Catcher"
-    background = over.inputs["Background"] if "Background" in over.inputs else over.inputs[1]  # 5.0+ names it
-    assert _linked_from(background) == {"Kagami Shadow on Footage"}
+    assert _linked_from(over.inputs[1]) == {"Kagami Shadow on Footage"}
     assert nodes["Kagami Body Masks"].layer == realism.MASK_LAYER
     assert _linked_from(compat.compositor_output(nodes.id_data)) == {"Kagami Grain"}
     catcher = next(o for o in scene.objects if o.get(realism.CATCHER_TAG))

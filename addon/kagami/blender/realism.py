@@ -222,28 +222,12 @@ def _node(tree, kind, name, location, **settings):
     node.name = node.label = NODE_PREFIX + name
     node.location = location
     for k, v in settings.items():
-        if k in SOCKET_SETTINGS and not hasattr(node, k):
-            socket, value = SOCKET_SETTINGS[k]
-            if socket is not None:
-                node.inputs[socket].default_value = value(v)
-        else:
-            setattr(node, k, v)
+        setattr(node, k, v)
     return node
 
 
-# Node settings that 5.0 made input sockets: (the socket, its value from the setting's), or None
-# where 5.0's default is the setting Kagami uses (Dilate/Erode's Steps, Blur's Gaussian).
-SOCKET_SETTINGS = {
-    "mode": (None, None),
-    "filter_type": (None, None),
-    "distance": ("Size", int),
-    "index": ("Index", int),
-}
-
-
 def _math(tree, op, name, location, a=None, b=None):
-    kind = "CompositorNodeMath" if compat.LEGACY_COMPOSITOR_NODES else "ShaderNodeMath"
-    node = _node(tree, kind, name, location, operation=op)
+    node = _node(tree, "CompositorNodeMath", name, location, operation=op)
     for socket, value in ((node.inputs[0], a), (node.inputs[1], b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
@@ -252,29 +236,9 @@ def _math(tree, op, name, location, a=None, b=None):
     return node
 
 
-def mix_sockets(node):
-    """(factor, A, B, result) of a compositor Mix node: the compositor's MixRGB (3.4-4.5) or, from
-    5.0, the Mix node shared with shaders (its colour sockets)."""
-    if node.bl_idname == "CompositorNodeMixRGB":
-        return node.inputs[0], node.inputs[1], node.inputs[2], node.outputs["Image"]
-
-    def by(sockets, identifier):
-        return next(s for s in sockets if s.identifier == identifier)
-
-    return (
-        by(node.inputs, "Factor_Float"),
-        by(node.inputs, "A_Color"),
-        by(node.inputs, "B_Color"),
-        by(node.outputs, "Result_Color"),
-    )
-
-
 def _mix(tree, blend, name, location, fac, a, b):
-    if compat.LEGACY_COMPOSITOR_NODES:
-        node = _node(tree, "CompositorNodeMixRGB", name, location, blend_type=blend)
-    else:
-        node = _node(tree, "ShaderNodeMix", name, location, data_type="RGBA", blend_type=blend)
-    for socket, value in zip(mix_sockets(node)[:3], (fac, a, b)):
+    node = _node(tree, "CompositorNodeMixRGB", name, location, blend_type=blend)
+    for socket, value in zip(node.inputs, (fac, a, b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
         else:
@@ -291,35 +255,31 @@ def erase_nodes(tree, footage, plate_image, masks, alpha, width):
     plate = _node(tree, "CompositorNodeImage", "Clean Plate", (x, -420), image=plate_image)
     diff = _mix(tree, "DIFFERENCE", "Footage Difference", (x + 200, -300), 1.0, footage, plate.outputs["Image"])
     level = _node(tree, "CompositorNodeRGBToBW", "Difference Level", (x + 380, -300))
-    tree.links.new(mix_sockets(diff)[3], level.inputs[0])
+    tree.links.new(diff.outputs["Image"], level.inputs[0])
     fg = _math(tree, "GREATER_THAN", "Foreground Threshold", (x + 540, -300), level.outputs[0], FOREGROUND_THRESHOLD)
     grow = max(2, round(width / 160))
-    fg_grown = _node(tree, "CompositorNodeDilateErode", "Foreground Grow", (x + 700, -300), mode="STEP", distance=grow)
+    fg_grown = _node(tree, "CompositorNodeDilateErode", "Foreground Grow", (x + 700, -300), mode="STEP")
+    fg_grown.distance = grow
     tree.links.new(fg.outputs[0], fg_grown.inputs[0])
-    index = masks.outputs["IndexOB" if "IndexOB" in masks.outputs else "Object Index"]  # 5.0+ names it in full
-    dressed = _math(tree, "GREATER_THAN", "Dressed Silhouette", (x + 200, -600), index, 0.5)
-    reach = max(4, round(width / 12))  # a solve's miss, with room
-    near = _node(tree, "CompositorNodeDilateErode", "Near Body", (x + 380, -600), mode="STEP", distance=reach)
+    dressed = _math(tree, "GREATER_THAN", "Dressed Silhouette", (x + 200, -600), masks.outputs["IndexOB"], 0.5)
+    near = _node(tree, "CompositorNodeDilateErode", "Near Body", (x + 380, -600), mode="STEP")
+    near.distance = max(4, round(width / 12))  # a solve's miss, with room
     tree.links.new(dressed.outputs[0], near.inputs[0])
     skin = _node(tree, "CompositorNodeIDMask", "Skin Index", (x + 200, -780), index=PASS_INDEX["skin"])
-    tree.links.new(index, skin.inputs[0])
+    tree.links.new(masks.outputs["IndexOB"], skin.inputs[0])
     bare = _math(tree, "SUBTRACT", "Not Rendered", (x + 200, -940), 1.0, alpha)
     kept = _math(tree, "MULTIPLY", "Kept Parts", (x + 380, -860), skin.outputs[0], bare.outputs[0])
-    kept_grown = _node(
-        tree, "CompositorNodeDilateErode", "Kept Grow", (x + 540, -860), mode="STEP", distance=max(1, grow // 2)
-    )
+    kept_grown = _node(tree, "CompositorNodeDilateErode", "Kept Grow", (x + 540, -860), mode="STEP")
+    kept_grown.distance = max(1, grow // 2)
     tree.links.new(kept.outputs[0], kept_grown.inputs[0])
     region = _math(tree, "MULTIPLY", "Foreground near Body", (x + 900, -450), fg_grown.outputs[0], near.outputs[0])
     erase = _math(tree, "SUBTRACT", "Erase Region", (x + 1060, -500), region.outputs[0], kept_grown.outputs[0])
     erase.use_clamp = True
     soft = _node(tree, "CompositorNodeBlur", "Erase Soften", (x + 1220, -500), filter_type="GAUSS")
-    if hasattr(soft, "size_x"):
-        soft.size_x = soft.size_y = grow
-    else:  # 5.0+: a socket
-        soft.inputs["Size"].default_value = (float(grow), float(grow))
+    soft.size_x = soft.size_y = grow
     tree.links.new(erase.outputs[0], soft.inputs[0])
     out = _mix(tree, "MIX", "Erase", (x + 1400, -200), soft.outputs[0], footage, plate.outputs["Image"])
-    return mix_sockets(out)[3]
+    return out.outputs["Image"]
 
 
 def shadow_nodes(tree, image, shadow_pass, strength=1.0):
@@ -327,32 +287,22 @@ def shadow_nodes(tree, image, shadow_pass, strength=1.0):
     are clamped). `strength` 0-1 on the node "Kagami Shadow on Footage"."""
     clamp = _math(tree, "MINIMUM", "Shadow Clamp", (-250, -200), shadow_pass, 1.0)
     mul = _mix(tree, "MULTIPLY", "Shadow on Footage", (-80, -150), strength, image, (1.0, 1.0, 1.0, 1.0))
-    tree.links.new(clamp.outputs[0], mix_sockets(mul)[2])
-    return mix_sockets(mul)[3]
+    tree.links.new(clamp.outputs[0], mul.inputs[2])
+    return mul.outputs["Image"]
 
 
 def grain_nodes(tree, image, alpha, amount):
     """Noise added to the rendered pixels only (the footage has its own): per-pixel random values
     from a Noise texture, `amount` the linear standard deviation (node "Kagami Grain Amount")."""
-    if compat.LEGACY_COMPOSITOR_NODES:
-        tex = bpy.data.textures.get(GRAIN_TEXTURE) or bpy.data.textures.new(GRAIN_TEXTURE, "NOISE")
-        node = _node(tree, "CompositorNodeTexture", "Grain Texture", (250, -350), texture=tex)
-        value = node.outputs["Value"]
-    else:  # 5.0+: white noise over the pixel's coordinates and the frame number
-        coords = _node(tree, "CompositorNodeImageCoordinates", "Grain Pixels", (-50, -420))
-        tree.links.new(image, coords.inputs["Image"])
-        time = _node(tree, "CompositorNodeSceneTime", "Grain Frame", (-50, -560))
-        node = _node(tree, "ShaderNodeTexWhiteNoise", "Grain Texture", (250, -350), noise_dimensions="4D")
-        tree.links.new(coords.outputs["Pixel"], node.inputs["Vector"])
-        tree.links.new(time.outputs["Frame"], node.inputs["W"])
-        value = node.outputs["Value"]
-    centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), value, 0.5)
+    tex = bpy.data.textures.get(GRAIN_TEXTURE) or bpy.data.textures.new(GRAIN_TEXTURE, "NOISE")
+    node = _node(tree, "CompositorNodeTexture", "Grain Texture", (250, -350), texture=tex)
+    centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), node.outputs["Value"], 0.5)
     # The texture is uniform in 0-1 (standard deviation 1/sqrt(12)).
     scaled = _math(tree, "MULTIPLY", "Grain Amount", (580, -350), centred.outputs[0], amount * 12**0.5)
     masked = _math(tree, "MULTIPLY", "Grain on Render", (740, -350), scaled.outputs[0], alpha)
     add = _mix(tree, "ADD", "Grain", (900, -100), 1.0, image, (0.0, 0.0, 0.0, 1.0))
-    tree.links.new(masked.outputs[0], mix_sockets(add)[2])
-    return mix_sockets(add)[3]
+    tree.links.new(masked.outputs[0], add.inputs[2])
+    return add.outputs["Image"]
 
 
 def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutter=0.5, grain=1.0):
@@ -362,6 +312,12 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
     scene = context.scene
     report = {"erase": False, "shadows": False, "shutter": shutter, "grain": 0.0, "warnings": []}
     motion_blur(scene, shutter)
+    if not compat.LEGACY_COMPOSITOR_NODES and (erase or shadows or grain > 0):
+        report["warnings"].append(
+            f"Blender {bpy.app.version_string}'s compositor lacks the nodes the erase, shadows and grain are "
+            "built from (tested in 3.4-4.5): composited without them"
+        )
+        erase, shadows, grain = False, False, 0.0
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
     stats = None
