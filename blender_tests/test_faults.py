@@ -60,6 +60,14 @@ def _artist_keys():
     return {a.name: fcurves.snapshot(a) for a in bpy.data.actions if a.get("kagami_solved_from") is None}
 
 
+def _plain_composite():
+    """The composite without the erase, shadows and grain: in Blender 5.0+ asking for them adds a
+    warning of their own (their nodes are missing there), not a report of the situation."""
+    settings = bpy.context.scene.kagami
+    settings.composite_erase = settings.composite_shadows = False
+    settings.composite_grain = 0.0
+
+
 def situation(name, call, level, expected, result=None):
     """Run `call` (an operator) in `name`'s situation: one report of `level` ("Error", "Warning",
     "Info") containing `expected`, the operator's `result` (ERROR: it raised), no traceback, and
@@ -461,7 +469,7 @@ def test_8_dress_under_fault():
     rig = bpy.data.objects["KagamiBody"]
     situation(
         "redo right after undoing Dress: Set Up Composite",
-        lambda: bpy.ops.kagami.setup_composite(),
+        lambda: (_plain_composite(), bpy.ops.kagami.setup_composite())[1],
         "Info",
         "Composite ready",
     )

@@ -241,7 +241,8 @@ def annotation_layer_hidden(layer):
 
 # --- EEVEE's transparency ---------------------------------------------------------------------
 
-EEVEE_NEXT = hasattr(bpy.types.Material, "surface_render_method")  # 4.2+
+# An RNA property, not a Python attribute of the class: looked up in the type's properties.
+EEVEE_NEXT = "surface_render_method" in bpy.types.Material.bl_rna.properties  # 4.2+
 
 
 def alpha_cards(material):
