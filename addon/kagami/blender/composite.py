@@ -3,9 +3,9 @@
 # that over the footage (Movie Clip node, the same clip the camera shows). Rendering the
 # animation from the timeline then writes the composite.
 import bpy
-import numpy as np
 
 from . import compat, lighting, realism
+from .images import load_pixels
 
 NODE_PREFIX = "Kagami "
 LIGHT_NAME = lighting.KEY_LIGHT
@@ -136,11 +136,4 @@ def render_mask(scene, path):
             r.film_transparent,
         ) = keep
         compat.set_file_format(r.image_settings, file_format)
-    img = bpy.data.images.load(path, check_existing=False)
-    try:
-        w, h = img.size
-        px = np.empty(w * h * 4, dtype=np.float32)
-        img.pixels.foreach_get(px)
-    finally:
-        bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1, :, 3] > 0.5
+    return load_pixels(path)[:, :, 3] > 0.5

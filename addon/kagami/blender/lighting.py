@@ -13,6 +13,7 @@ from .. import native
 from ..core import lighting as lighting_core
 from ..core import retarget
 from . import compat, dress
+from .images import load_pixels
 
 KEY_LIGHT = "Kagami Key Light"
 WORLD = "Kagami World"
@@ -119,14 +120,7 @@ class _NormalPass:
         self.scene.frame_set(frame)
         self.scene.render.filepath = path
         bpy.ops.render.render(write_still=True)
-        img = bpy.data.images.load(path, check_existing=False)
-        try:
-            w, h = img.size
-            px = np.empty(w * h * 4, dtype=np.float32)
-            img.pixels.foreach_get(px)
-        finally:
-            bpy.data.images.remove(img)
-        px = px.reshape(h, w, 4)[::-1]
+        px = load_pixels(path)
         part = np.floor(px[..., :3] / 2.0)
         normal = (px[..., :3] - 2.0 * part) * 2.0 - 1.0
         length = np.linalg.norm(normal, axis=2)
