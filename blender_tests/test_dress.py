@@ -101,12 +101,9 @@ def _render(scene, path):
     compat.set_file_format(scene.render.image_settings, "PNG")
     scene.render.image_settings.color_mode = "RGB"
     bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(path, check_existing=False)
-    w, h = img.size
-    px = np.empty(w * h * 4, dtype=np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1, :, :3]
+    from kagami.blender.images import load_pixels
+
+    return load_pixels(path)[:, :, :3]
 
 
 def test_2_composite_is_the_footage_but_the_garment_and_shows_body_parts_in_front():

@@ -69,13 +69,6 @@ def floor_lines(pose_math, cam, count):
     return groups
 
 
-def truth_angles(cam):
-    m = np.asarray(cam["world_to_camera"], dtype=float)
-    axis = m[:3, :3].T @ [0, 0, 1]
-    x = m[:3, :3].T @ [1, 0, 0]
-    return np.degrees(np.arcsin(axis[2])), np.degrees(np.arcsin(x[2]))
-
-
 def main(argv):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("clips", nargs="+")
@@ -95,7 +88,7 @@ def main(argv):
         with open(os.path.join(clip, "shot.json"), encoding="utf-8") as f:
             cam = json.load(f)["camera"]
         ga, gb = floor_lines(pose_math, cam, a.lines)
-        pitch, roll = truth_angles(cam)
+        pitch, roll = camera_lines.pitch_roll(np.asarray(cam["world_to_camera"], dtype=float)[:3, :3])
         ef, ep, er, refused = [], [], [], 0
         for _ in range(a.trials):
             na = [s + rng.normal(0, a.noise, (2, 2)) for s in ga]

@@ -14,7 +14,7 @@ import numpy as np
 from mathutils import Vector
 
 import kagami
-from kagami.blender import composite, dress, materials
+from kagami.blender import composite, dress, images, materials
 from kagami.core import hair as hair_core
 
 
@@ -70,12 +70,7 @@ def render(scene, path):
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGB"
     bpy.ops.render.render(write_still=True)
-    img = bpy.data.images.load(path, check_existing=False)
-    w, h = img.size
-    px = np.empty(w * h * 4, dtype=np.float32)
-    img.pixels.foreach_get(px)
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1, :, :3]
+    return images.load_pixels(path)[:, :, :3]
 
 
 def save(rows, path):

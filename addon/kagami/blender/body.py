@@ -5,7 +5,7 @@ import json
 import numpy as np
 from mathutils import Vector
 
-from ..core import body_fit
+from ..core import body_fit, pose_math
 from . import rig as rig_module
 
 TOLERANCE = 1e-4  # bone coordinates are float32: closer than this to the stored body = unchanged
@@ -77,16 +77,11 @@ def apply_body(context, rig, body):
     locations (relative to its rest head) keep their meaning; the action is not touched."""
     import bpy
 
-    index = {link["name"]: i for i, link in enumerate(body["links"])}
     missing = [link["name"] for link in body["links"] if link["name"] not in rig.data.bones]
     if missing:
         raise ValueError(f"{rig.name}: the bone of link {missing[0]!r} was deleted")
-    root = body["links"][0]["name"]
-    joints = np.zeros((len(body["links"]), 3))
-    joints[0] = np.array(rig.data.bones[root].head_local)
-    for i, link in enumerate(body["links"]):
-        if link.get("parent") is not None:
-            joints[i] = joints[index[link["parent"]]] + np.asarray(link["offset"], dtype=float)
+    root_head = tuple(rig.data.bones[body["links"][0]["name"]].head_local)
+    _, joints, _ = pose_math.world_frames(body, pose_math.identity_pose(body, root_position=root_head))
     previous_mode = rig.mode
     previous_active = context.view_layer.objects.active
     context.view_layer.objects.active = rig

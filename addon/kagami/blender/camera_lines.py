@@ -49,7 +49,8 @@ def segment(camera, stroke):
 
 
 def from_scene(scene, second="FLOOR"):
-    """(result, uncertainty, groups) from the scene's first two line layers and its camera."""
+    """(result, uncertainty, groups of image segments, the camera they were read through, the two
+    layers' names) from the scene's first two line layers and its camera."""
     if scene.camera is None or scene.camera.type != "CAMERA":
         raise camera_lines.CameraLinesError(
             "No camera: the scene needs a camera looking at the footage (Kagami > Footage)"

@@ -5,6 +5,8 @@ import copy
 
 import numpy as np
 
+from . import pose_math
+
 ON_TIP = 1e-3  # a child's joint this close to its parent's tip sits on it (moves with the tip)
 
 # Widths between the joints of a left/right pair of links with one parent, by BlazePose's landmarks
@@ -110,21 +112,11 @@ def with_width(body, which, value):
 
 def trunk_length(body):
     """Hips' centre to shoulders' centre in the rest pose (the chain TRUNK_LINKS carries)."""
-    joints = _rest_joints(body)
+    _, joints, _ = pose_math.world_frames(body, pose_math.identity_pose(body))
     names = [link["name"] for link in body["links"]]
     hips = [names.index(n) for n in WIDTHS["hips"][:2]]
     shoulders = [names.index(n) for n in WIDTHS["shoulders"][:2]]
     return float(np.linalg.norm(joints[shoulders].mean(axis=0) - joints[hips].mean(axis=0)))
-
-
-def _rest_joints(body):
-    index = {link["name"]: i for i, link in enumerate(body["links"])}
-    joints = np.zeros((len(body["links"]), 3))
-    for i, link in enumerate(body["links"]):
-        parent = link.get("parent")
-        if parent is not None:
-            joints[i] = joints[index[parent]] + np.asarray(link["offset"], dtype=float)
-    return joints
 
 
 def with_trunk_length(body, value):

@@ -24,7 +24,7 @@ def vanishing_point(segments):
             raise CameraLinesError("a line has both ends on the same point: draw each line from one end to the other")
         lines.append(line / norm)
     lines = np.array(lines)
-    # Conditioned on the segments' own scale so that a point at infinity is as well found.
+    # Homogeneous, so a meeting point at infinity (parallel image lines) is found as well.
     _, _, vt = np.linalg.svd(lines)
     v = vt[-1]
     v = v / np.linalg.norm(v)
@@ -86,10 +86,7 @@ def solve(group_a, group_b, width, height, second="FLOOR", cx=None, cy=None):
         ex = -ex
     ey = np.cross(up, ex)
     rotation = np.stack([ex, ey, up], axis=1)  # columns: the world's axes in camera coordinates
-    axis_w = rotation.T @ np.array([0.0, 0.0, 1.0])  # the optical axis in the world
-    x_w = rotation.T @ np.array([1.0, 0.0, 0.0])
-    pitch = float(np.degrees(np.arcsin(np.clip(axis_w[2], -1, 1))))
-    roll = float(np.degrees(np.arcsin(np.clip(x_w[2], -1, 1))))
+    pitch, roll = pitch_roll(rotation)
     return {
         "fx": f,
         "rotation": rotation,
@@ -99,6 +96,14 @@ def solve(group_a, group_b, width, height, second="FLOOR", cx=None, cy=None):
         "cx": float(c[0]),
         "cy": float(c[1]),
     }
+
+
+def pitch_roll(rotation):
+    """(pitch, roll) in degrees of a world -> camera rotation (3x3) with the world Z up: the optical
+    axis's angle above the horizon and the camera x axis's rise."""
+    r = np.asarray(rotation, dtype=float)
+    axis_w, x_w = r.T @ np.array([0.0, 0.0, 1.0]), r.T @ np.array([1.0, 0.0, 0.0])
+    return float(np.degrees(np.arcsin(np.clip(axis_w[2], -1, 1)))), float(np.degrees(np.arcsin(np.clip(x_w[2], -1, 1))))
 
 
 def uncertainty(group_a, group_b, width, height, second="FLOOR", cx=None, cy=None, seed=0):
