@@ -3,12 +3,13 @@
 # 75 frames played forwards, backwards, forwards, ... to the length asked, so the person never
 # jumps, keys every 10 frames as the sample's), optionally scaled up and padded to 1280x720 or
 # 1920x1080 (the camera scaled with it), solves each with kagami-solve under /usr/bin/time -v and
-# prints frames, size, peak resident memory and wall time.
+# prints frames, size, peak resident memory and wall time (--score: and the MPJPE against the
+# sample's truth played the same way).
 """Peak memory of kagami-solve on long and large synthetic shots.
 
     /usr/bin/python3 tools/memory_bench.py [--bin build] [--frames 100 1000 3000]
         [--sizes 640x480 1280x720 1920x1080] [--mode default] [--set KEY=JSON ...]
-        [--interpolate-only] [--work DIR]
+        [--interpolate-only] [--work DIR] [--score]
 
 The clips and shots are made once in --work (default /tmp/kagami-memory-bench) and reused.
 Not part of the test suite: a 3,000-frame solve takes a long time.
@@ -89,9 +90,28 @@ def make_clip(work, frames, width, height):
     shot["first_frame"] = 1
     shot["footage"] = "footage.mp4"
     shot.pop("footage_frames", None)
+    # The truth the same way: frame f is the sample's truth at walk_frame(f).
+    with open(os.path.join(WALK, "truth.json")) as f:
+        truth = json.load(f)
+    by_frame = {t["frame"]: t for t in truth["frames"]}
+    truth["frames"] = [dict(by_frame[walk_frame(f)], frame=f) for f in range(1, frames + 1)]
+    with open(os.path.join(folder, "truth.json"), "w") as f:
+        json.dump(truth, f)
     with open(shot_path, "w") as f:
         json.dump(shot, f)
     return folder
+
+
+def score(binary, folder):
+    """MPJPE (mm) of the folder's motion against its truth, over the frames between keys."""
+    run = subprocess.run(
+        [os.path.join(binary, "kagami-eval"), "--shot", os.path.join(folder, "shot.json")]
+        + ["--truth", os.path.join(folder, "truth.json"), os.path.join(folder, "motion.json"), "--json"],
+        stdout=subprocess.PIPE,
+        text=True,
+        check=True,
+    )
+    return next(iter(json.loads(run.stdout).values()))["mpjpe_mm"]
 
 
 def measure(binary, folder, extra):
@@ -118,6 +138,7 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="passed to kagami-solve")
     ap.add_argument("--interpolate-only", action="store_true")
     ap.add_argument("--work", default="/tmp/kagami-memory-bench")
+    ap.add_argument("--score", action="store_true", help="also the motion's MPJPE against the clip's truth")
     a = ap.parse_args()
     extra = ["--mode", a.mode]
     for s in a.set:
@@ -126,14 +147,18 @@ def main():
         extra.append("--interpolate-only")
     os.makedirs(a.work, exist_ok=True)
     print("kagami-solve %s, %s" % (os.path.join(a.bin, "kagami-solve"), " ".join(extra)))
-    print("%8s %10s %12s %10s %14s" % ("frames", "size", "peak RSS", "wall", "RSS per frame"))
+    print(
+        "%8s %10s %12s %10s %14s%s"
+        % ("frames", "size", "peak RSS", "wall", "RSS per frame", "      MPJPE" if a.score else "")
+    )
     for size in a.sizes:
         width, height = (int(v) for v in size.split("x"))
         for frames in a.frames:
             folder = make_clip(a.work, frames, width, height)
             rss, wall = measure(a.bin, folder, extra)
+            mm = " %8.2f mm" % score(a.bin, folder) if a.score else ""
             print(
-                "%8d %10s %9.2f GiB %8.1f s %11.2f MB" % (frames, size, rss / 2**30, wall, rss / frames / 1e6),
+                "%8d %10s %9.2f GiB %8.1f s %11.2f MB%s" % (frames, size, rss / 2**30, wall, rss / frames / 1e6, mm),
                 flush=True,
             )
 

@@ -128,8 +128,17 @@ int main(int argc, char** argv) {
     int last_level = -2, last_sweep = -2, last_pyramid = -2;
     bool tracks_said = false;
     std::string last_stage;
+    int last_window = 0;
     if (!quiet) {
       options.progress = [&](const kagami::SolveProgress& p) {
+        if (p.windows > 1 && p.window != last_window - 1) {
+          std::fprintf(stderr, "window %d of %d: frames %d-%d\n", p.window + 1, p.windows,
+                       p.window_begin, p.window_end);
+          last_window = p.window + 1;
+          last_level = last_sweep = last_pyramid = -2;
+          tracks_said = false;
+          last_stage.clear();
+        }
         if (p.stage == "solve") {
           if (p.level != last_level || p.sweep != last_sweep || p.pyramid != last_pyramid) {
             if (p.level < 0) {

@@ -23,7 +23,7 @@ namespace kagami::python {
 
 namespace {
 
-std::string progress_message(const SolveProgress& p) {
+std::string stage_message(const SolveProgress& p) {
   if (p.stage == "solve" && p.level < 0)
     return "joint refinement, iteration " + std::to_string(p.iteration);
   if (p.stage == "solve") {
@@ -35,6 +35,13 @@ std::string progress_message(const SolveProgress& p) {
   return p.stage;
 }
 
+std::string progress_message(const SolveProgress& p) {
+  if (p.windows <= 1) return stage_message(p);
+  return "window " + std::to_string(p.window + 1) + " of " + std::to_string(p.windows) +
+         " (frames " + std::to_string(p.window_begin) + "-" + std::to_string(p.window_end) +
+         "): " + stage_message(p);
+}
+
 py::dict progress_dict(const SolveProgress& p) {
   py::dict d;
   d["stage"] = p.stage;
@@ -44,6 +51,8 @@ py::dict progress_dict(const SolveProgress& p) {
   d["iteration"] = p.iteration;
   d["cost"] = p.cost;
   d["fraction"] = p.fraction;
+  d["window"] = p.window;
+  d["windows"] = p.windows;
   d["message"] = progress_message(p);
   return d;
 }

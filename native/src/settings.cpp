@@ -181,6 +181,8 @@ std::vector<Row> schedule_rows() {
      "a first fit on half-size tracks, then full-size tracks started from its motion"},
     {"joint_iterations", &S::joint_iterations, K::Whole, 0, 1000, 15, 0,
      "iterations of the joint refinement of all links after the level passes (0 = none)"},
+    {"window_frames", &S::window_frames, K::Whole, 0, 1000000, 500, 0,
+     "a longer range is solved in windows of about this many frames split at keys (0 = at once)"},
     {"still", &S::still, K::AtLeastZero, 0, 0, 30.0, 0,
      "weight per m^2 keeping a point still where its track stands still; 0 = off"},
     {"still_speed", &S::still_speed, K::AboveZero, 0, 0, 0.002, 0.002,

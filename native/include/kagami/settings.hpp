@@ -52,6 +52,7 @@ struct SolverSettings {
   int sweeps;
   bool retrack;
   int joint_iterations;
+  int window_frames;  // 0: the whole range at once
   double still, still_speed;
   bool still_floor_only;
   double still_reach, floor, floor_reach;

@@ -21,6 +21,9 @@ struct SolveProgress {
   int iteration = -1;   // Levenberg-Marquardt iteration within the level
   double cost = 0;      // current cost of the level's problem
   double fraction = 0;  // 0-1 estimate of the whole solve
+  // A long range solved in windows (setting window_frames): which one (0-based) of how many, and
+  // its frames; windows = 1 when solved at once.
+  int window = 0, windows = 1, window_begin = 0, window_end = 0;
 };
 
 struct SolveOptions {
@@ -34,7 +37,8 @@ struct SolveOptions {
   std::string models_dir;
 };
 
-// Solves a shot. The motion holds every frame of the shot's range, the optimised spline, the
+// Solves a shot (a range longer than the setting window_frames in windows split at keys, each
+// solved alone and joined at its keys: solve/windows.hpp). The motion holds every frame of the shot's range, the optimised spline, the
 // per-frame photometric error (mean |delta intensity| after the solve, 0-1 scale) and a report
 // (seconds, iterations, per level the initial and final cost of every term). Throws Cancelled
 // (footage.hpp) when cancelled, FootageError when the footage cannot be decoded.

@@ -45,6 +45,7 @@ struct SolveData {
   Progress progress;
   const std::string landmarks_path, models_dir;  // the landmark term's file and networks
   LandmarkEvidence landmarks;                    // empty unless landmarks > 0
+  const Landmarks* given_landmarks = nullptr;    // a window's: the whole range's, read once
 
   const Camera& camera() const { return fitted.camera; }
 };

@@ -12,16 +12,13 @@
 
 namespace kagami {
 
-namespace {
-
-// The file when it is there and fresh for the shot and the models; else the pass, written there.
-Landmarks read_or_make(const SolveModel& m, const std::string& path, const std::string& models_dir,
-                       const Progress& progress, bool* made) {
+Landmarks shot_landmarks(const Shot& shot, const std::string& path, const std::string& models_dir,
+                         const Progress& progress, bool* made) {
   const LandmarkModels models = find_landmark_models(models_dir, "full");
   if (!path.empty() && std::ifstream(path).good()) {
     try {
       *made = false;
-      return read_fresh_landmarks(path, m.shot, models);
+      return read_fresh_landmarks(path, shot, models);
     } catch (const LandmarksError&) {  // stale, or not a landmarks file: made again
     }
   }
@@ -32,7 +29,7 @@ Landmarks read_or_make(const SolveModel& m, const std::string& path, const std::
   o.progress = [&](const LandmarkProgress& p) {
     progress.report("landmarks", -1, -1, -1, -1, 0, 0.05 * p.fraction);
   };
-  Landmarks lm = run_landmarks(m.shot, o);
+  Landmarks lm = run_landmarks(shot, o);
   if (!path.empty()) {
     const std::filesystem::path folder = std::filesystem::path(path).parent_path();
     if (!folder.empty()) std::filesystem::create_directories(folder);
@@ -41,14 +38,15 @@ Landmarks read_or_make(const SolveModel& m, const std::string& path, const std::
   return lm;
 }
 
-}  // namespace
-
 LandmarkEvidence landmark_evidence(const SolveModel& m, const std::string& landmarks_path,
-                                   const std::string& models_dir, const Progress& progress) {
+                                   const std::string& models_dir, const Progress& progress,
+                                   const Landmarks* given) {
   LandmarkEvidence e;
   if (!(m.settings.landmarks > 0)) return e;
   const auto start = std::chrono::steady_clock::now();
-  const Landmarks lm = read_or_make(m, landmarks_path, models_dir, progress, &e.made);
+  Landmarks read;
+  if (!given) read = shot_landmarks(m.shot, landmarks_path, models_dir, progress, &e.made);
+  const Landmarks& lm = given ? *given : read;
   const int frames = m.frames();
   std::vector<LandmarkObservation> obs(frames);
   std::vector<char> is_key(frames, 0);

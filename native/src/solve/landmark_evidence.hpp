@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "kagami/landmarks.hpp"
 #include "solve/landmark_targets.hpp"
 #include "solve/model.hpp"
 
@@ -22,10 +23,17 @@ struct LandmarkEvidence {
   bool empty() const { return targets.empty(); }
 };
 
-// Reads or makes the landmarks of the shot (landmarks_path: the file, empty for none; models_dir:
-// the networks, empty for the default) and their targets on the keyframe spline's poses.
+// The shot's landmarks: the file at `path` when it is there and fresh for the shot and the
+// models, else the pass over the shot's range, written there (path empty: not written).
+// `made` says which.
+Landmarks shot_landmarks(const Shot& shot, const std::string& path, const std::string& models_dir,
+                         const Progress& progress, bool* made);
+
+// The landmarks' targets on the keyframe spline's poses: of `given` (a window's part of the whole
+// range's landmarks, already read), else of shot_landmarks(m.shot, landmarks_path, models_dir).
 LandmarkEvidence landmark_evidence(const SolveModel& m, const std::string& landmarks_path,
-                                   const std::string& models_dir, const Progress& progress);
+                                   const std::string& models_dir, const Progress& progress,
+                                   const Landmarks* given = nullptr);
 
 // Per frame, the mean distance (full-resolution px) between the targets and where the views'
 // poses put their points; NaN where a frame has none.

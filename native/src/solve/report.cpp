@@ -77,6 +77,14 @@ json solve_report_json(const SolveReport& rep) {
                         {"unbound", rep.landmark_unbound},
                         {"per_frame_px", px}};
   }
+  if (rep.windows.size() > 1) {
+    json windows = json::array();
+    for (size_t i = 0; i < rep.windows.size(); ++i) {
+      windows.push_back({{"frames", {rep.windows[i].first, rep.windows[i].second}},
+                         {"seconds", i < rep.window_seconds.size() ? rep.window_seconds[i] : 0.0}});
+    }
+    out["windows"] = windows;
+  }
   return out;
 }
 

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "kagami/settings.hpp"
@@ -32,6 +33,8 @@ struct SolveReport {
   bool landmarks_made = false;
   double landmark_seconds = 0;
   std::vector<double> landmark_px;  // per frame; NaN where none
+  std::vector<std::pair<int, int>> windows;  // the ranges solved apart, when more than one
+  std::vector<double> window_seconds;
 };
 
 nlohmann::json problem_report_json(const ProblemReport& rep);

@@ -14,7 +14,8 @@ namespace {
 // The body landmarks (with the landmark term), the footage (at every pyramid level a stage needs)
 // and, with flow, the point tracks.
 void read_evidence(const SolveModel& m, SolveData& d, SolveReport& rep) {
-  d.landmarks = landmark_evidence(m, d.landmarks_path, d.models_dir, d.progress);
+  d.landmarks =
+      landmark_evidence(m, d.landmarks_path, d.models_dir, d.progress, d.given_landmarks);
   const int max_pyramid =
       std::max({m.pyramid.front(), m.uses_flow() ? m.track_level() : 0, m.retracking() ? 1 : 0});
   d.progress.report("footage", -1, -1, -1, -1, 0, 0);
@@ -154,7 +155,7 @@ void fill_landmark_report(const SolveModel& m, const SolveData& d, SolveReport& 
 
 }  // namespace
 
-Motion run_schedule(const SolveModel& m, SolveData& d) {
+Motion run_schedule(const SolveModel& m, SolveData& d, SolveReport* report) {
   const Clock::time_point start = Clock::now();
   SolveReport rep;
   read_evidence(m, d, rep);
@@ -174,6 +175,7 @@ Motion run_schedule(const SolveModel& m, SolveData& d) {
   fill_track_report(m, d, rep);
   fill_landmark_report(m, d, rep);
   motion.report = solve_report_json(rep);
+  if (report) *report = std::move(rep);
   return motion;
 }
 

@@ -6,9 +6,11 @@
 #include "kagami/motion.hpp"
 #include "solve/data.hpp"
 #include "solve/model.hpp"
+#include "solve/report.hpp"
 
 namespace kagami {
 
-Motion run_schedule(const SolveModel& m, SolveData& d);
+// The motion, its report as JSON in motion.report and, when asked, as the struct in `report`.
+Motion run_schedule(const SolveModel& m, SolveData& d, SolveReport* report = nullptr);
 
 }  // namespace kagami
