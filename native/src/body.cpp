@@ -49,6 +49,20 @@ Eigen::Vector3d read_vec3(const json& j, const std::string& where, const std::st
   return json_read::read_vec3<BodyError>(j, where, field);
 }
 
+// Sizes and masses past these are no body (and overflow its inertia: a radius of 1e110 m gives
+// an infinite one).
+constexpr double kMaxLinkMetres = 100.0, kMaxLinkKg = 1e6;
+
+// A length (m) at most kMaxLinkMetres.
+void check_size(double metres, const std::string& where, const std::string& field) {
+  if (std::abs(metres) > kMaxLinkMetres)
+    fail(where, field, "must be at most " + fmt(kMaxLinkMetres) + " m, got " + fmt(metres));
+}
+
+void check_size(const Eigen::Vector3d& v, const std::string& where, const std::string& field) {
+  for (int i = 0; i < 3; ++i) check_size(v(i), where, field + "[" + std::to_string(i) + "]");
+}
+
 const json& require(const json& link, const char* field, const std::string& where) {
   auto it = link.find(field);
   if (it == link.end()) fail(where, field, "missing");
@@ -204,8 +218,10 @@ void read_geometry(const json& l, const std::string& where, Link& link) {
     link.offset.setZero();
   } else {
     link.offset = read_vec3(require(l, "offset", where), where, "offset");
+    check_size(link.offset, where, "offset");
   }
   link.tip = read_vec3(require(l, "tip", where), where, "tip");
+  check_size(link.tip, where, "tip");
   if (link.tip.norm() < 1e-9)
     fail(where, "tip", "has zero length (the cylinder needs a direction)");
 
@@ -214,6 +230,7 @@ void read_geometry(const json& l, const std::string& where, Link& link) {
   if (has_radius) {
     const double r = read_number(l["radius"], where, "radius");
     if (!(r > 0)) fail(where, "radius", "must be > 0, got " + fmt(r));
+    check_size(r, where, "radius");
     link.radius_joint = link.radius_tip = r;
   } else if (has_radii) {
     const json& radii = l["radii"];
@@ -224,6 +241,8 @@ void read_geometry(const json& l, const std::string& where, Link& link) {
     if (!(link.radius_joint > 0))
       fail(where, "radii[0]", "must be > 0, got " + fmt(link.radius_joint));
     if (!(link.radius_tip > 0)) fail(where, "radii[1]", "must be > 0, got " + fmt(link.radius_tip));
+    check_size(link.radius_joint, where, "radii[0]");
+    check_size(link.radius_tip, where, "radii[1]");
   } else {
     fail(where, "radius", "missing (give radius or radii)");
   }
@@ -297,6 +316,8 @@ Model body_from_json(const json& body) {
     if (auto m = l.find("mass"); m != l.end()) {
       given_mass = read_number(*m, where, "mass");
       if (!(given_mass > 0)) fail(where, "mass", "must be > 0 kg, got " + fmt(given_mass));
+      if (given_mass > kMaxLinkKg)
+        fail(where, "mass", "must be at most " + fmt(kMaxLinkKg) + " kg, got " + fmt(given_mass));
       link.mass_given = true;
     }
     read_joint(l, where, link);
