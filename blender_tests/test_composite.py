@@ -66,22 +66,19 @@ def test_1_tree_plate_erase_and_shadow():
     scene, rig = _dressed_scene(shift=0.1)
     assert bpy.ops.kagami.setup_composite() == {"FINISHED"}
     report = realism.last_report(scene)
-    if not compat.LEGACY_COMPOSITOR_NODES:  # 5.0+: composited without them, and said so
-        assert not report["erase"] and "lacks the nodes" in report["warnings"][0], report
-        return
     assert report["erase"] and report["shadows"] and not report["warnings"], report
     assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
     assert 0.0 < report["grain"] < 0.05 and report["plate_seconds"] < 10, report
     nodes = compat.compositor_tree(scene, create=False).nodes
-    erase, over = nodes["Kagami Erase"], nodes["Kagami Dressing over Footage"]
-    assert _linked_from(erase.inputs[1]) == {"Kagami Footage"} and _linked_from(erase.inputs[2]) == {
-        "Kagami Clean Plate"
-    }
-    assert _linked_from(erase.inputs[0]) == {"Kagami Erase Soften"}
-    assert _linked_from(nodes["Kagami Shadow on Footage"].inputs[1]) == {"Kagami Erase"}
-    assert _linked_from(nodes["Kagami Shadow Clamp"].inputs[0]) == {"Render Layers"}
-    assert nodes["Kagami Shadow Clamp"].inputs[0].links[0].from_socket.name == "Shadow Catcher"
-    assert _linked_from(over.inputs[1]) == {"Kagami Shadow on Footage"}
+    erase, over = realism.mix_sockets(nodes["Kagami Erase"]), nodes["Kagami Dressing over Footage"]
+    assert _linked_from(erase[1]) == {"Kagami Footage"} and _linked_from(erase[2]) == {"Kagami Clean Plate"}
+    assert _linked_from(erase[0]) == {"Kagami Erase where Plate"}
+    assert _linked_from(realism.mix_sockets(nodes["Kagami Shadow on Footage"])[1]) == {"Kagami Erase"}
+    assert _linked_from(nodes["Kagami Shadow Clamp"].inputs[0]) == {"Kagami Shadow Smooth"}
+    assert _linked_from(nodes["Kagami Shadow Smooth"].inputs[0]) == {"Render Layers"}
+    assert nodes["Kagami Shadow Smooth"].inputs[0].links[0].from_socket.name == "Shadow Catcher"
+    background = over.inputs["Background"] if "Background" in over.inputs else over.inputs[1]  # 5.0+ names it
+    assert _linked_from(background) == {"Kagami Shadow on Footage"}
     assert nodes["Kagami Body Masks"].layer == realism.MASK_LAYER
     assert _linked_from(compat.compositor_output(nodes.id_data)) == {"Kagami Grain"}
     catcher = next(o for o in scene.objects if o.get(realism.CATCHER_TAG))
@@ -92,12 +89,23 @@ def test_1_tree_plate_erase_and_shadow():
     assert len([n for n in nodes if n.name.startswith("Kagami")]) == count
     assert len([o for o in scene.objects if o.get(realism.CATCHER_TAG)]) == 1 and len(scene.view_layers) == 2
 
-    # The clean plate is the per-pixel median of the footage's frames, as the solver decodes them.
+    # The clean plate is the per-pixel median of the footage's frames, as the solver decodes them,
+    # without the frames where the dressed body is at that pixel (the range's frames 1-6).
     frames = native.require("footage_images").footage_images(bpy.path.abspath(scene.kagami.footage_path), 1, 1, 24)
-    median = np.median(np.stack([np.asarray(f)[..., :3] for f in frames]), axis=0)
+    stack = np.stack([np.asarray(f)[..., :3] for f in frames])
+    median = np.median(stack, axis=0)
     plate = _pixels(nodes["Kagami Clean Plate"].image) * 255.0
     nodes["Kagami Clean Plate"].image.save_render(os.path.join(OUT, "plate.png"))
-    assert np.abs(plate - median).max() <= 0.51, np.abs(plate - median).max()
+    masks = realism.body_masks(scene, list(range(1, 25)), stack.shape[1:3])
+    assert masks[:LAST_FRAME].any(axis=(1, 2)).all() and not masks[LAST_FRAME:].any()
+    never = ~masks.any(axis=0)
+    assert 0.01 < 1 - never.mean() < 0.5, never.mean()
+    assert np.abs(plate - median)[never].max() <= 0.51, np.abs(plate - median)[never].max()
+    ys, xs = np.nonzero(masks.any(axis=0))
+    for y, x in list(zip(ys, xs))[:: max(1, len(ys) // 200)]:
+        shown = stack[~masks[:, y, x], y, x]
+        expected = np.median(shown if len(shown) else stack[:, y, x], axis=0)
+        assert np.abs(plate[y, x] - expected).max() <= 0.51, (y, x)
 
     # Before (today's composite) and after, on one frame.
     scene.frame_set(FRAME)
@@ -133,7 +141,9 @@ def test_1_tree_plate_erase_and_shadow():
     darker = floor & ((after.mean(axis=2) < 0.9 * before.mean(axis=2) - 0.01))
     print(f"floor pixels below the person darkened: {darker.sum()} of {floor.sum()}", flush=True)
     assert darker.sum() > 20, darker.sum()
-    assert (after.mean(axis=2)[floor] > before.mean(axis=2)[floor] + 0.03).mean() < 0.01
+    brighter = (after.mean(axis=2)[floor] > before.mean(axis=2)[floor] + 0.03).mean()
+    print(f"floor pixels below the person brightened: {brighter:.1%}", flush=True)
+    assert brighter < 0.01, brighter
 
 
 def test_2_moving_camera_skips_the_erase():

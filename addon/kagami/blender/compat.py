@@ -8,7 +8,8 @@
 #   - output settings: 5.0 added image_settings.media_type, set before a movie file format;
 #   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
 #   - EEVEE Next (4.2) replaced blend_method / shadow_method by surface_render_method.
-#   - the compositor's own Mix, Math and Texture nodes are gone in 5.0 (the realism steps skip).
+#   - the compositor's own Mix, Math and Texture nodes are gone in 5.0: the shared Mix, Math and
+#     White Noise nodes stand in (blender/realism.py).
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -16,7 +17,8 @@ NEWEST_TESTED = (5, 3)  # the newest major.minor whose test suites pass; see doc
 LAYERED_ACTIONS = hasattr(bpy.types, "ActionSlot")  # 4.4+
 COMPOSITOR_NODE_GROUP = "compositing_node_group" in bpy.types.Scene.bl_rna.properties  # 5.0+
 NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
-# 3.4-4.5 compositors have Mix (RGB), Math and Texture nodes of their own; 5.0 removed them.
+# 3.4-4.5 compositors have Mix (RGB), Math and Texture nodes of their own; 5.0 removed them for
+# the Mix, Math and White Noise nodes shared with shaders.
 LEGACY_COMPOSITOR_NODES = hasattr(bpy.types, "CompositorNodeMixRGB")
 
 
@@ -172,6 +174,16 @@ def set_shadow_catcher(obj, value=True):
         obj.is_shadow_catcher = value
     else:
         obj.cycles.is_shadow_catcher = value
+
+
+def set_ray_visibility(obj, **rays):
+    """Which Cycles rays see an object: set_ray_visibility(obj, diffuse=False, shadow=False)
+    (3.0+: Object.visible_<ray>; before, the object's cycles_visibility.<ray>)."""
+    for ray, value in rays.items():
+        if f"visible_{ray}" in obj.bl_rna.properties:
+            setattr(obj, f"visible_{ray}", value)
+        else:
+            setattr(obj.cycles_visibility, ray, value)
 
 
 # --- materials and node-based data ------------------------------------------------------------

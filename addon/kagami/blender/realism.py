@@ -22,10 +22,17 @@ CATCHER_TAG = "kagami_shadow_catcher"
 CATCHER_NAME = "Kagami Shadow Catcher"
 GRAIN_TEXTURE = "Kagami Grain"
 PASS_INDEX = {"skin": 1, "garment": 2, "hair": 3}
+FLOOR_INDEX = 4  # the shadow catcher in the masks layer: the floor near the body
 PLATE_FRAMES = 31  # frames the median looks at (spread over the range), as the solver's median
+PLATE_MIN_FRAMES = 1  # frames without the body a pixel's median needs, else it takes every frame
+BODY_MASK_GROW = 1.0 / 40  # the body's silhouette grown by this share of the image width
 FOREGROUND_LEVEL = 12.0 / 255.0  # footage - plate above this (any channel) is foreground
 MOVING_SHARE = 0.35  # a median frame with this share of foreground: the camera moves
 FOREGROUND_THRESHOLD = 0.03  # the compositor's foreground level (linear luminance difference)
+# A foreground pixel on the floor that is the plate darkened alike in every channel (footage /
+# plate below SHADOW_DARKER and above SHADOW_DARKEST in luminance, each channel's ratio within
+# SHADOW_CHROMA of it, relative) is the person's real shadow: kept, not erased.
+SHADOW_DARKER, SHADOW_DARKEST, SHADOW_CHROMA = 0.92, 0.08, 0.1
 CATCHER_MARGIN = 2.5  # m beyond the body's path: a 1.8 m person's shadow under a sun 36° high
 SRGB_TO_LINEAR_MID = 0.93  # d(linear)/d(sRGB) about mid-grey: the grain's amplitude in linear
 
@@ -48,9 +55,10 @@ def footage_range(scene):
     return first, first + count - 1
 
 
-def footage_frames(scene, count=PLATE_FRAMES):
+def footage_frames(scene, count=PLATE_FRAMES, numbers=None):
     """Up to `count` footage images spread evenly over the whole footage, as uint8 arrays
-    H x W x 3 (row 0 at the top), decoded as the solver decodes them."""
+    H x W x 3 (row 0 at the top), decoded as the solver decodes them; their frame numbers are
+    appended to the list `numbers` when given."""
     settings = scene.kagami
     path = bpy.path.abspath(settings.footage_path)
     if not settings.footage_path:
@@ -74,18 +82,41 @@ def footage_frames(scene, count=PLATE_FRAMES):
         except ValueError as exc:
             raise RealismError(f"Cannot read the footage for the clean plate: {exc}")
         images += [np.asarray(got[f - keep[0]])[..., :3] for f in keep if f - keep[0] < len(got)]
+        if numbers is not None:
+            numbers += [f for f in keep if f - keep[0] < len(got)]
     if len(images) < 3:
         raise RealismError(f"The clean plate needs at least 3 footage frames, the range has {len(images)}")
     return images
 
 
-def plate_statistics(images):
+def _masked_median(stack, masks, rows=64):
+    """Per pixel, the median of the frames whose mask is False there (at least PLATE_MIN_FRAMES of
+    them, else of all frames), in bands of `rows` rows to bound the memory."""
+    plate = np.empty(stack.shape[1:], np.uint8)
+    for y in range(0, stack.shape[1], rows):
+        band = stack[:, y : y + rows].astype(np.float32)
+        hidden = masks[:, y : y + rows]
+        enough = (~hidden).sum(axis=0) >= PLATE_MIN_FRAMES
+        band[hidden & enough[None]] = np.nan
+        plate[y : y + rows] = np.nanmedian(band, axis=0).round().astype(np.uint8)
+    return plate
+
+
+def plate_statistics(images, masks=None):
     """The clean plate (the per-pixel median, uint8 H x W x 3) of still-camera footage and how
     well it explains the footage: {"plate", "foreground_share" (the median frame's share of
     pixels differing from it), "moving_camera", "noise" (the footage's noise, sRGB 0-1: the
-    standard deviation of footage - plate over the background)}."""
+    standard deviation of footage - plate over the background), "reliable" (bool H x W: the
+    pixels some frame shows without the body)}. `masks` (bool F x H x W, True
+    where the solved body is in that frame) leaves those pixels out of the median, so a person
+    who stays long in one place is not kept in the plate."""
     stack = np.stack(images)
-    plate = np.median(stack, axis=0).round().astype(np.uint8)
+    if masks is not None and masks.any():
+        plate = _masked_median(stack, masks)
+        reliable = (~masks).sum(axis=0) >= PLATE_MIN_FRAMES
+    else:
+        plate = np.median(stack, axis=0).round().astype(np.uint8)
+        reliable = np.ones(plate.shape[:2], bool)
     diff = stack.astype(np.float32) / 255.0 - plate.astype(np.float32) / 255.0
     foreground = np.abs(diff).max(axis=3) > FOREGROUND_LEVEL
     share = float(np.median(foreground.mean(axis=(1, 2))))
@@ -93,21 +124,28 @@ def plate_statistics(images):
     # RMS over the background; at each pixel one of an odd number of frames is the median itself.
     n = len(images)
     noise = float(np.sqrt(np.mean(background**2) * n / max(1, n - 1))) if background.size else 0.0
-    return {"plate": plate, "foreground_share": share, "moving_camera": share > MOVING_SHARE, "noise": noise}
+    return {
+        "plate": plate,
+        "reliable": reliable,
+        "foreground_share": share,
+        "moving_camera": share > MOVING_SHARE,
+        "noise": noise,
+    }
 
 
-def store_plate(plate, key):
-    """The plate as the image PLATE_NAME: a PNG beside a saved .blend, else packed into it.
-    `key` (the footage and range it was made from) lets a later setup reuse it."""
+def store_plate(plate, key, reliable=None):
+    """The plate as the image PLATE_NAME: a PNG beside a saved .blend, else packed into it; its
+    alpha 0 where no frame shows the background (`reliable` False: the erase leaves the footage
+    there). `key` (the footage and range it was made from) lets a later setup reuse it."""
     h, w, _ = plate.shape
     img = bpy.data.images.get(PLATE_NAME)
-    if img is not None and tuple(img.size) != (w, h):
+    if img is not None:
         bpy.data.images.remove(img)
-        img = None
-    if img is None:
-        img = bpy.data.images.new(PLATE_NAME, w, h, alpha=False)
+    img = bpy.data.images.new(PLATE_NAME, w, h, alpha=True)
     rgba = np.ones((h, w, 4), dtype=np.float32)
     rgba[..., :3] = plate[::-1].astype(np.float32) / 255.0
+    if reliable is not None:
+        rgba[..., 3] = reliable[::-1]
     img.pixels.foreach_set(rgba.ravel())
     if bpy.data.filepath:
         path = os.path.join(os.path.dirname(bpy.data.filepath), PLATE_FILE)
@@ -133,10 +171,65 @@ def clean_plate(scene):
     img = bpy.data.images.get(PLATE_NAME)
     if img is not None and img.get("kagami_plate_key") == key and "kagami_plate_stats" in img:
         return img, img["kagami_plate_stats"].to_dict()
-    stats = plate_statistics(footage_frames(scene))
-    img = store_plate(stats.pop("plate"), key)
+    numbers = []
+    images = footage_frames(scene, numbers=numbers)
+    stats = plate_statistics(images, body_masks(scene, numbers, images[0].shape[:2]))
+    img = store_plate(stats.pop("plate"), key, stats.pop("reliable"))
     img["kagami_plate_stats"] = stats
     return img, stats
+
+
+def body_masks(scene, numbers, shape):
+    """Bool F x H x W, True near the dressed body (its skin's vertices projected through the
+    scene camera, grown by BODY_MASK_GROW of the width) at each of the footage frames `numbers`
+    within the scene's range; all False for the others (the motion does not reach them), and
+    None without a dressed body or camera."""
+    skin = dressing_objects(scene).get("skin")
+    cam = scene.camera
+    if skin is None or cam is None:
+        return None
+    h, w = shape
+    r = max(2, int(round(w * BODY_MASK_GROW)))
+    masks = np.zeros((len(numbers), h, w), bool)
+    keep = scene.frame_current
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for k, frame in enumerate(numbers):
+        if not scene.frame_start <= frame <= scene.frame_end:
+            continue
+        scene.frame_set(frame)
+        ev = skin.evaluated_get(depsgraph)
+        mesh = ev.to_mesh()
+        co = np.empty(len(mesh.vertices) * 3, np.float32)
+        mesh.vertices.foreach_get("co", co)
+        ev.to_mesh_clear()
+        co = co.reshape(-1, 3) @ np.array(ev.matrix_world)[:3, :3].T + np.array(ev.matrix_world)[:3, 3]
+        proj = np.array(cam.calc_matrix_camera(depsgraph, x=w, y=h)) @ np.array(cam.matrix_world.inverted())
+        p = np.c_[co, np.ones(len(co))] @ proj.T
+        front = p[:, 3] > 1e-6
+        x = (p[front, 0] / p[front, 3] * 0.5 + 0.5) * w
+        y = (0.5 - p[front, 1] / p[front, 3] * 0.5) * h
+        inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
+        hit = np.zeros((h, w), bool)
+        hit[y[inside].astype(int), x[inside].astype(int)] = True
+        masks[k] = _dilate(hit, r)
+    scene.frame_set(keep)
+    return masks
+
+
+def _dilate(mask, r):
+    """A boolean image grown by `r` pixels (a square), by running maxima along each axis."""
+    out = mask.copy()
+    for axis in (0, 1):
+        grown = out.copy()
+        for d in range(1, r + 1):
+            grown[(slice(d, None),) if axis == 0 else (slice(None), slice(d, None))] |= out[
+                (slice(None, -d),) if axis == 0 else (slice(None), slice(None, -d))
+            ]
+            grown[(slice(None, -d),) if axis == 0 else (slice(None), slice(None, -d))] |= out[
+                (slice(d, None),) if axis == 0 else (slice(None), slice(d, None))
+            ]
+        out = grown
+    return out
 
 
 # --- the passes -------------------------------------------------------------------------------
@@ -161,6 +254,9 @@ def mask_layer(scene):
     layer.cycles.denoising_store_passes = False
     for role, obj in dressing_objects(scene).items():
         obj.pass_index = PASS_INDEX[role]
+    for obj in scene.objects:
+        if obj.get(CATCHER_TAG):
+            obj.pass_index = FLOOR_INDEX
     return layer
 
 
@@ -202,7 +298,12 @@ def shadow_catcher(scene, margin=CATCHER_MARGIN):
     mesh.from_pydata([(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)], [], [(0, 1, 2, 3)])
     mesh.update()
     catcher.location = (0.0, 0.0, z)
+    catcher.pass_index = FLOOR_INDEX
     compat.set_shadow_catcher(catcher, True)
+    # It only catches shadows: the garment's light from below stays the world's, as estimated.
+    compat.set_ray_visibility(
+        catcher, diffuse=False, glossy=False, transmission=False, volume_scatter=False, shadow=False
+    )
     scene.view_layers[0].cycles.use_pass_shadow_catcher = True
     return catcher
 
@@ -222,12 +323,28 @@ def _node(tree, kind, name, location, **settings):
     node.name = node.label = NODE_PREFIX + name
     node.location = location
     for k, v in settings.items():
-        setattr(node, k, v)
+        if k in SOCKET_SETTINGS and not hasattr(node, k):
+            socket, value = SOCKET_SETTINGS[k]
+            if socket is not None:
+                node.inputs[socket].default_value = value(v)
+        else:
+            setattr(node, k, v)
     return node
 
 
+# Node settings that 5.0 made input sockets: (the socket, its value from the setting's), or None
+# where 5.0's default is the setting Kagami uses (Dilate/Erode's Steps, Blur's Gaussian).
+SOCKET_SETTINGS = {
+    "mode": (None, None),
+    "filter_type": (None, None),
+    "distance": ("Size", int),
+    "index": ("Index", int),
+}
+
+
 def _math(tree, op, name, location, a=None, b=None):
-    node = _node(tree, "CompositorNodeMath", name, location, operation=op)
+    kind = "CompositorNodeMath" if compat.LEGACY_COMPOSITOR_NODES else "ShaderNodeMath"
+    node = _node(tree, kind, name, location, operation=op)
     for socket, value in ((node.inputs[0], a), (node.inputs[1], b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
@@ -236,9 +353,29 @@ def _math(tree, op, name, location, a=None, b=None):
     return node
 
 
+def mix_sockets(node):
+    """(factor, A, B, result) of a compositor Mix node: the compositor's MixRGB (3.4-4.5) or, from
+    5.0, the Mix node shared with shaders (its colour sockets)."""
+    if node.bl_idname == "CompositorNodeMixRGB":
+        return node.inputs[0], node.inputs[1], node.inputs[2], node.outputs["Image"]
+
+    def by(sockets, identifier):
+        return next(s for s in sockets if s.identifier == identifier)
+
+    return (
+        by(node.inputs, "Factor_Float"),
+        by(node.inputs, "A_Color"),
+        by(node.inputs, "B_Color"),
+        by(node.outputs, "Result_Color"),
+    )
+
+
 def _mix(tree, blend, name, location, fac, a, b):
-    node = _node(tree, "CompositorNodeMixRGB", name, location, blend_type=blend)
-    for socket, value in zip(node.inputs, (fac, a, b)):
+    if compat.LEGACY_COMPOSITOR_NODES:
+        node = _node(tree, "CompositorNodeMixRGB", name, location, blend_type=blend)
+    else:
+        node = _node(tree, "ShaderNodeMix", name, location, data_type="RGBA", blend_type=blend)
+    for socket, value in zip(mix_sockets(node)[:3], (fac, a, b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
         else:
@@ -246,63 +383,150 @@ def _mix(tree, blend, name, location, fac, a, b):
     return node
 
 
-def erase_nodes(tree, footage, plate_image, masks, alpha, width):
-    """Footage with the clean plate painted where the person's own body and clothes show outside
-    the new garment and the kept (holdout) parts: foreground (footage differs from the plate),
-    grown, near the dressed body's silhouette, minus the bare skin Kagami keeps, with a soft
-    edge. Returns the erased footage's socket."""
+def _luminance(tree, name, location, image):
+    node = _node(tree, "CompositorNodeRGBToBW", name, location)
+    tree.links.new(image, node.inputs[0])
+    return node.outputs[0]
+
+
+def _grow(tree, name, location, value, distance):
+    node = _node(tree, "CompositorNodeDilateErode", name, location, mode="STEP", distance=distance)
+    tree.links.new(value, node.inputs[0])
+    return node.outputs[0]
+
+
+def plate_node(tree, plate_image):
+    """The clean plate's (image, alpha) sockets."""
+    node = _node(tree, "CompositorNodeImage", "Clean Plate", (-900, -420), image=plate_image)
+    return node.outputs["Image"], node.outputs["Alpha"]
+
+
+def shadow_mask_nodes(tree, footage, plate, index):
+    """1 where the footage is the plate darkened alike in every channel on the floor near the
+    body (the masks layer's shadow catcher): the person's real shadow. Closed by a pixel, so
+    the noise in a shadow does not pierce it."""
+    x, y = -900, -1150
+    ratio = _mix(tree, "DIVIDE", "Shadow Ratio", (x + 200, y), 1.0, footage, plate)
+    level = _luminance(tree, "Shadow Ratio Level", (x + 380, y), mix_sockets(ratio)[3])
+    spread = _mix(tree, "DIFFERENCE", "Shadow Chroma", (x + 380, y - 160), 1.0, mix_sockets(ratio)[3], level)
+    spread_level = _luminance(tree, "Shadow Chroma Level", (x + 540, y - 160), mix_sockets(spread)[3])
+    limit = _math(tree, "MULTIPLY", "Shadow Chroma Limit", (x + 540, y - 320), level, SHADOW_CHROMA)
+    alike = _math(tree, "LESS_THAN", "Shadow Alike", (x + 700, y - 160), spread_level, limit.outputs[0])
+    darker = _math(tree, "LESS_THAN", "Shadow Darker", (x + 540, y), level, SHADOW_DARKER)
+    not_black = _math(tree, "GREATER_THAN", "Shadow Not Black", (x + 540, y + 160), level, SHADOW_DARKEST)
+    floor = _node(tree, "CompositorNodeIDMask", "Floor Index", (x + 540, y - 480), index=FLOOR_INDEX)
+    tree.links.new(index, floor.inputs[0])
+    a = _math(tree, "MULTIPLY", "Shadow Darkened", (x + 700, y), darker.outputs[0], not_black.outputs[0])
+    b = _math(tree, "MULTIPLY", "Shadow Darkened Alike", (x + 860, y), a.outputs[0], alike.outputs[0])
+    c = _math(tree, "MULTIPLY", "Shadow on Floor", (x + 1020, y), b.outputs[0], floor.outputs[0])
+    closed = _grow(tree, "Shadow Close", (x + 1180, y), c.outputs[0], 1)
+    return _grow(tree, "Shadow Closed", (x + 1340, y), closed, -1)
+
+
+def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
+    """Footage with the clean plate (socket `plate`) painted where the person's own body and
+    clothes show outside the new garment and the kept (holdout) parts: foreground (footage
+    differs from the plate; with `keep_shadow`, not where it is the person's real shadow on the
+    floor), grown, near the dressed body's silhouette, minus the bare skin Kagami keeps, with a
+    soft edge, and not where the plate has no background (its alpha 0). `plate`: the plate's
+    (image, alpha) sockets. Returns the erased footage's socket."""
     x = -900
-    plate = _node(tree, "CompositorNodeImage", "Clean Plate", (x, -420), image=plate_image)
-    diff = _mix(tree, "DIFFERENCE", "Footage Difference", (x + 200, -300), 1.0, footage, plate.outputs["Image"])
-    level = _node(tree, "CompositorNodeRGBToBW", "Difference Level", (x + 380, -300))
-    tree.links.new(diff.outputs["Image"], level.inputs[0])
-    fg = _math(tree, "GREATER_THAN", "Foreground Threshold", (x + 540, -300), level.outputs[0], FOREGROUND_THRESHOLD)
+    plate, plate_alpha = plate
+    diff = _mix(tree, "DIFFERENCE", "Footage Difference", (x + 200, -300), 1.0, footage, plate)
+    level = _luminance(tree, "Difference Level", (x + 380, -300), mix_sockets(diff)[3])
+    fg = _math(tree, "GREATER_THAN", "Foreground Threshold", (x + 540, -300), level, FOREGROUND_THRESHOLD)
+    index = masks.outputs["IndexOB" if "IndexOB" in masks.outputs else "Object Index"]  # 5.0+ names it in full
+    if keep_shadow:
+        shadow = shadow_mask_nodes(tree, footage, plate, index)
+        fg = _math(tree, "SUBTRACT", "Foreground not Shadow", (x + 620, -200), fg.outputs[0], shadow)
+        fg.use_clamp = True
     grow = max(2, round(width / 160))
-    fg_grown = _node(tree, "CompositorNodeDilateErode", "Foreground Grow", (x + 700, -300), mode="STEP")
-    fg_grown.distance = grow
+    fg_grown = _node(tree, "CompositorNodeDilateErode", "Foreground Grow", (x + 700, -300), mode="STEP", distance=grow)
     tree.links.new(fg.outputs[0], fg_grown.inputs[0])
-    dressed = _math(tree, "GREATER_THAN", "Dressed Silhouette", (x + 200, -600), masks.outputs["IndexOB"], 0.5)
-    near = _node(tree, "CompositorNodeDilateErode", "Near Body", (x + 380, -600), mode="STEP")
-    near.distance = max(4, round(width / 12))  # a solve's miss, with room
+    on_body = _math(tree, "GREATER_THAN", "Dressed Index", (x + 40, -600), index, 0.5)
+    below_floor = _math(tree, "LESS_THAN", "Not Floor Index", (x + 40, -700), index, FLOOR_INDEX - 0.5)
+    dressed = _math(tree, "MULTIPLY", "Dressed Silhouette", (x + 200, -600), on_body.outputs[0], below_floor.outputs[0])
+    reach = max(4, round(width / 12))  # a solve's miss, with room
+    near = _node(tree, "CompositorNodeDilateErode", "Near Body", (x + 380, -600), mode="STEP", distance=reach)
     tree.links.new(dressed.outputs[0], near.inputs[0])
     skin = _node(tree, "CompositorNodeIDMask", "Skin Index", (x + 200, -780), index=PASS_INDEX["skin"])
-    tree.links.new(masks.outputs["IndexOB"], skin.inputs[0])
+    tree.links.new(index, skin.inputs[0])
     bare = _math(tree, "SUBTRACT", "Not Rendered", (x + 200, -940), 1.0, alpha)
     kept = _math(tree, "MULTIPLY", "Kept Parts", (x + 380, -860), skin.outputs[0], bare.outputs[0])
-    kept_grown = _node(tree, "CompositorNodeDilateErode", "Kept Grow", (x + 540, -860), mode="STEP")
-    kept_grown.distance = max(1, grow // 2)
+    kept_grown = _node(
+        tree, "CompositorNodeDilateErode", "Kept Grow", (x + 540, -860), mode="STEP", distance=max(1, grow // 2)
+    )
     tree.links.new(kept.outputs[0], kept_grown.inputs[0])
     region = _math(tree, "MULTIPLY", "Foreground near Body", (x + 900, -450), fg_grown.outputs[0], near.outputs[0])
     erase = _math(tree, "SUBTRACT", "Erase Region", (x + 1060, -500), region.outputs[0], kept_grown.outputs[0])
     erase.use_clamp = True
     soft = _node(tree, "CompositorNodeBlur", "Erase Soften", (x + 1220, -500), filter_type="GAUSS")
-    soft.size_x = soft.size_y = grow
+    _blur_size(soft, grow)
     tree.links.new(erase.outputs[0], soft.inputs[0])
-    out = _mix(tree, "MIX", "Erase", (x + 1400, -200), soft.outputs[0], footage, plate.outputs["Image"])
-    return out.outputs["Image"]
+    trusted = _math(tree, "MULTIPLY", "Erase where Plate", (x + 1300, -500), soft.outputs[0], plate_alpha)
+    out = _mix(tree, "MIX", "Erase", (x + 1400, -200), trusted.outputs[0], footage, plate)
+    return mix_sockets(out)[3]
 
 
-def shadow_nodes(tree, image, shadow_pass, strength=1.0):
+def _blur_size(node, size):
+    if hasattr(node, "size_x"):
+        node.size_x = node.size_y = size
+    else:  # 5.0+: a socket
+        node.inputs["Size"].default_value = (float(size), float(size))
+
+
+def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2):
     """The footage darkened by the Shadow Catcher pass (never brightened: its lit values above 1
-    are clamped). `strength` 0-1 on the node "Kagami Shadow on Footage"."""
-    clamp = _math(tree, "MINIMUM", "Shadow Clamp", (-250, -200), shadow_pass, 1.0)
-    mul = _mix(tree, "MULTIPLY", "Shadow on Footage", (-80, -150), strength, image, (1.0, 1.0, 1.0, 1.0))
-    tree.links.new(clamp.outputs[0], mul.inputs[2])
-    return mul.outputs["Image"]
+    are clamped), smoothed over `blur` pixels. A pixel the footage already shows darker than the
+    clean plate (socket `plate`: the person's real shadow) is darkened only to the rendered
+    shadow's level (the factor min(1, shadow / (footage / plate))), so a shadow where the real
+    one is does not double it; `plate` is its (image, alpha) sockets, a pixel of alpha 0 counts
+    as not shaded. `strength` 0-1 on the node "Kagami Shadow on Footage"."""
+    plate, plate_alpha = plate
+    # The pass is noisy at a few samples: smoothed first, else the clamp keeps only the darker noise.
+    smooth = _node(tree, "CompositorNodeBlur", "Shadow Smooth", (-420, -200), filter_type="GAUSS")
+    _blur_size(smooth, blur)
+    tree.links.new(shadow_pass, smooth.inputs[0])
+    clamp = _math(tree, "MINIMUM", "Shadow Clamp", (-250, -200), smooth.outputs[0], 1.0)
+    lit = _luminance(tree, "Footage Level", (-600, 0), image)
+    bright = _luminance(tree, "Plate Level", (-600, -100), plate)
+    ratio = _math(tree, "DIVIDE", "Already Shaded", (-450, -50), lit, bright)
+    ratio = _math(tree, "MINIMUM", "Already Shaded at Most 1", (-300, -50), ratio.outputs[0], 1.0)
+    ratio = _math(tree, "SUBTRACT", "Shade", (-300, 50), 1.0, ratio.outputs[0])
+    ratio = _math(tree, "MULTIPLY", "Shade where Plate", (-300, 100), ratio.outputs[0], plate_alpha)
+    ratio = _math(tree, "SUBTRACT", "Not Shade", (-300, 150), 1.0, ratio.outputs[0])
+    ratio = _math(tree, "MAXIMUM", "Already Shaded at Least", (-150, -50), ratio.outputs[0], 0.01)
+    extra = _math(tree, "DIVIDE", "Shadow beyond Footage's", (-100, -250), clamp.outputs[0], ratio.outputs[0])
+    factor = _math(tree, "MINIMUM", "Shadow Factor", (0, -250), extra.outputs[0], 1.0).outputs[0]
+    mul = _mix(tree, "MULTIPLY", "Shadow on Footage", (150, -150), strength, image, (1.0, 1.0, 1.0, 1.0))
+    tree.links.new(factor, mix_sockets(mul)[2])
+    return mix_sockets(mul)[3]
 
 
 def grain_nodes(tree, image, alpha, amount):
     """Noise added to the rendered pixels only (the footage has its own): per-pixel random values
     from a Noise texture, `amount` the linear standard deviation (node "Kagami Grain Amount")."""
-    tex = bpy.data.textures.get(GRAIN_TEXTURE) or bpy.data.textures.new(GRAIN_TEXTURE, "NOISE")
-    node = _node(tree, "CompositorNodeTexture", "Grain Texture", (250, -350), texture=tex)
-    centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), node.outputs["Value"], 0.5)
-    # The texture is uniform in 0-1 (standard deviation 1/sqrt(12)).
-    scaled = _math(tree, "MULTIPLY", "Grain Amount", (580, -350), centred.outputs[0], amount * 12**0.5)
+    if compat.LEGACY_COMPOSITOR_NODES:
+        tex = bpy.data.textures.get(GRAIN_TEXTURE) or bpy.data.textures.new(GRAIN_TEXTURE, "NOISE")
+        node = _node(tree, "CompositorNodeTexture", "Grain Texture", (250, -350), texture=tex)
+        value = node.outputs["Value"]
+        # Its value per pixel is the product of three random whole numbers 0-3, over 27.
+        mean, deviation = 1.5**3 / 27, (3.5**3 / 729 - (1.5**3 / 27) ** 2) ** 0.5
+    else:  # 5.0+: white noise over the pixel's coordinates and the frame number
+        coords = _node(tree, "CompositorNodeImageCoordinates", "Grain Pixels", (-50, -420))
+        tree.links.new(image, coords.inputs["Image"])
+        time = _node(tree, "CompositorNodeSceneTime", "Grain Frame", (-50, -560))
+        node = _node(tree, "ShaderNodeTexWhiteNoise", "Grain Texture", (250, -350), noise_dimensions="4D")
+        tree.links.new(coords.outputs["Pixel"], node.inputs["Vector"])
+        tree.links.new(time.outputs["Frame"], node.inputs["W"])
+        value = node.outputs["Value"]
+        mean, deviation = 0.5, 12**-0.5  # uniform in 0-1
+    centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), value, mean)
+    scaled = _math(tree, "MULTIPLY", "Grain Amount", (580, -350), centred.outputs[0], amount / deviation)
     masked = _math(tree, "MULTIPLY", "Grain on Render", (740, -350), scaled.outputs[0], alpha)
     add = _mix(tree, "ADD", "Grain", (900, -100), 1.0, image, (0.0, 0.0, 0.0, 1.0))
-    tree.links.new(masked.outputs[0], add.inputs[2])
-    return add.outputs["Image"]
+    tree.links.new(masked.outputs[0], mix_sockets(add)[2])
+    return mix_sockets(add)[3]
 
 
 def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutter=0.5, grain=1.0):
@@ -312,26 +536,23 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
     scene = context.scene
     report = {"erase": False, "shadows": False, "shutter": shutter, "grain": 0.0, "warnings": []}
     motion_blur(scene, shutter)
-    if not compat.LEGACY_COMPOSITOR_NODES and (erase or shadows or grain > 0):
-        report["warnings"].append(
-            f"Blender {bpy.app.version_string}'s compositor lacks the nodes the erase, shadows and grain are "
-            "built from (tested in 3.4-4.5): composited without them"
-        )
-        erase, shadows, grain = False, False, 0.0
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
-    stats = None
-    if erase or grain > 0:
+    stats = plate = plate_socket = None
+    if erase or shadows or grain > 0:
         t0 = time.time()
         try:
             plate, stats = clean_plate(scene)
             report["plate_seconds"] = time.time() - t0
         except RealismError as exc:
             report["warnings"].append(f"No clean plate, so no erase or grain: {exc}")
-            plate = None
         if stats is not None:
             report.update(foreground_share=stats["foreground_share"], footage_noise=stats["noise"])
+            if not stats["moving_camera"]:
+                plate_socket = plate_node(tree, plate)
     alpha = layers.outputs["Alpha"]
+    if shadows:  # before the masks layer: the catcher is its floor
+        shadow_catcher(scene)
     if erase and stats is not None:
         if stats["moving_camera"]:
             report["warnings"].append(
@@ -344,11 +565,17 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
             masks.name = masks.label = NODE_PREFIX + "Body Masks"
             masks.layer = mask_layer(scene).name
             masks.location = (-1150, -700)
-            background = erase_nodes(tree, footage_socket, plate, masks, alpha, scene.render.resolution_x)
+            background = erase_nodes(
+                tree, footage_socket, plate_socket, masks, alpha, scene.render.resolution_x, keep_shadow=shadows
+            )
             report["erase"] = True
     if shadows:
-        shadow_catcher(scene)
-        background = shadow_nodes(tree, background, layers.outputs["Shadow Catcher"])
+        blur = max(2, round(scene.render.resolution_x / 160))
+        # Without a plate (a moving camera) the footage stands in for it: no pixel counts as shaded
+        # already, and the nodes are the same.
+        footage_alpha = footage_socket.node.outputs["Alpha"]
+        plate_or_footage = (footage_socket, footage_alpha) if plate_socket is None else plate_socket
+        background = shadow_nodes(tree, background, layers.outputs["Shadow Catcher"], plate_or_footage, blur=blur)
         report["shadows"] = True
 
     def finish(image):
