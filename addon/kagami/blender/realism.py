@@ -424,7 +424,7 @@ def shadow_mask_nodes(tree, footage, plate, index):
 
 
 def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
-    """Footage with the clean plate (socket `plate`) painted where the person's own body and
+    """Footage with the clean plate painted where the person's own body and
     clothes show outside the new garment and the kept (holdout) parts: foreground (footage
     differs from the plate; with `keep_shadow`, not where it is the person's real shadow on the
     floor), grown, near the dressed body's silhouette, minus the bare skin Kagami keeps, with a
@@ -444,8 +444,8 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     fg_grown = _node(tree, "CompositorNodeDilateErode", "Foreground Grow", (x + 700, -300), mode="STEP", distance=grow)
     tree.links.new(fg.outputs[0], fg_grown.inputs[0])
     on_body = _math(tree, "GREATER_THAN", "Dressed Index", (x + 40, -600), index, 0.5)
-    below_floor = _math(tree, "LESS_THAN", "Not Floor Index", (x + 40, -700), index, FLOOR_INDEX - 0.5)
-    dressed = _math(tree, "MULTIPLY", "Dressed Silhouette", (x + 200, -600), on_body.outputs[0], below_floor.outputs[0])
+    not_floor = _math(tree, "LESS_THAN", "Not Floor Index", (x + 40, -700), index, FLOOR_INDEX - 0.5)
+    dressed = _math(tree, "MULTIPLY", "Dressed Silhouette", (x + 200, -600), on_body.outputs[0], not_floor.outputs[0])
     reach = max(4, round(width / 12))  # a solve's miss, with room
     near = _node(tree, "CompositorNodeDilateErode", "Near Body", (x + 380, -600), mode="STEP", distance=reach)
     tree.links.new(dressed.outputs[0], near.inputs[0])
