@@ -465,7 +465,9 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     tree.links.new(erase.outputs[0], soft.inputs[0])
     trusted = _math(tree, "MULTIPLY", "Erase where Plate", (x + 1300, -500), soft.outputs[0], plate_alpha)
     out = _mix(tree, "MIX", "Erase", (x + 1400, -200), trusted.outputs[0], footage, plate)
-    return mix_sockets(out)[3]
+    if keep_shadow:
+        return mix_sockets(out)[3], shadow
+    return mix_sockets(out)[3], None
 
 
 def _blur_size(node, size):
@@ -475,9 +477,11 @@ def _blur_size(node, size):
         node.inputs["Size"].default_value = (float(size), float(size))
 
 
-def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2):
+def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_shadow=None, reach=8):
     """The footage darkened by the Shadow Catcher pass (never brightened: its lit values above 1
-    are clamped), smoothed over `blur` pixels. A pixel the footage already shows darker than the
+    are clamped), smoothed over `blur` pixels, and not within `reach` pixels of the person's real
+    shadow (the socket `real_shadow`, 1 there: shadow_mask_nodes), whose shadow the render's is
+    there, a solve's miss off. A pixel the footage already shows darker than the
     clean plate (socket `plate`: the person's real shadow) is darkened only to the rendered
     shadow's level (the factor min(1, shadow / (footage / plate))), so a shadow where the real
     one is does not double it; `plate` is its (image, alpha) sockets, a pixel of alpha 0 counts
@@ -498,6 +502,12 @@ def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2):
     ratio = _math(tree, "MAXIMUM", "Already Shaded at Least", (-150, -50), ratio.outputs[0], 0.01)
     extra = _math(tree, "DIVIDE", "Shadow beyond Footage's", (-100, -250), clamp.outputs[0], ratio.outputs[0])
     factor = _math(tree, "MINIMUM", "Shadow Factor", (0, -250), extra.outputs[0], 1.0).outputs[0]
+    if real_shadow is not None:  # the footage's shadow there is the person's: the render adds none
+        near = _grow(tree, "Near Real Shadow", (-100, -400), real_shadow, reach)
+        rest = _math(tree, "SUBTRACT", "Shadow Darkening", (50, -300), 1.0, factor)
+        away = _math(tree, "SUBTRACT", "Away from Real Shadow", (50, -400), 1.0, near)
+        rest = _math(tree, "MULTIPLY", "Darkening away", (100, -350), rest.outputs[0], away.outputs[0])
+        factor = _math(tree, "SUBTRACT", "Shadow Factor away", (120, -300), 1.0, rest.outputs[0]).outputs[0]
     mul = _mix(tree, "MULTIPLY", "Shadow on Footage", (150, -150), strength, image, (1.0, 1.0, 1.0, 1.0))
     tree.links.new(factor, mix_sockets(mul)[2])
     return mix_sockets(mul)[3]
@@ -538,7 +548,7 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
     motion_blur(scene, shutter)
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
-    stats = plate = plate_socket = None
+    stats = plate = plate_socket = real_shadow = None
     if erase or shadows or grain > 0:
         t0 = time.time()
         try:
@@ -565,7 +575,7 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
             masks.name = masks.label = NODE_PREFIX + "Body Masks"
             masks.layer = mask_layer(scene).name
             masks.location = (-1150, -700)
-            background = erase_nodes(
+            background, real_shadow = erase_nodes(
                 tree, footage_socket, plate_socket, masks, alpha, scene.render.resolution_x, keep_shadow=shadows
             )
             report["erase"] = True
@@ -575,7 +585,15 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
         # already, and the nodes are the same.
         footage_alpha = footage_socket.node.outputs["Alpha"]
         plate_or_footage = (footage_socket, footage_alpha) if plate_socket is None else plate_socket
-        background = shadow_nodes(tree, background, layers.outputs["Shadow Catcher"], plate_or_footage, blur=blur)
+        background = shadow_nodes(
+            tree,
+            background,
+            layers.outputs["Shadow Catcher"],
+            plate_or_footage,
+            blur=blur,
+            real_shadow=real_shadow,
+            reach=max(4, round(scene.render.resolution_x / 40)),
+        )
         report["shadows"] = True
 
     def finish(image):
