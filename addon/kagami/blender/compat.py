@@ -9,7 +9,8 @@
 #   - use_nodes on materials, worlds and scenes is implied (and deprecated) from 5.0;
 #   - EEVEE Next (4.2) replaced blend_method / shadow_method by surface_render_method.
 #   - the compositor's own Mix, Math and Texture nodes are gone in 5.0: the shared Mix, Math and
-#     White Noise nodes stand in (blender/realism.py).
+#     White Noise nodes stand in, and some node settings became input sockets (new_mix_node,
+#     new_math_node, new_noise_nodes, set_node_setting, set_blur_size, object_index_output).
 import bpy
 
 MIN_VERSION = (3, 4, 0)
@@ -165,6 +166,97 @@ def alpha_over(tree):
     over.use_premultiply = False
     over.premul = 0.0
     return over, over.inputs[1], over.inputs[2]
+
+
+# Node settings that 5.0 made input sockets: (the socket, its value from the setting's), or None
+# where 5.0's default is the setting Kagami uses (Dilate/Erode's Steps, Blur's Gaussian).
+NODE_SETTING_SOCKETS = {
+    "mode": (None, None),
+    "filter_type": (None, None),
+    "distance": ("Size", int),
+    "index": ("Index", int),
+}
+
+
+def set_node_setting(node, name, value):
+    """A compositor node's setting: its property (3.4-4.5) or, where 5.0 made it an input socket
+    (NODE_SETTING_SOCKETS), that socket's value."""
+    if name in NODE_SETTING_SOCKETS and not hasattr(node, name):
+        socket, convert = NODE_SETTING_SOCKETS[name]
+        if socket is not None:
+            node.inputs[socket].default_value = convert(value)
+    else:
+        setattr(node, name, value)
+
+
+def set_blur_size(node, size):
+    """A Blur node's size in pixels, both axes (5.0+: the vector socket Size)."""
+    if hasattr(node, "size_x"):
+        node.size_x = node.size_y = size
+    else:
+        node.inputs["Size"].default_value = (float(size), float(size))
+
+
+def new_math_node(tree, operation):
+    """A compositor Math node (5.0+: the Math node shared with shaders)."""
+    node = tree.nodes.new("CompositorNodeMath" if LEGACY_COMPOSITOR_NODES else "ShaderNodeMath")
+    node.operation = operation
+    return node
+
+
+def new_mix_node(tree, blend):
+    """A compositor colour Mix node blending by `blend` (5.0+: the Mix node shared with shaders,
+    on colours); its sockets by mix_sockets()."""
+    if LEGACY_COMPOSITOR_NODES:
+        node = tree.nodes.new("CompositorNodeMixRGB")
+    else:
+        node = tree.nodes.new("ShaderNodeMix")
+        node.data_type = "RGBA"
+    node.blend_type = blend
+    return node
+
+
+def mix_sockets(node):
+    """(factor, A, B, result) of a compositor Mix node: the compositor's MixRGB (3.4-4.5) or, from
+    5.0, the Mix node shared with shaders (its colour sockets)."""
+    if node.bl_idname == "CompositorNodeMixRGB":
+        return node.inputs[0], node.inputs[1], node.inputs[2], node.outputs["Image"]
+
+    def by(sockets, identifier):
+        return next(s for s in sockets if s.identifier == identifier)
+
+    return (
+        by(node.inputs, "Factor_Float"),
+        by(node.inputs, "A_Color"),
+        by(node.inputs, "B_Color"),
+        by(node.outputs, "Result_Color"),
+    )
+
+
+def object_index_output(layers):
+    """A Render Layers node's object index pass (5.0+ names it in full)."""
+    return layers.outputs["IndexOB" if "IndexOB" in layers.outputs else "Object Index"]
+
+
+def new_noise_nodes(tree, image, texture_name):
+    """Nodes giving a new random value per pixel and frame over `image`'s pixels: (the nodes made,
+    the value socket, its mean, its standard deviation). 3.4-4.5: a Noise texture (bpy.data
+    texture `texture_name`), each value the product of three random whole numbers 0-3 over 27;
+    5.0+: White Noise of the pixel's coordinates and the frame, uniform in 0-1."""
+    if LEGACY_COMPOSITOR_NODES:
+        tex = bpy.data.textures.get(texture_name) or bpy.data.textures.new(texture_name, "NOISE")
+        node = tree.nodes.new("CompositorNodeTexture")
+        node.texture = tex
+        mean = 1.5**3 / 27
+        return [node], node.outputs["Value"], mean, (3.5**3 / 729 - mean**2) ** 0.5
+    coords = tree.nodes.new("CompositorNodeImageCoordinates")
+    tree.links.new(image, coords.inputs["Image"])
+    frame = tree.nodes.new("CompositorNodeSceneTime")
+    node = tree.nodes.new("ShaderNodeTexWhiteNoise")
+    node.noise_dimensions = "4D"
+    tree.links.new(coords.outputs["Pixel"], node.inputs["Vector"])
+    tree.links.new(frame.outputs["Frame"], node.inputs["W"])
+    return [node, coords, frame], node.outputs["Value"], 0.5, 12**-0.5
 
 
 def set_shadow_catcher(obj, value=True):

@@ -318,33 +318,21 @@ def motion_blur(scene, shutter):
 # --- the compositor ---------------------------------------------------------------------------
 
 
-def _node(tree, kind, name, location, **settings):
-    node = tree.nodes.new(kind)
+def _named(node, name, location):
     node.name = node.label = NODE_PREFIX + name
     node.location = location
-    for k, v in settings.items():
-        if k in SOCKET_SETTINGS and not hasattr(node, k):
-            socket, value = SOCKET_SETTINGS[k]
-            if socket is not None:
-                node.inputs[socket].default_value = value(v)
-        else:
-            setattr(node, k, v)
     return node
 
 
-# Node settings that 5.0 made input sockets: (the socket, its value from the setting's), or None
-# where 5.0's default is the setting Kagami uses (Dilate/Erode's Steps, Blur's Gaussian).
-SOCKET_SETTINGS = {
-    "mode": (None, None),
-    "filter_type": (None, None),
-    "distance": ("Size", int),
-    "index": ("Index", int),
-}
+def _node(tree, kind, name, location, **settings):
+    node = _named(tree.nodes.new(kind), name, location)
+    for k, v in settings.items():
+        compat.set_node_setting(node, k, v)
+    return node
 
 
 def _math(tree, op, name, location, a=None, b=None):
-    kind = "CompositorNodeMath" if compat.LEGACY_COMPOSITOR_NODES else "ShaderNodeMath"
-    node = _node(tree, kind, name, location, operation=op)
+    node = _named(compat.new_math_node(tree, op), name, location)
     for socket, value in ((node.inputs[0], a), (node.inputs[1], b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
@@ -353,28 +341,11 @@ def _math(tree, op, name, location, a=None, b=None):
     return node
 
 
-def mix_sockets(node):
-    """(factor, A, B, result) of a compositor Mix node: the compositor's MixRGB (3.4-4.5) or, from
-    5.0, the Mix node shared with shaders (its colour sockets)."""
-    if node.bl_idname == "CompositorNodeMixRGB":
-        return node.inputs[0], node.inputs[1], node.inputs[2], node.outputs["Image"]
-
-    def by(sockets, identifier):
-        return next(s for s in sockets if s.identifier == identifier)
-
-    return (
-        by(node.inputs, "Factor_Float"),
-        by(node.inputs, "A_Color"),
-        by(node.inputs, "B_Color"),
-        by(node.outputs, "Result_Color"),
-    )
+mix_sockets = compat.mix_sockets
 
 
 def _mix(tree, blend, name, location, fac, a, b):
-    if compat.LEGACY_COMPOSITOR_NODES:
-        node = _node(tree, "CompositorNodeMixRGB", name, location, blend_type=blend)
-    else:
-        node = _node(tree, "ShaderNodeMix", name, location, data_type="RGBA", blend_type=blend)
+    node = _named(compat.new_mix_node(tree, blend), name, location)
     for socket, value in zip(mix_sockets(node)[:3], (fac, a, b)):
         if isinstance(value, bpy.types.NodeSocket):
             tree.links.new(value, socket)
@@ -435,7 +406,7 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     diff = _mix(tree, "DIFFERENCE", "Footage Difference", (x + 200, -300), 1.0, footage, plate)
     level = _luminance(tree, "Difference Level", (x + 380, -300), mix_sockets(diff)[3])
     fg = _math(tree, "GREATER_THAN", "Foreground Threshold", (x + 540, -300), level, FOREGROUND_THRESHOLD)
-    index = masks.outputs["IndexOB" if "IndexOB" in masks.outputs else "Object Index"]  # 5.0+ names it in full
+    index = compat.object_index_output(masks)
     if keep_shadow:
         shadow = shadow_mask_nodes(tree, footage, plate, index)
         fg = _math(tree, "SUBTRACT", "Foreground not Shadow", (x + 620, -200), fg.outputs[0], shadow)
@@ -461,20 +432,13 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     erase = _math(tree, "SUBTRACT", "Erase Region", (x + 1060, -500), region.outputs[0], kept_grown.outputs[0])
     erase.use_clamp = True
     soft = _node(tree, "CompositorNodeBlur", "Erase Soften", (x + 1220, -500), filter_type="GAUSS")
-    _blur_size(soft, grow)
+    compat.set_blur_size(soft, grow)
     tree.links.new(erase.outputs[0], soft.inputs[0])
     trusted = _math(tree, "MULTIPLY", "Erase where Plate", (x + 1300, -500), soft.outputs[0], plate_alpha)
     out = _mix(tree, "MIX", "Erase", (x + 1400, -200), trusted.outputs[0], footage, plate)
     if keep_shadow:
         return mix_sockets(out)[3], shadow
     return mix_sockets(out)[3], None
-
-
-def _blur_size(node, size):
-    if hasattr(node, "size_x"):
-        node.size_x = node.size_y = size
-    else:  # 5.0+: a socket
-        node.inputs["Size"].default_value = (float(size), float(size))
 
 
 def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_shadow=None, reach=8):
@@ -489,7 +453,7 @@ def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_sha
     plate, plate_alpha = plate
     # The pass is noisy at a few samples: smoothed first, else the clamp keeps only the darker noise.
     smooth = _node(tree, "CompositorNodeBlur", "Shadow Smooth", (-420, -200), filter_type="GAUSS")
-    _blur_size(smooth, blur)
+    compat.set_blur_size(smooth, blur)
     tree.links.new(shadow_pass, smooth.inputs[0])
     clamp = _math(tree, "MINIMUM", "Shadow Clamp", (-250, -200), smooth.outputs[0], 1.0)
     lit = _luminance(tree, "Footage Level", (-600, 0), image)
@@ -515,22 +479,13 @@ def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_sha
 
 def grain_nodes(tree, image, alpha, amount):
     """Noise added to the rendered pixels only (the footage has its own): per-pixel random values
-    from a Noise texture, `amount` the linear standard deviation (node "Kagami Grain Amount")."""
-    if compat.LEGACY_COMPOSITOR_NODES:
-        tex = bpy.data.textures.get(GRAIN_TEXTURE) or bpy.data.textures.new(GRAIN_TEXTURE, "NOISE")
-        node = _node(tree, "CompositorNodeTexture", "Grain Texture", (250, -350), texture=tex)
-        value = node.outputs["Value"]
-        # Its value per pixel is the product of three random whole numbers 0-3, over 27.
-        mean, deviation = 1.5**3 / 27, (3.5**3 / 729 - (1.5**3 / 27) ** 2) ** 0.5
-    else:  # 5.0+: white noise over the pixel's coordinates and the frame number
-        coords = _node(tree, "CompositorNodeImageCoordinates", "Grain Pixels", (-50, -420))
-        tree.links.new(image, coords.inputs["Image"])
-        time = _node(tree, "CompositorNodeSceneTime", "Grain Frame", (-50, -560))
-        node = _node(tree, "ShaderNodeTexWhiteNoise", "Grain Texture", (250, -350), noise_dimensions="4D")
-        tree.links.new(coords.outputs["Pixel"], node.inputs["Vector"])
-        tree.links.new(time.outputs["Frame"], node.inputs["W"])
-        value = node.outputs["Value"]
-        mean, deviation = 0.5, 12**-0.5  # uniform in 0-1
+    from a noise texture (compat.new_noise_nodes), centred on its mean and scaled to `amount`,
+    the linear standard deviation (node "Kagami Grain Amount")."""
+    made, value, mean, deviation = compat.new_noise_nodes(tree, image, GRAIN_TEXTURE)
+    for node, name, location in zip(
+        made, ("Grain Texture", "Grain Pixels", "Grain Frame"), ((250, -350), (-50, -420), (-50, -560))
+    ):
+        _named(node, name, location)
     centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), value, mean)
     scaled = _math(tree, "MULTIPLY", "Grain Amount", (580, -350), centred.outputs[0], amount / deviation)
     masked = _math(tree, "MULTIPLY", "Grain on Render", (740, -350), scaled.outputs[0], alpha)
