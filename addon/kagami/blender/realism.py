@@ -11,6 +11,8 @@ import bpy
 import numpy as np
 
 from .. import native
+from ..core import pose_math
+from . import camera as camera_module
 from . import compat
 from . import floor as floor_module
 
@@ -183,10 +185,10 @@ def body_masks(scene, numbers, shape):
     """Bool F x H x W, True near the dressed body (its skin's vertices projected through the
     scene camera, grown by BODY_MASK_GROW of the width) at each of the footage frames `numbers`
     within the scene's range; all False for the others (the motion does not reach them), and
-    None without a dressed body or camera."""
+    None without a dressed body or a perspective camera."""
     skin = dressing_objects(scene).get("skin")
     cam = scene.camera
-    if skin is None or cam is None:
+    if skin is None or cam is None or cam.type != "CAMERA" or cam.data.type != "PERSP":
         return None
     h, w = shape
     r = max(2, int(round(w * BODY_MASK_GROW)))
@@ -203,11 +205,12 @@ def body_masks(scene, numbers, shape):
         mesh.vertices.foreach_get("co", co)
         ev.to_mesh_clear()
         co = co.reshape(-1, 3) @ np.array(ev.matrix_world)[:3, :3].T + np.array(ev.matrix_world)[:3, 3]
-        proj = np.array(cam.calc_matrix_camera(depsgraph, x=w, y=h)) @ np.array(cam.matrix_world.inverted())
-        p = np.c_[co, np.ones(len(co))] @ proj.T
-        front = p[:, 3] > 1e-6
-        x = (p[front, 0] / p[front, 3] * 0.5 + 0.5) * w
-        y = (0.5 - p[front, 1] / p[front, 3] * 0.5) * h
+        camera = camera_module.read_camera(cam, scene)
+        uv, depth = pose_math.project(camera, co)
+        front = depth > 1e-6
+        # Pixel-edge coordinates at the footage's size (uv: pixel centres at the render's).
+        x = (uv[front, 0] + 0.5) * w / camera["width"]
+        y = (uv[front, 1] + 0.5) * h / camera["height"]
         inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
         hit = np.zeros((h, w), bool)
         hit[y[inside].astype(int), x[inside].astype(int)] = True
