@@ -83,6 +83,7 @@ Motion solve_in_windows(const Shot& shot, const SolverSettings& settings,
     if (settings.landmarks > 0) data.given_landmarks = &landmarks;
     SolveReport r;
     Motion m = run_schedule(model, data, &r);
+    const SolveReport::Window window{begin, end, r.seconds};
     if (i == 0) {
       motion = std::move(m);
       report = std::move(r);
@@ -91,8 +92,7 @@ Motion solve_in_windows(const Shot& shot, const SolverSettings& settings,
       append_window(motion, m);
       append_window_report(report, r);
     }
-    report.windows.push_back(windows[i]);
-    report.window_seconds.push_back(report.windows.size() == 1 ? report.seconds : r.seconds);
+    report.windows.push_back(window);
   }
   report.seconds = seconds_since(start);
   motion.report = solve_report_json(report);

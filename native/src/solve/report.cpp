@@ -79,10 +79,8 @@ json solve_report_json(const SolveReport& rep) {
   }
   if (rep.windows.size() > 1) {
     json windows = json::array();
-    for (size_t i = 0; i < rep.windows.size(); ++i) {
-      windows.push_back({{"frames", {rep.windows[i].first, rep.windows[i].second}},
-                         {"seconds", i < rep.window_seconds.size() ? rep.window_seconds[i] : 0.0}});
-    }
+    for (const SolveReport::Window& w : rep.windows)
+      windows.push_back({{"frames", {w.begin, w.end}}, {"seconds", w.seconds}});
     out["windows"] = windows;
   }
   return out;

@@ -4,7 +4,6 @@
 
 #include <nlohmann/json.hpp>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "kagami/settings.hpp"
@@ -33,8 +32,11 @@ struct SolveReport {
   bool landmarks_made = false;
   double landmark_seconds = 0;
   std::vector<double> landmark_px;  // per frame; NaN where none
-  std::vector<std::pair<int, int>> windows;  // the ranges solved apart, when more than one
-  std::vector<double> window_seconds;
+  struct Window {
+    int begin = 0, end = 0;
+    double seconds = 0;
+  };
+  std::vector<Window> windows;  // the ranges solved apart, when more than one
 };
 
 nlohmann::json problem_report_json(const ProblemReport& rep);
