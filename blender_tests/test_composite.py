@@ -161,6 +161,35 @@ def test_2_moving_camera_skips_the_erase():
     assert not stats["moving_camera"] and np.array_equal(stats["plate"], still), stats["foreground_share"]
 
 
+def test_3_plate_fills_what_no_frame_shows_with_the_background_pattern():
+    from kagami.blender import realism
+
+    # A brick wall (noisy, as footage is); a person who never leaves the middle of it.
+    h, w = 240, 320
+    y, x = np.mgrid[0:h, 0:w]
+    mortar = ((y % 12) < 2) | (((x + ((y // 12) % 2) * 14) % 28) < 2)
+    rng = np.random.default_rng(2)
+    wall = np.where(mortar[..., None], 205.0, [150.0, 80.0, 60.0]) + rng.normal(0, 3, (h, w, 3))
+    wall = wall.clip(0, 255).astype(np.uint8)
+    body = (np.abs(x - 160) < 14) & (np.abs(y - 120) < 70)
+    frames, masks = [], []
+    for i in range(9):
+        f = wall.copy()
+        f[body] = (40 + 10 * i, 90, 200)  # the person's own blue shirt, in every frame
+        frames.append(f)
+        masks.append(body)
+    stats = realism.plate_statistics(frames, np.stack(masks))
+    assert stats["trusted"].all() and abs(stats["filled_share"] - body.mean()) < 1e-9
+    err = np.abs(stats["plate"].astype(float) - wall.astype(float))[body].mean()
+    blur = realism.fill_from_around(frames[0].astype(float), ~body)
+    blur_err = np.abs(blur - wall.astype(float))[body].mean()
+    print(f"filled plate's error under the person: {err:.1f} (a smooth fill's {blur_err:.1f})", flush=True)
+    assert err < 8 and err < 0.4 * blur_err, (err, blur_err)
+    # No frame shows any background: nothing to fill from, the plate is not trusted anywhere.
+    stats = realism.plate_statistics(frames, np.ones((9, h, w), bool))
+    assert not stats["trusted"].any()
+
+
 harness.install_addon()
 harness.enable_addon()
 os.makedirs(OUT, exist_ok=True)

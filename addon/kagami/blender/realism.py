@@ -28,6 +28,7 @@ FLOOR_INDEX = 4  # the shadow catcher in the masks layer: the floor near the bod
 PLATE_FRAMES = 31  # frames the median looks at (spread over the range), as the solver's median
 PLATE_MIN_FRAMES = 1  # frames without the body a pixel's median needs, else it takes every frame
 BODY_MASK_GROW = 1.0 / 40  # the body's silhouette grown by this share of the image width
+COPY_SEARCH_WIDTH = 640  # the clean plate's texture search runs at most this wide, refined at full size
 FOREGROUND_LEVEL = 12.0 / 255.0  # footage - plate above this (any channel) is foreground
 MOVING_SHARE = 0.35  # a median frame with this share of foreground: the camera moves
 FOREGROUND_THRESHOLD = 0.03  # the compositor's foreground level (linear luminance difference)
@@ -104,21 +105,174 @@ def _masked_median(stack, masks, rows=64):
     return plate
 
 
+def _correlate(template, search, shape):
+    """Valid cross-correlation (sum over the template) of 2-D `template` over `search` by FFT:
+    an array of shape[0] - h + 1 x shape[1] - w + 1 offsets."""
+    h, w = template.shape
+    size = search.shape
+    ft = np.fft.rfft2(template, size)
+    fs = np.fft.rfft2(search, size)
+    out = np.fft.irfft2(np.conj(ft) * fs, size)
+    return out[: size[0] - h + 1, : size[1] - w + 1]
+
+
+def _tile_offsets(image, known, tile):
+    """Per tile of `image` with holes (`known` False), the displacement (dy, dx) of the source
+    whose known pixels best match the tile's known surround (least mean square difference over
+    the overlap, by FFT over a search window) and which shows every hole pixel of the tile:
+    {(ty, tx): (dy, dx)}."""
+    h, w = known.shape
+    ring, reach = max(4, tile // 3), max(3 * tile, w // 5)
+    found = {}
+    for ty in range(0, h, tile):
+        for tx in range(0, w, tile):
+            hole = ~known[ty : ty + tile, tx : tx + tile]
+            if not hole.any():
+                continue
+            y0, y1 = max(0, ty - ring), min(h, ty + tile + ring)
+            x0, x1 = max(0, tx - ring), min(w, tx + tile + ring)
+            sy0, sy1 = max(0, y0 - reach), min(h, y1 + reach)
+            sx0, sx1 = max(0, x0 - reach), min(w, x1 + reach)
+            t_known = known[y0:y1, x0:x1].astype(np.float64)
+            t_hole = np.zeros_like(t_known)
+            t_hole[ty - y0 : ty - y0 + hole.shape[0], tx - x0 : tx - x0 + hole.shape[1]] = hole
+            s_known = known[sy0:sy1, sx0:sx1].astype(np.float64)
+            shape = s_known.shape
+            cover = _correlate(t_hole, s_known, shape)
+            overlap = _correlate(t_known, s_known, shape)
+            # sum over the overlap of (t - s)^2 = t^2 * ks - 2 t s + kt * s^2
+            ssd = np.zeros_like(cover)
+            for c in range(image.shape[2]):
+                t = image[y0:y1, x0:x1, c] * t_known
+                s = image[sy0:sy1, sx0:sx1, c] * s_known
+                ssd += _correlate(t * image[y0:y1, x0:x1, c], s_known, shape)
+                ssd -= 2 * _correlate(t, s, shape)
+                ssd += _correlate(t_known, s * image[sy0:sy1, sx0:sx1, c], shape)
+            ok = (cover > hole.sum() - 0.5) & (overlap > 0.5 * t_known.sum())
+            if ok.any():
+                score = np.where(ok, ssd / np.maximum(overlap, 1e-9), np.inf)
+                oy, ox = np.unravel_index(np.argmin(score), score.shape)
+                found[(ty, tx)] = (sy0 + oy - y0, sx0 + ox - x0)
+    return found
+
+
+def copy_texture(image, known, tile=None, search_width=COPY_SEARCH_WIDTH):
+    """Where `known` is False, the background copied from elsewhere in `image`, tile by tile of
+    the holes (see _tile_offsets), so a brick wall or a tiled floor gets its own pattern back
+    rather than a smooth blur. Footage wider than `search_width` is searched at a reduced size
+    and each tile's displacement refined to the pixel at full size. Returns (the image with the
+    copied pixels, float; the mask of pixels now known)."""
+    image = image.astype(np.float64)
+    h, w = known.shape
+    k = max(1, -(-w // search_width))
+    tile = tile or max(24, w // 12)
+    if k == 1:
+        offsets = _tile_offsets(image, known, tile)
+    else:
+        hk, wk = h // k, w // k
+        small = image[: hk * k, : wk * k].reshape(hk, k, wk, k, -1).mean(axis=(1, 3))
+        small_known = known[: hk * k, : wk * k].reshape(hk, k, wk, k).all(axis=(1, 3))
+        small_tile = max(8, tile // k)
+        tile = small_tile * k
+        offsets = {
+            (ty * k, tx * k): (dy * k, dx * k)
+            for (ty, tx), (dy, dx) in _tile_offsets(small, small_known, small_tile).items()
+        }
+    out, have = image.copy(), known.copy()
+    ring = max(4, tile // 3)
+    for (ty, tx), (dy, dx) in offsets.items():
+        y0, y1 = max(0, ty - ring), min(h, ty + tile + ring)
+        x0, x1 = max(0, tx - ring), min(w, tx + tile + ring)
+        t_known = known[y0:y1, x0:x1]
+        hole = np.zeros_like(t_known)
+        hole[ty - y0 : min(ty + tile, h) - y0, tx - x0 : min(tx + tile, w) - x0] = True
+        hole &= ~t_known
+        best = None
+        for ry in range(-(k - 1), k):
+            for rx in range(-(k - 1), k):
+                sy, sx = y0 + dy + ry, x0 + dx + rx
+                if sy < 0 or sx < 0 or sy + (y1 - y0) > h or sx + (x1 - x0) > w:
+                    continue
+                s_known = known[sy : sy + y1 - y0, sx : sx + x1 - x0]
+                if not s_known[hole].all():
+                    continue
+                both = t_known & s_known
+                if not both.any():
+                    continue
+                d = image[y0:y1, x0:x1][both] - image[sy : sy + y1 - y0, sx : sx + x1 - x0][both]
+                err = float((d * d).mean())
+                if best is None or err < best[0]:
+                    best = (err, sy, sx)
+        if best is None:
+            continue
+        _, sy, sx = best
+        src = image[sy : sy + y1 - y0, sx : sx + x1 - x0]
+        out[y0:y1, x0:x1][hole] = src[hole]
+        have[y0:y1, x0:x1] |= hole
+    return out, have
+
+
+def fill_from_around(image, known):
+    """`image` (H x W x C float) with its pixels where `known` is False filled from the known
+    ones around them: a pull-push pyramid (each coarser level the weighted mean of 2 x 2 of the
+    finer one, each finer level's holes then taken from the coarser level's smooth surface), so a
+    hole a few pixels wide takes its neighbours' colour and a large one their smooth blend.
+    Returns the filled image (a copy); with no known pixel, the image unchanged."""
+    if known.all() or not known.any():
+        return image.copy()
+    colour = [image.astype(np.float64) * known[..., None]]
+    weight = [known.astype(np.float64)]
+    while max(weight[-1].shape) > 1 and weight[-1].min() <= 0:
+        c, w = colour[-1], weight[-1]
+        h, wd = w.shape
+        ph, pw = h % 2, wd % 2
+        c = np.pad(c, ((0, ph), (0, pw), (0, 0)))
+        w = np.pad(w, ((0, ph), (0, pw)))
+        c = c[0::2, 0::2] + c[1::2, 0::2] + c[0::2, 1::2] + c[1::2, 1::2]
+        w = w[0::2, 0::2] + w[1::2, 0::2] + w[0::2, 1::2] + w[1::2, 1::2]
+        # Normalised, the weight capped at 1: a level's pixel is as sure as one known pixel.
+        scale = np.where(w > 0, np.minimum(w, 1.0) / np.maximum(w, 1e-12), 0.0)
+        colour.append(c * scale[..., None])
+        weight.append(np.minimum(w, 1.0))
+    filled = colour[-1] / np.maximum(weight[-1], 1e-12)[..., None]
+    for level in range(len(colour) - 2, -1, -1):
+        c, w = colour[level], weight[level]
+        h, wd = w.shape
+        up = filled.repeat(2, axis=0).repeat(2, axis=1)[:h, :wd]
+        # Bilinear-ish: the coarse surface smoothed by a 3-tap blur along each axis.
+        up = (np.roll(up, 1, 0) + 2 * up + np.roll(up, -1, 0)) / 4
+        up = (np.roll(up, 1, 1) + 2 * up + np.roll(up, -1, 1)) / 4
+        own = c / np.maximum(w, 1e-12)[..., None]
+        filled = w[..., None] * own + (1 - w[..., None]) * up
+    out = image.astype(np.float64).copy()
+    out[~known] = filled[~known]
+    return out.astype(image.dtype) if np.issubdtype(image.dtype, np.floating) else out
+
+
 def plate_statistics(images, masks=None):
     """The clean plate (the per-pixel median, uint8 H x W x 3) of still-camera footage and how
     well it explains the footage: {"plate", "foreground_share" (the median frame's share of
     pixels differing from it), "moving_camera", "noise" (the footage's noise, sRGB 0-1: the
     standard deviation of footage - plate over the background), "reliable" (bool H x W: the
-    pixels some frame shows without the body)}. `masks` (bool F x H x W, True
+    pixels some frame shows without the body), "filled_share" (the share of pixels no frame
+    shows, filled from around them by fill_from_around), "trusted" (bool H x W: the plate's
+    alpha; False everywhere only when no pixel is reliable)}. `masks` (bool F x H x W, True
     where the solved body is in that frame) leaves those pixels out of the median, so a person
     who stays long in one place is not kept in the plate."""
     stack = np.stack(images)
     if masks is not None and masks.any():
         plate = _masked_median(stack, masks)
         reliable = (~masks).sum(axis=0) >= PLATE_MIN_FRAMES
+        if reliable.any() and not reliable.all():
+            # What no frame shows: filled from the background around it, so the erase paints
+            # background colours rather than leave the person's own clothes there.
+            copied, seen = copy_texture(plate, reliable)
+            plate = fill_from_around(copied, seen).round().clip(0, 255).astype(np.uint8)
+        # With nothing seen there is nothing to fill from: the plate is the person, alpha 0.
+        trusted = np.full(reliable.shape, bool(reliable.any()))
     else:
         plate = np.median(stack, axis=0).round().astype(np.uint8)
-        reliable = np.ones(plate.shape[:2], bool)
+        reliable = trusted = np.ones(plate.shape[:2], bool)
     diff = stack.astype(np.float32) / 255.0 - plate.astype(np.float32) / 255.0
     foreground = np.abs(diff).max(axis=3) > FOREGROUND_LEVEL
     share = float(np.median(foreground.mean(axis=(1, 2))))
@@ -129,6 +283,8 @@ def plate_statistics(images, masks=None):
     return {
         "plate": plate,
         "reliable": reliable,
+        "trusted": trusted,
+        "filled_share": float(1.0 - reliable.mean()),
         "foreground_share": share,
         "moving_camera": share > MOVING_SHARE,
         "noise": noise,
@@ -137,8 +293,8 @@ def plate_statistics(images, masks=None):
 
 def store_plate(plate, key, reliable=None):
     """The plate as the image PLATE_NAME: a PNG beside a saved .blend, else packed into it; its
-    alpha 0 where no frame shows the background (`reliable` False: the erase leaves the footage
-    there). `key` (the footage and range it was made from) lets a later setup reuse it."""
+    alpha 0 where it is not background (`reliable` False: the erase leaves the footage there).
+    `key` (the footage and range it was made from) lets a later setup reuse it."""
     h, w, _ = plate.shape
     img = bpy.data.images.get(PLATE_NAME)
     if img is not None:
@@ -176,7 +332,8 @@ def clean_plate(scene):
     numbers = []
     images = footage_frames(scene, numbers=numbers)
     stats = plate_statistics(images, body_masks(scene, numbers, images[0].shape[:2]))
-    img = store_plate(stats.pop("plate"), key, stats.pop("reliable"))
+    stats.pop("reliable")
+    img = store_plate(stats.pop("plate"), key, stats.pop("trusted"))
     img["kagami_plate_stats"] = stats
     return img, stats
 
@@ -515,7 +672,11 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
         except RealismError as exc:
             report["warnings"].append(f"No clean plate, so no erase or grain: {exc}")
         if stats is not None:
-            report.update(foreground_share=stats["foreground_share"], footage_noise=stats["noise"])
+            report.update(
+                foreground_share=stats["foreground_share"],
+                footage_noise=stats["noise"],
+                plate_filled=stats.get("filled_share", 0.0),
+            )
             if not stats["moving_camera"]:
                 plate_socket = plate_node(tree, plate)
     alpha = layers.outputs["Alpha"]
