@@ -69,6 +69,9 @@ def test_1_tree_plate_erase_and_shadow():
     assert report["erase"] and report["shadows"] and not report["warnings"], report
     assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
     assert 0.0 < report["grain"] < 0.05 and report["plate_seconds"] < 10, report
+    # OpenImageDenoise where this Blender has it (not Debian's 3.4), never on the index masks.
+    assert report["denoised"] == compat.has_denoiser() == scene.cycles.use_denoising, report
+    assert not scene.view_layers[realism.MASK_LAYER].cycles.use_denoising
     nodes = compat.compositor_tree(scene, create=False).nodes
     erase, over = realism.mix_sockets(nodes["Kagami Erase"]), nodes["Kagami Dressing over Footage"]
     assert _linked_from(erase[1]) == {"Kagami Footage"} and _linked_from(erase[2]) == {"Kagami Clean Plate"}

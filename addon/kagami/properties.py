@@ -237,10 +237,16 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     )
     composite_samples: IntProperty(
         name="Samples",
-        description="Cycles samples per pixel of the composite (no denoiser: more is smoother)",
+        description="Cycles samples per pixel of the composite (without the denoiser more is smoother)",
         default=32,
         min=1,
         max=4096,
+    )
+    composite_denoise: BoolProperty(
+        name="Denoise",
+        description="OpenImageDenoise on the render, where this Blender has it (blender.org's builds; not "
+        "Debian's 3.4), so the grain added is the footage's noise rather than noise over the render's own",
+        default=True,
     )
     composite_erase: BoolProperty(
         name="Erase Own Clothes",

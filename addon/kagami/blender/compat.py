@@ -23,6 +23,16 @@ NODES_IMPLIED = bpy.app.version >= (5, 0, 0)
 LEGACY_COMPOSITOR_NODES = hasattr(bpy.types, "CompositorNodeMixRGB")
 
 
+def has_denoiser():
+    """Whether this Blender's Cycles has OpenImageDenoise: blender.org's builds and the bpy
+    module do; Debian's 3.4 does not (a render with the denoiser on fails there)."""
+    try:
+        import _cycles
+    except ImportError:
+        return False
+    return bool(getattr(_cycles, "with_openimagedenoise", False))
+
+
 def _version_text(version):
     return ".".join(str(v) for v in version)
 

@@ -23,19 +23,24 @@ def _footage_clip(scene):
     return clip
 
 
-def use_cycles_cpu(scene, samples):
-    """Cycles on the CPU without the denoiser (Debian's Blender has no OpenImageDenoise: a render
-    with it on fails) and with few bounces, as every Kagami render is."""
+def use_cycles_cpu(scene, samples, denoise=False):
+    """Cycles on the CPU with few bounces, as every Kagami render is; with `denoise`, and where
+    this Blender has it (compat.has_denoiser), OpenImageDenoise on the render. Returns whether
+    the render is denoised."""
     scene.render.engine = "CYCLES"
     cy = scene.cycles
     cy.device = "CPU"
     cy.samples = samples
-    cy.use_denoising = False
+    denoise = bool(denoise) and compat.has_denoiser()
+    cy.use_denoising = denoise
+    if denoise:
+        cy.denoiser = "OPENIMAGEDENOISE"
     cy.max_bounces = 4
     cy.transparent_max_bounces = max(cy.transparent_max_bounces, 32)  # hair cards stack many layers
     for layer in scene.view_layers:
         layer.cycles.denoising_store_passes = False
     scene.view_settings.view_transform = "Standard"
+    return denoise
 
 
 def grey_sky(scene, strength, name="Kagami World"):
@@ -48,18 +53,20 @@ def grey_sky(scene, strength, name="Kagami World"):
     return world
 
 
-def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter=0.5, grain=1.0):
+def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter=0.5, grain=1.0, denoise=True):
     """Cycles on the CPU with a transparent film, and a compositor tree footage -> (realism:
     erase, shadows) -> Alpha Over (render on top) -> (grain) -> Composite. Kagami's nodes replace
     its earlier ones; other nodes stay. An output path still at Blender's default becomes an H.264
     movie beside the .blend. `erase`, `shadows`, `shutter` (frames; 0 no motion blur) and `grain`
-    (times the footage's noise; 0 none) are realism.setup()'s. Returns the Alpha Over node; the
-    realism report is realism.last_report(scene)."""
+    (times the footage's noise; 0 none) are realism.setup()'s; `denoise`: OpenImageDenoise on
+    the render where this Blender has it, so the grain is the footage's noise rather than added
+    to the render's own. Returns the Alpha Over node; the realism report is
+    realism.last_report(scene) (with "denoised")."""
     scene = context.scene
     clip = _footage_clip(scene)
     if scene.camera is None:
         raise CompositeError("The scene has no camera: import the footage or the shot's camera first")
-    use_cycles_cpu(scene, samples)
+    denoised = use_cycles_cpu(scene, samples, denoise)
     scene.cycles.use_adaptive_sampling = True
     scene.render.film_transparent = True
     scene.render.use_compositing = True
@@ -83,6 +90,7 @@ def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter
     tree.links.new(plate_side, background)
     tree.links.new(layers.outputs["Image"], foreground)
     tree.links.new(finish(over.outputs["Image"]), composite_in)
+    report["denoised"] = denoised
     realism.store_report(scene, report)
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, composite_in.node.location = (0, 0), (250, 0)

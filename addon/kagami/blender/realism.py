@@ -411,6 +411,7 @@ def mask_layer(scene):
     layer.samples = 1
     layer.use_pass_object_index = True
     layer.use = True
+    layer.cycles.use_denoising = False  # one sample of index masks: nothing to denoise
     layer.cycles.denoising_store_passes = False
     for role, obj in dressing_objects(scene).items():
         obj.pass_index = PASS_INDEX[role]

@@ -7,7 +7,7 @@ with the folder holding the kagami package on PYTHONPATH (build/kagami-composite
         SHOT MOTION -o out/composite.mp4 [--garment suit] [--hair short02] [--hair-colour R,G,B]
         [--samples 32] [--masks masks.npz] [--report report.json] [--frames A B]
         [--light-direction X,Y,Z] [--light-strength W] [--light-colour R,G,B] [--ambient R,G,B]
-        [--shutter 0.5] [--grain 1] [--no-erase] [--no-shadows]
+        [--shutter 0.5] [--grain 1] [--no-erase] [--no-shadows] [--no-denoise]
 """
 import argparse
 import json
@@ -109,6 +109,11 @@ def make_parser():
     )
     p.add_argument("--no-erase", action="store_true", help="leave the person's own clothes outside the garment")
     p.add_argument("--no-shadows", action="store_true", help="no shadow catcher on the floor")
+    p.add_argument(
+        "--no-denoise",
+        action="store_true",
+        help="no OpenImageDenoise on the render (it is on where this Blender has it; Debian's 3.4 has not)",
+    )
     p.add_argument("--masks", help="write the per-frame garment masks (.npz)")
     p.add_argument("--report", help="write what was made (JSON)")
     p.add_argument("--assets", help="MakeHuman assets folder (default: the add-on's own)")
@@ -277,6 +282,7 @@ def prepare(args):
         shadows=not args.no_shadows,
         shutter=args.shutter,
         grain=args.grain,
+        denoise=not args.no_denoise,
     )
     light = scene["kagami_light"].to_dict()
     d = light["direction"]

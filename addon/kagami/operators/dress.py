@@ -219,6 +219,7 @@ class KAGAMI_OT_setup_composite(bpy.types.Operator):
                 shadows=settings.composite_shadows,
                 shutter=settings.composite_shutter,
                 grain=settings.composite_grain,
+                denoise=settings.composite_denoise,
             )
         except (SolveError, DressError, composite_module.CompositeError, realism.RealismError) as exc:
             self.report({"ERROR"}, str(exc))

@@ -229,6 +229,9 @@ class KAGAMI_PT_dress(KagamiPanel, bpy.types.Panel):
         col.prop(settings, "light_ambient")
         col = layout.column(align=True)
         col.prop(settings, "composite_samples")
+        sub = col.row(align=True)
+        sub.enabled = compat.has_denoiser()  # greyed out where this Blender's Cycles has no denoiser
+        sub.prop(settings, "composite_denoise")
         col.prop(settings, "composite_shutter")
         col.prop(settings, "composite_grain")
         row = col.row(align=True)
