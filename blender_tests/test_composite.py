@@ -84,6 +84,9 @@ def test_1_tree_plate_erase_and_shadow():
     assert _linked_from(background) == {"Kagami Shadow on Footage"}
     assert nodes["Kagami Body Masks"].layer == realism.MASK_LAYER
     assert _linked_from(compat.compositor_output(nodes.id_data)) == {"Kagami Grain"}
+    # The grain on the render and on the plate painted in (smooth as a render), not the footage.
+    assert _linked_from(nodes["Kagami Grain on Render"].inputs[1]) == {"Kagami Render or Plate"}
+    assert _linked_from(nodes["Kagami Render or Plate"].inputs[1]) == {"Kagami Erase where Plate"}
     catcher = next(o for o in scene.objects if o.get(realism.CATCHER_TAG))
     assert catcher.is_shadow_catcher and scene.render.use_motion_blur and scene.render.motion_blur_shutter == 0.5
     # The same tree again, not a second one.

@@ -561,7 +561,8 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     differs from the plate; with `keep_shadow`, not where it is the person's real shadow on the
     floor), grown, near the dressed body's silhouette, minus the bare skin Kagami keeps, with a
     soft edge, and not where the plate has no background (its alpha 0). `plate`: the plate's
-    (image, alpha) sockets. Returns the erased footage's socket."""
+    (image, alpha) sockets. Returns (the erased footage's socket, the real-shadow mask's or
+    None, the erase's weight: 1 where the plate is painted)."""
     x = -900
     plate, plate_alpha = plate
     diff = _mix(tree, "DIFFERENCE", "Footage Difference", (x + 200, -300), 1.0, footage, plate)
@@ -597,9 +598,7 @@ def erase_nodes(tree, footage, plate, masks, alpha, width, keep_shadow=False):
     tree.links.new(erase.outputs[0], soft.inputs[0])
     trusted = _math(tree, "MULTIPLY", "Erase where Plate", (x + 1300, -500), soft.outputs[0], plate_alpha)
     out = _mix(tree, "MIX", "Erase", (x + 1400, -200), trusted.outputs[0], footage, plate)
-    if keep_shadow:
-        return mix_sockets(out)[3], shadow
-    return mix_sockets(out)[3], None
+    return mix_sockets(out)[3], shadow if keep_shadow else None, trusted.outputs[0]
 
 
 def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_shadow=None, reach=8):
@@ -638,10 +637,12 @@ def shadow_nodes(tree, image, shadow_pass, plate, strength=1.0, blur=2, real_sha
     return mix_sockets(mul)[3]
 
 
-def grain_nodes(tree, image, alpha, amount):
-    """Noise added to the rendered pixels only (the footage has its own): per-pixel random values
-    from a noise texture (compat.new_noise_nodes), centred on its mean and scaled to `amount`,
-    the linear standard deviation (node "Kagami Grain Amount")."""
+def grain_nodes(tree, image, alpha, amount, erased=None):
+    """Noise added where the picture is not the footage (which has its own): the rendered pixels
+    (`alpha`) and, with `erased` (the erase's weight), the clean plate painted in, which is a
+    median and as smooth as a render. Per-pixel random values from a noise texture
+    (compat.new_noise_nodes), centred on its mean and scaled to `amount`, the linear standard
+    deviation (node "Kagami Grain Amount")."""
     made, value, mean, deviation = compat.new_noise_nodes(tree, image, GRAIN_TEXTURE)
     for node, name, location in zip(
         made, ("Grain Texture", "Grain Pixels", "Grain Frame"), ((250, -350), (-50, -420), (-50, -560))
@@ -649,6 +650,8 @@ def grain_nodes(tree, image, alpha, amount):
         _named(node, name, location)
     centred = _math(tree, "SUBTRACT", "Grain Centre", (420, -350), value, mean)
     scaled = _math(tree, "MULTIPLY", "Grain Amount", (580, -350), centred.outputs[0], amount / deviation)
+    if erased is not None:
+        alpha = _math(tree, "MAXIMUM", "Render or Plate", (580, -480), alpha, erased).outputs[0]
     masked = _math(tree, "MULTIPLY", "Grain on Render", (740, -350), scaled.outputs[0], alpha)
     add = _mix(tree, "ADD", "Grain", (900, -100), 1.0, image, (0.0, 0.0, 0.0, 1.0))
     tree.links.new(masked.outputs[0], mix_sockets(add)[2])
@@ -664,7 +667,7 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
     motion_blur(scene, shutter)
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
-    stats = plate = plate_socket = real_shadow = None
+    stats = plate = plate_socket = real_shadow = erased = None
     if erase or shadows or grain > 0:
         t0 = time.time()
         try:
@@ -695,7 +698,7 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
             masks.name = masks.label = NODE_PREFIX + "Body Masks"
             masks.layer = mask_layer(scene).name
             masks.location = (-1150, -700)
-            background, real_shadow = erase_nodes(
+            background, real_shadow, erased = erase_nodes(
                 tree, footage_socket, plate_socket, masks, alpha, scene.render.resolution_x, keep_shadow=shadows
             )
             report["erase"] = True
@@ -720,7 +723,7 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
         if grain > 0 and stats is not None and stats["noise"] > 0:
             amount = grain * stats["noise"] * SRGB_TO_LINEAR_MID
             report["grain"] = amount
-            return grain_nodes(tree, image, alpha, amount)
+            return grain_nodes(tree, image, alpha, amount, erased)
         return image
 
     return background, finish, report
