@@ -109,6 +109,12 @@ for focal in "" --known-focal; do
     2>>"$build/bench_camera.log" | tee -a "$build/bench_camera.md"
 done
 
+echo "## Body landmarks (kagami-landmarks-bench) and Auto Pose (tools/autopose_bench.py)"
+"$build/kagami-landmarks-bench" "${clip_dirs[@]}" 2>>"$build/bench_landmarks.log" | tee "$build/bench_landmarks.md"
+PYTHONPATH="$build/addon" python3 "$here/tools/autopose_bench.py" --build "$build" --every 2 \
+  "$here/samples/walk" "$here/samples/tiny" "$here/samples/hard" "$clips/hop" "$clips/walk2" |
+  tee "$build/bench_autopose.md"
+
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
 for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close kneel long; do
   d="$work/$clip/k20"

@@ -1,6 +1,11 @@
 // Python binding of Auto Pose: the rig fitted to one frame of a kagami-landmarks/1 file.
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
+#include <string>
+#include <utility>
+#include <vector>
+
 #include "bindings.hpp"
 #include "json_convert.hpp"
 #include "kagami/autopose.hpp"
@@ -15,11 +20,36 @@ namespace kagami::python {
 
 namespace {
 
+// PoseFitOptions from a dict of its fields (unknown names refused, so a typo is not ignored).
+PoseFitOptions fit_options(const py::object& given) {
+  PoseFitOptions o;
+  if (given.is_none()) return o;
+  const std::vector<std::pair<const char*, double*>> fields = {
+      {"min_visibility", &o.min_visibility}, {"pixel_sigma", &o.pixel_sigma},
+      {"world_sigma", &o.world_sigma},       {"prior_weight", &o.prior_weight},
+      {"prior_position_sigma", &o.prior_position_sigma},
+      {"rest_weight", &o.rest_weight},       {"floor_sigma", &o.floor_sigma},
+      {"floor_z", &o.floor_z}};
+  for (const auto& item : given.cast<py::dict>()) {
+    const std::string name = py::str(item.first);
+    if (name == "max_iterations") {
+      o.max_iterations = item.second.cast<int>();
+      continue;
+    }
+    auto it = std::find_if(fields.begin(), fields.end(), [&](const auto& f) { return name == f.first; });
+    if (it == fields.end()) throw py::value_error("options: no Auto Pose option '" + name + "'");
+    *it->second = item.second.cast<double>();
+  }
+  return o;
+}
+
 py::dict pose_from_landmarks(const std::string& landmarks_path, int frame, const py::dict& body,
-                             const py::dict& camera, const py::object& prior) {
+                             const py::dict& camera, const py::object& prior,
+                             const py::object& options) {
   Model model;
   Camera cam;
   Pose prior_pose;
+  const PoseFitOptions fit_opts = fit_options(options);
   try {
     model = body_from_json(to_json(body));
     cam = camera_from_json(to_json(camera), "camera");
@@ -35,7 +65,8 @@ py::dict pose_from_landmarks(const std::string& landmarks_path, int frame, const
                           "-" + std::to_string(lm.frame_end));
   PoseFitResult r;
   try {
-    r = fit_pose_to_landmarks(model, cam, landmark_observation(*f), prior.is_none() ? nullptr : &prior_pose);
+    r = fit_pose_to_landmarks(model, cam, landmark_observation(*f), prior.is_none() ? nullptr : &prior_pose,
+                              fit_opts);
   } catch (const PoseFitError& e) {
     throw py::value_error("frame " + std::to_string(frame) + ": " + e.what());
   }
@@ -54,10 +85,12 @@ py::dict pose_from_landmarks(const std::string& landmarks_path, int frame, const
 
 void bind_autopose(py::module_& m) {
   m.def("pose_from_landmarks", &pose_from_landmarks, py::arg("landmarks_path"), py::arg("frame"),
-        py::arg("body"), py::arg("camera"), py::arg("prior") = py::none(),
+        py::arg("body"), py::arg("camera"), py::arg("prior") = py::none(), py::arg("options") = py::none(),
         "Fits the body (a kagami body dict) seen by camera (the shot's camera dict) to frame's\n"
         "landmarks in a kagami-landmarks/1 file. prior: the pose the neighbouring keys give at\n"
         "that frame (contract pose dict) or None; it decides which way the person faces.\n"
+        "options: a dict of PoseFitOptions fields (pixel_sigma, world_sigma, prior_weight, ...)\n"
+        "to override the defaults.\n"
         "Returns {'pose', 'landmarks_used', 'rms_px', 'swapped', 'notes'}. ValueError with one\n"
         "line when the frame has no person, too few landmarks, or the inputs are invalid.");
 }

@@ -192,9 +192,13 @@ LandmarkObservation perfect_observation(const Model& m, const Camera& c, const K
     o.world[i].setZero();
   }
   for (const LandmarkBinding& bd : bind_landmarks(m, nullptr)) {
-    // The shoulders as BlazePose places them, nearer the middle than the rig's joints.
+    // The shoulders as BlazePose places them, nearer the middle than the rig's joints, and the
+    // face's points on the face, in front of and below the head's middle (+x left, -y forward).
     Eigen::Vector3d p = bd.base;
     if (bd.landmark == 11 || bd.landmark == 12) p.x() += p.x() > 0 ? -0.04 : 0.04;
+    if (bd.landmark == 0) p += Eigen::Vector3d(0, -0.10, -0.085);
+    if (bd.landmark == 2 || bd.landmark == 5) p += Eigen::Vector3d(bd.landmark == 2 ? 0.03 : -0.03, -0.08, -0.055);
+    if (bd.landmark == 7 || bd.landmark == 8) p += Eigen::Vector3d(bd.landmark == 7 ? 0.075 : -0.075, 0, -0.06);
     const Eigen::Vector3d w = binding_point(k, bd.link, p);
     double u = 0, v = 0;
     EXPECT_TRUE(c.project(w, &u, &v));

@@ -16,13 +16,33 @@ namespace kagami {
 namespace {
 
 constexpr int kLeftHip = 23, kRightHip = 24, kLeftShoulder = 11, kRightShoulder = 12;
+constexpr int kNose = 0, kLeftEye = 2, kRightEye = 5, kLeftEar = 7, kRightEar = 8;
 
-// BlazePose's shoulder landmarks sit about 4 cm nearer the middle than the rig's shoulder joints
-// (default proportions, measured on renders); the other landmarks start at the rig's points.
+// Where BlazePose's landmarks sit against the rig points they are bound to, in the link's frame
+// (the world's axes at rest: +x the person's left, -y forward, +z up). The shoulders are about
+// 4 cm nearer the middle than the rig's shoulder joints. The face's points are bound to the
+// head's middle, which is the cranium's: the nose is about 10 cm in front of it and 8.5 cm
+// below, the eyes 8 cm in front and 5.5 below, the ears at the sides 6 cm below (default
+// proportions, the vertical parts measured on renders, where they are across every ray); held
+// at the middle, five points pulled the head down and forward by that much and bent the neck.
+// The other landmarks start at the rig's points.
 Eigen::Vector3d default_offset(const LandmarkBinding& b) {
-  if (b.landmark == kLeftShoulder || b.landmark == kRightShoulder)
-    return Eigen::Vector3d(b.base.x() > 0 ? -0.04 : 0.04, 0, 0);
-  return Eigen::Vector3d::Zero();
+  const double side = b.landmark == kLeftEye || b.landmark == kLeftEar ? 1.0 : -1.0;
+  switch (b.landmark) {
+    case kLeftShoulder:
+    case kRightShoulder:
+      return Eigen::Vector3d(b.base.x() > 0 ? -0.04 : 0.04, 0, 0);
+    case kNose:
+      return Eigen::Vector3d(0, -0.10, -0.085);
+    case kLeftEye:
+    case kRightEye:
+      return Eigen::Vector3d(side * 0.03, -0.08, -0.055);
+    case kLeftEar:
+    case kRightEar:
+      return Eigen::Vector3d(side * 0.075, 0.0, -0.06);
+    default:
+      return Eigen::Vector3d::Zero();
+  }
 }
 
 struct Fit {

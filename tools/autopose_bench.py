@@ -1,0 +1,120 @@
+# The Auto Pose benchmark (a benchmark tool, not in the add-on zip): the rig fitted to one frame's
+# landmarks (kagami_native.pose_from_landmarks, what Pose from Landmarks and Auto Keys run)
+# against the clip's truth at that frame.
+"""Score Auto Pose's proposed keys against the truth of clips with known motion. Plain Python with
+the build's staged add-on on PYTHONPATH:
+
+    PYTHONPATH=build/addon python3 tools/autopose_bench.py CLIP_DIR... [--every 4] [--options JSON] [--build build]
+
+Each CLIP_DIR holds shot.json and truth.json (a sample or a make_shot.py clip). Its landmarks
+are made with build/kagami-landmarks when CLIP_DIR/shot.landmarks.json is missing. For every
+--every-th frame of the range: the pose fitted with no prior, and with the prior Pose from
+Landmarks uses between keys (the keyframe spline through the shot's keys, from
+kagami-solve --interpolate-only); per clip and over all, the mean MPJPE (mm, every joint and
+tip), the same with the whole-body offset taken off, and the mean absolute depth offset (mm,
+the offset along the camera's viewing axis).
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+from kagami import native
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="autopose_bench.py", description=__doc__.splitlines()[0])
+    p.add_argument("clips", nargs="+", help="folders with shot.json and truth.json")
+    p.add_argument("--every", type=int, default=4, help="score every N-th frame of the range")
+    p.add_argument("--options", default="{}", help="Auto Pose options as JSON, e.g. '{\"world_sigma\": 0.1}'")
+    p.add_argument(
+        "--build", default=os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "build")
+    )
+    return p.parse_args(argv)
+
+
+def _points(kn, body, pose):
+    k = kn.forward_kinematics(body, pose)
+    return np.array([k["joints"][n] for n in sorted(k["joints"])] + [k["tips"][n] for n in sorted(k["tips"])])
+
+
+def _errors(kn, body, camera, pose, truth):
+    """(MPJPE mm, MPJPE with the whole-body offset off mm, |depth offset| mm)."""
+    a, b = _points(kn, body, pose), _points(kn, body, truth)
+    offset = (a - b).mean(axis=0)
+    r = np.array(camera["world_to_camera"], dtype=float).reshape(4, 4)[:3, :3]
+    depth = float(abs((r @ offset)[2]))
+    return (
+        1000 * float(np.linalg.norm(a - b, axis=1).mean()),
+        1000 * float(np.linalg.norm(a - offset - b, axis=1).mean()),
+        1000 * depth,
+    )
+
+
+def _run(cmd):
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        sys.exit(f"autopose_bench: {' '.join(cmd[:2])} failed: {run.stderr.strip().splitlines()[-1:]}")
+
+
+def score_clip(args, kn, clip, work):
+    shot_path = os.path.join(clip, "shot.json")
+    with open(shot_path, encoding="utf-8") as f:
+        shot = json.load(f)
+    with open(os.path.join(clip, "truth.json"), encoding="utf-8") as f:
+        truth = {p["frame"]: p for p in json.load(f)["frames"]}
+    body = shot.get("body") or kn.default_body()
+    landmarks = os.path.join(clip, "shot.landmarks.json")
+    if not os.path.exists(landmarks):
+        landmarks = os.path.join(work, os.path.basename(os.path.abspath(clip)) + ".landmarks.json")
+        _run([os.path.join(args.build, "kagami-landmarks"), shot_path, "-o", landmarks, "--quiet"])
+    spline_path = os.path.join(work, os.path.basename(os.path.abspath(clip)) + ".spline.json")
+    _run([os.path.join(args.build, "kagami-solve"), shot_path, "-o", spline_path, "--interpolate-only"])
+    with open(spline_path, encoding="utf-8") as f:
+        spline = {p["frame"]: p for p in json.load(f)["frames"]}
+    keys = {k["frame"] for k in shot["keyframes"]}
+    rows = {"no prior": [], "keys' prior": [], "the keys' spline alone": []}
+    refused = 0
+    for frame in range(shot["frames"][0], shot["frames"][1] + 1, args.every):
+        if frame in keys or frame not in truth:
+            continue
+        if frame in spline:
+            rows["the keys' spline alone"].append(_errors(kn, body, shot["camera"], spline[frame], truth[frame]))
+        for name, prior in (("no prior", None), ("keys' prior", spline.get(frame))):
+            try:
+                fit = kn.pose_from_landmarks(landmarks, frame, body, shot["camera"], prior, args.fit_options)
+            except ValueError:
+                refused += 1
+                continue
+            rows[name].append(_errors(kn, body, shot["camera"], fit["pose"], truth[frame]))
+    return rows, refused
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    kn = native.require("pose_from_landmarks")
+    args.fit_options = json.loads(args.options) or None
+    total = {"no prior": [], "keys' prior": [], "the keys' spline alone": []}
+    print("| clip | frames | prior | MPJPE mm | offset off mm | depth offset mm |")
+    print("| --- | ---: | --- | ---: | ---: | ---: |")
+    with tempfile.TemporaryDirectory(prefix="kagami-autopose-") as work:
+        for clip in args.clips:
+            rows, refused = score_clip(args, kn, clip, work)
+            name = os.path.basename(os.path.abspath(clip))
+            for prior, errs in rows.items():
+                total[prior] += errs
+                m = np.mean(errs, axis=0) if errs else [float("nan")] * 3
+                print(f"| {name} | {len(errs)} | {prior} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} |")
+            if refused:
+                print(f"| {name} | {refused} refused | | | | |")
+    for prior, errs in total.items():
+        m = np.mean(errs, axis=0)
+        print(f"| all | {len(errs)} | {prior} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
