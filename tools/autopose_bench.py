@@ -4,7 +4,8 @@
 """Score Auto Pose's proposed keys against the truth of clips with known motion. Plain Python with
 the build's staged add-on on PYTHONPATH:
 
-    PYTHONPATH=build/addon python3 tools/autopose_bench.py CLIP_DIR... [--every 4] [--options JSON] [--build build]
+    PYTHONPATH=build/addon python3 tools/autopose_bench.py CLIP_DIR... [--every 4] [--auto-keys 20] [--options JSON]
+        [--build build]
 
 Each CLIP_DIR holds shot.json and truth.json (a sample or a make_shot.py clip). Its landmarks
 are made with build/kagami-landmarks when CLIP_DIR/shot.landmarks.json is missing. For every
@@ -13,6 +14,10 @@ Landmarks uses between keys (the keyframe spline through the shot's keys, from
 kagami-solve --interpolate-only); per clip and over all, the mean MPJPE (mm, every joint and
 tip), the same with the whole-body offset taken off, and the mean absolute depth offset (mm,
 the offset along the camera's viewing axis).
+
+With --auto-keys N it also keys each shot by Auto Pose alone every N frames (no prior, as Auto
+Keys on an unkeyed rig), solves it with kagami-solve and scores it with kagami-eval beside the
+same solve from the truth's poses at the same frames, and both keyframe splines.
 """
 import argparse
 import json
@@ -30,6 +35,7 @@ def parse_args(argv):
     p = argparse.ArgumentParser(prog="autopose_bench.py", description=__doc__.splitlines()[0])
     p.add_argument("clips", nargs="+", help="folders with shot.json and truth.json")
     p.add_argument("--every", type=int, default=4, help="score every N-th frame of the range")
+    p.add_argument("--auto-keys", type=int, default=0, metavar="N", help="also solve shots keyed every N frames")
     p.add_argument("--options", default="{}", help="Auto Pose options as JSON, e.g. '{\"world_sigma\": 0.1}'")
     p.add_argument(
         "--build", default=os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "build")
@@ -94,6 +100,63 @@ def score_clip(args, kn, clip, work):
     return rows, refused
 
 
+def _solve_and_score(args, shot_path, truth_path, work, name):
+    """{"solve": MPJPE mm, "spline": MPJPE mm} of kagami-solve and --interpolate-only."""
+    out = {}
+    for label, flags in (("solve", []), ("spline", ["--interpolate-only"])):
+        motion = os.path.join(work, f"{name}.{label}.json")
+        _run([os.path.join(args.build, "kagami-solve"), shot_path, "-o", motion] + flags)
+        run = subprocess.run(
+            [os.path.join(args.build, "kagami-eval"), "--shot", shot_path, "--truth", truth_path, motion, "--json"],
+            capture_output=True,
+            text=True,
+        )
+        if run.returncode != 0:
+            sys.exit(f"autopose_bench: kagami-eval failed: {run.stderr.strip()}")
+        out[label] = json.loads(run.stdout)[motion]["mpjpe_mm"]
+    return out
+
+
+def auto_keyed(args, kn, clip, work):
+    """The clip's shot keyed every --auto-keys frames by Auto Pose and by the truth, solved and
+    scored: {"auto": {...}, "truth": {...}} (see _solve_and_score), or None when a frame is refused."""
+    shot_path = os.path.join(clip, "shot.json")
+    truth_path = os.path.join(clip, "truth.json")
+    with open(shot_path, encoding="utf-8") as f:
+        shot = json.load(f)
+    with open(truth_path, encoding="utf-8") as f:
+        truth = {p["frame"]: p for p in json.load(f)["frames"]}
+    body = shot.get("body") or kn.default_body()
+    name = os.path.basename(os.path.abspath(clip))
+    landmarks = os.path.join(clip, "shot.landmarks.json")
+    if not os.path.exists(landmarks):
+        landmarks = os.path.join(work, name + ".landmarks.json")
+    first, last = shot["frames"]
+    frames = sorted(set(range(first, last + 1, args.auto_keys)) | {last})
+    scores = {}
+    for source in ("auto", "truth"):
+        keys = []
+        for frame in frames:
+            if source == "truth":
+                pose = {k: truth[frame][k] for k in ("root_position", "root_rotation", "rotations")}
+            else:
+                try:
+                    pose = kn.pose_from_landmarks(landmarks, frame, body, shot["camera"], None, args.fit_options)[
+                        "pose"
+                    ]
+                except ValueError as exc:
+                    print(f"autopose_bench: {name} frame {frame}: {exc}", file=sys.stderr)
+                    return None
+            keys.append({"frame": frame, **pose})
+        keyed = dict(shot, keyframes=keys)
+        keyed["footage"] = os.path.abspath(os.path.join(clip, shot["footage"]))
+        path = os.path.join(work, f"{name}.{source}-keys.shot.json")
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(keyed, f)
+        scores[source] = _solve_and_score(args, path, truth_path, work, f"{name}.{source}")
+    return scores
+
+
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     kn = native.require("pose_from_landmarks")
@@ -111,9 +174,23 @@ def main(argv=None):
                 print(f"| {name} | {len(errs)} | {prior} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} |")
             if refused:
                 print(f"| {name} | {refused} refused | | | | |")
-    for prior, errs in total.items():
-        m = np.mean(errs, axis=0)
-        print(f"| all | {len(errs)} | {prior} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} |")
+        for prior, errs in total.items():
+            m = np.mean(errs, axis=0)
+            print(f"| all | {len(errs)} | {prior} | {m[0]:.1f} | {m[1]:.1f} | {m[2]:.1f} |")
+        if args.auto_keys:
+            print(f"\nKeys every {args.auto_keys} frames, MPJPE mm over the frames between them (kagami-eval):\n")
+            print("| clip | Auto Pose keys: solve | spline | the truth's keys: solve | spline |")
+            print("| --- | ---: | ---: | ---: | ---: |")
+            for clip in args.clips:
+                s = auto_keyed(args, kn, clip, work)
+                name = os.path.basename(os.path.abspath(clip))
+                if s is None:
+                    print(f"| {name} | refused | | | |")
+                    continue
+                print(
+                    f"| {name} | {s['auto']['solve']:.1f} | {s['auto']['spline']:.1f} | "
+                    f"{s['truth']['solve']:.1f} | {s['truth']['spline']:.1f} |"
+                )
 
 
 if __name__ == "__main__":

@@ -111,7 +111,7 @@ done
 
 echo "## Body landmarks (kagami-landmarks-bench) and Auto Pose (tools/autopose_bench.py)"
 "$build/kagami-landmarks-bench" "${clip_dirs[@]}" 2>>"$build/bench_landmarks.log" | tee "$build/bench_landmarks.md"
-PYTHONPATH="$build/addon" python3 "$here/tools/autopose_bench.py" --build "$build" --every 2 \
+PYTHONPATH="$build/addon" python3 "$here/tools/autopose_bench.py" --build "$build" --every 2 --auto-keys 20 \
   "$here/samples/walk" "$here/samples/tiny" "$here/samples/hard" "$clips/hop" "$clips/walk2" |
   tee "$build/bench_autopose.md"
 
