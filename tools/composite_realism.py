@@ -145,10 +145,22 @@ def psnr(x, y):
     return 10 * np.log10(1.0 / max(mse, 1e-10))
 
 
+def _opened(mask):
+    """`mask` without its isolated pixels: eroded, then dilated, by one pixel (3 x 3)."""
+    padded = np.pad(mask, 1)
+    h, w = mask.shape
+    shifts = [(dy, dx) for dy in range(3) for dx in range(3)]
+    eroded = np.logical_and.reduce([padded[dy : dy + h, dx : dx + w] for dy, dx in shifts])
+    padded = np.pad(eroded, 1)
+    return np.logical_or.reduce([padded[dy : dy + h, dx : dx + w] for dy, dx in shifts])
+
+
 def score(footage, background, perfect, composites):
     rows = []
     for i, (f, b, p) in enumerate(zip(footage, background, perfect)):
-        person = np.abs(f - b[..., :3]).max(axis=2) > 0.06  # the person (and their shadow)
+        # The person (and their shadow), not the single pixels where the footage's and the
+        # background render's noise alone differ by as much.
+        person = _opened(np.abs(f - b[..., :3]).max(axis=2) > 0.06)
         truth = p[..., :3] * p[..., 3:] + f * (1 - p[..., 3:])
         replaced = person & (np.abs(truth - f).max(axis=2) > 0.1)  # the perfect composite changes it
         box = person | (p[..., 3] < 0.5)
