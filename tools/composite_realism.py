@@ -6,6 +6,7 @@ Blender with the staged add-on on PYTHONPATH:
 
     bash tools/run_in_blender.sh build tools/composite_realism.py --clip DIR --motion SOLVED \\
         [--samples 8] [--garment casual2] [--hair none] [--out DIR] [--image docs/img/x.jpg]
+        [--blender BLENDER]
 
 DIR holds make_shot.py's shot.json, truth.json, footage and the scene saved with --blend
 DIR/scene.blend. Per frame, over the person's box: PSNR and SSIM of each composite against the
@@ -31,6 +32,7 @@ VARIANTS = {
     "before": NONE,
     "erase": ["--no-shadows", "--shutter", "0", "--grain", "0"],
     "after": ["--shutter", "0"],  # make_shot renders without motion blur: the footage's shutter is 0
+    "no grain": ["--shutter", "0", "--grain", "0"],  # after without the grain: what the grain costs here
 }
 # --costs: each addition alone, for its render time per frame.
 COSTS = {
@@ -52,6 +54,11 @@ def parse_args(argv):
     p.add_argument("--out", default="/tmp/composite_realism")
     p.add_argument("--build", default=os.path.join(os.path.dirname(os.path.dirname(__file__)), "build"))
     p.add_argument("--image", help="write footage | before | after | perfect of the middle frame here (JPEG)")
+    p.add_argument(
+        "--blender",
+        help="the Blender (or blender_tests/bpy_runner.py wrapper) to run the composites in, as the tool itself "
+        "is run (BLENDER for tools/run_in_blender.sh); default build/kagami-composite's",
+    )
     p.add_argument("--costs", type=int, default=0, metavar="N", help="only time each addition alone on N frames")
     return p.parse_args(argv)
 
@@ -107,7 +114,12 @@ def kagami_composites(args, frames, variants=VARIANTS):
     for name, flags in variants.items():
         folder = os.path.join(args.out, name)
         report = os.path.join(args.out, f"{name}.json")
-        cmd = [os.path.join(args.build, "kagami-composite"), os.path.join(args.clip, "shot.json"), args.motion]
+        if args.blender:
+            cli = os.path.join(args.build, "addon", "kagami", "cli", "composite.py")
+            cmd = [args.blender, "--background", "--factory-startup", "-noaudio", "--python-exit-code", "1"]
+            cmd += ["--python", cli, "--", os.path.join(args.clip, "shot.json"), args.motion]
+        else:
+            cmd = [os.path.join(args.build, "kagami-composite"), os.path.join(args.clip, "shot.json"), args.motion]
         cmd += ["-o", folder, "--samples", str(args.samples), "--garment", args.garment, "--hair", args.hair]
         cmd += ["--frames", str(frames[0]), str(frames[-1]), "--report", report] + flags
         t0 = time.time()
