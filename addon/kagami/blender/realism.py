@@ -239,9 +239,12 @@ def fill_from_around(image, known):
         c, w = colour[level], weight[level]
         h, wd = w.shape
         up = filled.repeat(2, axis=0).repeat(2, axis=1)[:h, :wd]
-        # Bilinear-ish: the coarse surface smoothed by a 3-tap blur along each axis.
-        up = (np.roll(up, 1, 0) + 2 * up + np.roll(up, -1, 0)) / 4
-        up = (np.roll(up, 1, 1) + 2 * up + np.roll(up, -1, 1)) / 4
+        # Bilinear-ish: the coarse surface smoothed by a 3-tap blur along each axis (the edges
+        # repeated, not wrapped round to the other side of the image).
+        p = np.pad(up, ((1, 1), (1, 1), (0, 0)), mode="edge")
+        up = (p[:-2, 1:-1] + 2 * p[1:-1, 1:-1] + p[2:, 1:-1]) / 4
+        p = np.pad(up, ((0, 0), (1, 1), (0, 0)), mode="edge")
+        up = (p[:, :-2] + 2 * p[:, 1:-1] + p[:, 2:]) / 4
         own = c / np.maximum(w, 1e-12)[..., None]
         filled = w[..., None] * own + (1 - w[..., None]) * up
     out = image.astype(np.float64).copy()
@@ -255,7 +258,7 @@ def plate_statistics(images, masks=None):
     pixels differing from it), "moving_camera", "noise" (the footage's noise, sRGB 0-1: the
     standard deviation of footage - plate over the background), "reliable" (bool H x W: the
     pixels some frame shows without the body), "filled_share" (the share of pixels no frame
-    shows, filled from around them by fill_from_around), "trusted" (bool H x W: the plate's
+    shows, filled from around them: copy_texture, then fill_from_around for what it leaves), "trusted" (bool H x W: the plate's
     alpha; False everywhere only when no pixel is reliable)}. `masks` (bool F x H x W, True
     where the solved body is in that frame) leaves those pixels out of the median, so a person
     who stays long in one place is not kept in the plate."""
