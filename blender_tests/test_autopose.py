@@ -101,6 +101,31 @@ def test_pose_from_landmarks_between_keys_keeps_the_artists_keys():
     assert error < 0.75 * interpolated, (error, interpolated)
 
 
+def test_fit_options_from_python():
+    from kagami import native
+    from kagami.blender import landmarks as landmarks_module
+
+    _scene()
+    path = landmarks_module.cache_path(bpy.context)
+    assert os.path.isfile(path), path  # made by the tests above
+    kn = native.require("pose_from_landmarks")
+    with open(SHOT, encoding="utf-8") as f:
+        shot = json.load(f)
+    body, prior = shot.get("body") or kn.default_body(), _truth()[21]
+    try:
+        kn.pose_from_landmarks(path, 21, body, shot["camera"], prior, {"pixel_sigm": 4.0})
+    except ValueError as exc:
+        assert "pixel_sigm" in str(exc), exc
+    else:
+        raise AssertionError("an unknown Auto Pose option was taken")
+    # No iterations: the prior's rotations as they were (the root only moved onto the hips).
+    held = kn.pose_from_landmarks(path, 21, body, shot["camera"], prior, {"max_iterations": 0})["pose"]
+    for name, q in prior["rotations"].items():
+        assert np.allclose(np.abs(np.dot(held["rotations"][name], q)), 1.0, atol=1e-6), name
+    fitted = kn.pose_from_landmarks(path, 21, body, shot["camera"], prior)["pose"]
+    assert any(not np.allclose(fitted["rotations"][n], q, atol=1e-3) for n, q in prior["rotations"].items())
+
+
 def test_no_footage_is_one_message():
     harness.empty_scene()
     assert bpy.ops.kagami.body_from_shot(filepath=SHOT) == {"FINISHED"}
