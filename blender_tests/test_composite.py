@@ -68,10 +68,23 @@ def test_1_tree_plate_erase_and_shadow():
     report = realism.last_report(scene)
     assert report["erase"] and report["shadows"] and not report["warnings"], report
     assert 0.0 < report["foreground_share"] < 0.2 and 0.0 < report["footage_noise"] < 0.05, report
-    assert 0.0 < report["grain"] < 0.05 and report["plate_seconds"] < 10, report
+    assert 0.0 <= report["grain"] < 0.05 and report["plate_seconds"] < 10, report
     # OpenImageDenoise where this Blender has it (not Debian's 3.4), never on the index masks.
     assert report["denoised"] == compat.has_denoiser() == scene.cycles.use_denoising, report
     assert not scene.view_layers[realism.MASK_LAYER].cycles.use_denoising
+    # The grain brings the render's noise up to the footage's: all of it on a denoised render,
+    # what an undenoised one lacks of it otherwise; the render's noise falls with its samples.
+    wanted = report["footage_noise"] * realism.SRGB_TO_LINEAR_MID
+    if report["denoised"]:
+        assert abs(report["grain"] - wanted) < 1e-9 and "render_noise" not in report, report
+    else:
+        own = report["render_noise"] * realism.SRGB_TO_LINEAR_MID
+        assert abs(report["grain"] ** 2 - max(0.0, wanted**2 - own**2)) < 1e-9, report
+        scene.cycles.samples = 32
+        cleaner = realism.render_noise(scene)
+        scene.cycles.samples = 2
+        print(f"render noise: {report['render_noise']:.4f} at 2 samples, {cleaner:.4f} at 32", flush=True)
+        assert 0 < cleaner < 0.6 * report["render_noise"], (cleaner, report["render_noise"])
     nodes = compat.compositor_tree(scene, create=False).nodes
     erase, over = realism.mix_sockets(nodes["Kagami Erase"]), nodes["Kagami Dressing over Footage"]
     assert _linked_from(erase[1]) == {"Kagami Footage"} and _linked_from(erase[2]) == {"Kagami Clean Plate"}

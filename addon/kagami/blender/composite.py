@@ -85,7 +85,15 @@ def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter
     over, background, foreground = compat.alpha_over(tree)
     over.name = over.label = NODE_PREFIX + "Dressing over Footage"
     plate_side, finish, report = realism.setup(
-        context, tree, footage.outputs["Image"], layers, erase=erase, shadows=shadows, shutter=shutter, grain=grain
+        context,
+        tree,
+        footage.outputs["Image"],
+        layers,
+        erase=erase,
+        shadows=shadows,
+        shutter=shutter,
+        grain=grain,
+        render_denoised=denoised,
     )
     tree.links.new(plate_side, background)
     tree.links.new(layers.outputs["Image"], foreground)

@@ -4,7 +4,10 @@
 # blur (a shutter) and its grain. Each is a few named "Kagami ..." compositor nodes the artist can
 # tune in the node editor; composite.setup() calls realism.setup().
 import json
+import math
 import os
+import shutil
+import tempfile
 import time
 
 import bpy
@@ -15,6 +18,7 @@ from ..core import pose_math
 from . import camera as camera_module
 from . import compat
 from . import floor as floor_module
+from .images import load_pixels
 
 NODE_PREFIX = "Kagami "
 PLATE_NAME = "Kagami Clean Plate"
@@ -37,6 +41,7 @@ FOREGROUND_THRESHOLD = 0.03  # the compositor's foreground level (linear luminan
 # SHADOW_CHROMA of it, relative) is the person's real shadow: kept, not erased.
 SHADOW_DARKER, SHADOW_DARKEST, SHADOW_CHROMA = 0.92, 0.08, 0.1
 CATCHER_MARGIN = 2.5  # m beyond the body's path: a 1.8 m person's shadow under a sun 36° high
+RENDER_NOISE_WIDTH = 320  # px: the render's own noise is measured on frames at most this wide
 SRGB_TO_LINEAR_MID = 0.93  # d(linear)/d(sRGB) about mid-grey: the grain's amplitude in linear
 
 
@@ -661,10 +666,49 @@ def grain_nodes(tree, image, alpha, amount, erased=None):
     return mix_sockets(add)[3]
 
 
-def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutter=0.5, grain=1.0):
+def render_noise(scene):
+    """The render's own noise at the scene's samples, sRGB 0-1 as the footage's: the standard
+    deviation over the rendered pixels of the difference of two renders of the current frame
+    with different seeds, over √2. Rendered without the compositor, the main layer alone, at
+    most RENDER_NOISE_WIDTH wide (the noise is per pixel: the samples, not the size, set it).
+    None when nothing of the dressing is in view."""
+    r, cy = scene.render, scene.cycles
+    keep = (cy.seed, r.use_compositing, compat.file_format(r.image_settings), r.image_settings.color_mode)
+    keep += (r.filepath, r.film_transparent, r.resolution_percentage)
+    folder = tempfile.mkdtemp(prefix="kagami-render-noise-")
+    try:
+        r.use_compositing, r.film_transparent = False, True
+        r.resolution_percentage = max(1, min(100, int(100 * RENDER_NOISE_WIDTH / max(1, r.resolution_x))))
+        compat.set_file_format(r.image_settings, "PNG")
+        r.image_settings.color_mode = "RGBA"
+        shots = []
+        for seed in (1, 2):
+            cy.seed = seed
+            r.filepath = os.path.join(folder, f"{seed}.png")
+            with only_the_main_layer(scene):
+                bpy.ops.render.render(write_still=True)
+            shots.append(load_pixels(r.filepath))
+    finally:
+        (cy.seed, r.use_compositing, fmt, r.image_settings.color_mode) = keep[:4]
+        (r.filepath, r.film_transparent, r.resolution_percentage) = keep[4:]
+        compat.set_file_format(r.image_settings, fmt)
+        shutil.rmtree(folder, ignore_errors=True)
+    a, b = shots
+    covered = (a[..., 3] > 0.99) & (b[..., 3] > 0.99)
+    if covered.sum() < 50:
+        return None
+    return float(np.std((a[..., :3] - b[..., :3])[covered]) / math.sqrt(2.0))
+
+
+def setup(
+    context, tree, footage_socket, layers, erase=True, shadows=True, shutter=0.5, grain=1.0, render_denoised=False
+):
     """The realism steps between the footage and the Alpha Over: returns (the background socket
     to lay the render over, a function taking the composited socket and returning the final
-    one, a report {"erase", "shadows", "shutter", "grain", "warnings", ...})."""
+    one, a report {"erase", "shadows", "shutter", "grain", "warnings", ...}). The grain brings
+    the render's noise up to `grain` times the footage's: a render that is not denoised
+    (`render_denoised` False) has noise of its own (render_noise, "render_noise" in the
+    report), and only what it lacks is added."""
     scene = context.scene
     report = {"erase": False, "shadows": False, "shutter": shutter, "grain": 0.0, "warnings": []}
     motion_blur(scene, shutter)
@@ -724,8 +768,14 @@ def setup(context, tree, footage_socket, layers, erase=True, shadows=True, shutt
 
     def finish(image):
         if grain > 0 and stats is not None and stats["noise"] > 0:
-            amount = grain * stats["noise"] * SRGB_TO_LINEAR_MID
+            wanted = grain * stats["noise"]
+            own = 0.0 if render_denoised else render_noise(scene)
+            if own is not None and not render_denoised:
+                report["render_noise"] = own
+            amount = math.sqrt(max(0.0, wanted**2 - (own or 0.0) ** 2)) * SRGB_TO_LINEAR_MID
             report["grain"] = amount
+            # The nodes even at 0 (a render as noisy as the footage): Kagami Grain Amount is
+            # where an artist turns it up.
             return grain_nodes(tree, image, alpha, amount, erased)
         return image
 
