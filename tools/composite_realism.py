@@ -11,7 +11,7 @@ Blender with the staged add-on on PYTHONPATH:
 DIR holds make_shot.py's shot.json, truth.json, footage and the scene saved with --blend
 DIR/scene.blend. Per frame, over the person's box: PSNR and SSIM of each composite against the
 perfect one, and the share of the person's own pixels the perfect composite replaces that the
-composite still shows.
+composite still shows, and how much of that is the person's real shadow.
 """
 import argparse
 import json
@@ -175,6 +175,14 @@ def score(footage, background, perfect, composites):
         person = _opened(np.abs(f - b[..., :3]).max(axis=2) > 0.06)
         truth = p[..., :3] * p[..., 3:] + f * (1 - p[..., 3:])
         replaced = person & (np.abs(truth - f).max(axis=2) > 0.1)  # the perfect composite changes it
+        # Of those, the person's real shadow: the footage the true background darkened alike in
+        # every channel, by 3-92 % (each channel's ratio within 15 % of their mean; dark or
+        # coloured clothes over the floor are not). The perfect composite has the hidden
+        # person's shadow too, with the garment's and another noise draw.
+        ratio = f / np.maximum(b[..., :3], 1e-3)
+        mean_ratio = ratio.mean(axis=2)
+        even = (ratio.max(axis=2) - ratio.min(axis=2)) < 0.15 * mean_ratio
+        shadow = replaced & even & (mean_ratio > 0.08) & (mean_ratio < 0.97)
         box = person | (p[..., 3] < 0.5)
         ys, xs = np.nonzero(box)
         y0, y1, x0, x1 = max(0, ys.min() - 8), ys.max() + 9, max(0, xs.min() - 8), xs.max() + 9
@@ -187,6 +195,7 @@ def score(footage, background, perfect, composites):
                 "psnr": psnr(k[y0:y1, x0:x1], truth[y0:y1, x0:x1]),
                 "ssim": ssim(grey(k), grey(truth)),
                 "left_visible": float(still.sum() / max(1, replaced.sum())),
+                "left_visible_shadow": float((still & shadow).sum() / max(1, replaced.sum())),
             }
         rows.append(row)
     return rows, truth
@@ -224,11 +233,18 @@ def main():
             + " | ".join(f"{r['psnr']:6.2f} {r['ssim']:.3f} {100 * r['left_visible']:4.1f}%" for r in row.values())
         )
     mean = {
-        n: {k: float(np.mean([r[n][k] for r in rows])) for k in ("psnr", "ssim", "left_visible")} for n in composites
+        n: {k: float(np.mean([r[n][k] for r in rows])) for k in ("psnr", "ssim", "left_visible", "left_visible_shadow")}
+        for n in composites
     }
     print(
         " mean | "
         + " | ".join(f"{m['psnr']:6.2f} {m['ssim']:.3f} {100 * m['left_visible']:4.1f}%" for m in mean.values())
+    )
+    print(
+        "of it the real shadow | "
+        + " | ".join(
+            f"{100 * m['left_visible_shadow']:4.1f}% of {100 * m['left_visible']:4.1f}%" for m in mean.values()
+        )
     )
     for n, c in composites.items():
         print(f"{n}: kagami-composite {c['seconds']:.0f} s in all, render {c['render_per_frame']:.2f} s per frame")
