@@ -268,7 +268,8 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
     )
     composite_grain: FloatProperty(
         name="Grain",
-        description="Noise added to the render, as a multiple of the footage's own noise level (0: none)",
+        description="Grain: the render's noise brought up to this multiple of the footage's noise level (0: none; "
+        "a render already as noisy gets none)",
         default=1.0,
         min=0.0,
         max=4.0,

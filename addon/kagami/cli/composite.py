@@ -105,7 +105,10 @@ def make_parser():
         help="motion blur over this share of a frame (default 0.5, a 180-degree shutter; 0: none)",
     )
     p.add_argument(
-        "--grain", type=float, default=1.0, help="noise added to the render, times the footage's own (0: none)"
+        "--grain",
+        type=float,
+        default=1.0,
+        help="the render's noise brought up to this multiple of the footage's (0: no grain)",
     )
     p.add_argument("--no-erase", action="store_true", help="leave the person's own clothes outside the garment")
     p.add_argument("--no-shadows", action="store_true", help="no shadow catcher on the floor")
