@@ -64,7 +64,8 @@ def _errors(kn, body, camera, pose, truth):
 def _run(cmd):
     run = subprocess.run(cmd, capture_output=True, text=True)
     if run.returncode != 0:
-        sys.exit(f"autopose_bench: {' '.join(cmd[:2])} failed: {run.stderr.strip().splitlines()[-1:]}")
+        last = (run.stderr.strip().splitlines() or ["(no message)"])[-1]
+        sys.exit(f"autopose_bench: {os.path.basename(cmd[0])} failed: {last}")
 
 
 def score_clip(args, kn, clip, work):
@@ -159,8 +160,15 @@ def auto_keyed(args, kn, clip, work):
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    for clip in args.clips:
+        for name in ("shot.json", "truth.json"):
+            if not os.path.isfile(os.path.join(clip, name)):
+                sys.exit(f"autopose_bench: {clip}: no {name} (a folder of make_shot.py or a sample)")
+    try:
+        args.fit_options = json.loads(args.options) or None
+    except json.JSONDecodeError as exc:
+        sys.exit(f"autopose_bench: --options: not JSON ({exc.msg})")
     kn = native.require("pose_from_landmarks")
-    args.fit_options = json.loads(args.options) or None
     total = {"no prior": [], "keys' prior": [], "the keys' spline alone": []}
     print("| clip | frames | prior | MPJPE mm | offset off mm | depth offset mm |")
     print("| --- | ---: | --- | ---: | ---: | ---: |")
