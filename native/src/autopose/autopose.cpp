@@ -79,15 +79,20 @@ void robust(const Eigen::Matrix<T, N, 1>& e, T* out) {
 
 struct FitCost {
   const Fit* fit;
-  // The body's lowest point (of every joint and far end) above the floor, in floor_sigma units;
-  // 0 without a floor.
+  // The body's lowest surface above the floor, in floor_sigma units; 0 without a floor. The
+  // surface, not the joints: a foot's joint and far end are on its axis, its radius above the
+  // sole (the default body's 3.9 cm; held at the floor they sank the body by that much, which
+  // the camera's rays turned into 3-9 cm of distance).
   template <class T>
   T floor_residual(const KinematicsT<T>& kin) const {
     if (!(fit->options.floor_sigma > 0)) return T(0);
-    T lowest = kin.joint[0](2);
+    const Model& m = fit->model;
+    T lowest = kin.joint[0](2) - T(m.links[0].radius_joint);
     for (size_t l = 0; l < kin.joint.size(); ++l) {
-      if (kin.joint[l](2) < lowest) lowest = kin.joint[l](2);
-      if (kin.tip[l](2) < lowest) lowest = kin.tip[l](2);
+      const T joint = kin.joint[l](2) - T(m.links[l].radius_joint);
+      const T tip = kin.tip[l](2) - T(m.links[l].radius_tip);
+      if (joint < lowest) lowest = joint;
+      if (tip < lowest) lowest = tip;
     }
     // Not robust: a body placed too far along the rays sinks through the floor by as much.
     return (lowest - T(fit->options.floor_z)) / T(fit->options.floor_sigma);
@@ -274,6 +279,19 @@ PoseFitResult solve_fit(Fit& fit, const Pose& start) {
   return res;
 }
 
+// The fit in two stages: the landmarks alone, then with the floor from there. The floor's pull is
+// not robust (a body too far along the rays sinks through it by as much); from a start whose
+// distance is off it dragged the body along the rays before the landmarks had placed it, into
+// fits 16 px and 0.8 m off.
+PoseFitResult solve_staged(Fit& fit, const Pose& start) {
+  const double floor = fit.options.floor_sigma;
+  if (!(floor > 0)) return solve_fit(fit, start);
+  fit.options.floor_sigma = 0;
+  const PoseFitResult free = solve_fit(fit, start);
+  fit.options.floor_sigma = floor;
+  return solve_fit(fit, free.pose);
+}
+
 // The horizontal direction a pose faces (the body's -Y), in world axes.
 Eigen::Vector2d facing(const Pose& p) {
   const Eigen::Vector3d f = p.rotations[0].normalized() * Eigen::Vector3d(0, -1, 0);
@@ -328,13 +346,13 @@ PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
                        "): key it by hand");
   Pose start = prior ? *prior : initial_pose(fit, obs);
   if (prior) centre_on_hips(fit, obs, start);
-  PoseFitResult res = solve_fit(fit, start);
+  PoseFitResult res = solve_staged(fit, start);
   if (prior && facing(res.pose).dot(facing(*prior)) < 0) {
     // The keys say the person faces the other way: the network swapped left and right.
     load_observation(fit, mirrored(obs, fit.bindings));
     Pose again = *prior;
     centre_on_hips(fit, obs, again);
-    res = solve_fit(fit, again);
+    res = solve_staged(fit, again);
     res.swapped = true;
     res.notes.push_back("the landmarks' left and right were swapped to agree with the neighbouring keys");
   }
