@@ -5,7 +5,6 @@
 import bpy
 
 from . import compat, lighting, realism
-from .images import load_pixels
 
 NODE_PREFIX = "Kagami "
 LIGHT_NAME = lighting.KEY_LIGHT
@@ -98,7 +97,6 @@ def setup(context, samples=32, key_light=True, erase=True, shadows=True, shutter
     tree.links.new(plate_side, background)
     tree.links.new(layers.outputs["Image"], foreground)
     tree.links.new(finish(over.outputs["Image"]), composite_in)
-    report["denoised"] = denoised
     realism.store_report(scene, report)
     layers.location, footage.location = (-300, 200), (-300, -150)
     over.location, composite_in.node.location = (0, 0), (250, 0)
@@ -122,34 +120,4 @@ def movie_output(render, filepath, container="MPEG4"):
 def render_mask(scene, path):
     """Render the current frame's coverage (alpha) with one sample, without the compositor, and
     return it as a boolean array [height, width] (row 0 at the top), written to `path` (PNG)."""
-    r, cy = scene.render, scene.cycles
-    keep = (
-        cy.samples,
-        cy.use_adaptive_sampling,
-        r.use_compositing,
-        compat.file_format(r.image_settings),
-        r.image_settings.color_mode,
-        r.filepath,
-        r.film_transparent,
-    )
-    try:
-        cy.samples, cy.use_adaptive_sampling = 1, False
-        r.use_compositing = False
-        r.film_transparent = True
-        compat.set_file_format(r.image_settings, "PNG")
-        r.image_settings.color_mode = "RGBA"
-        r.filepath = path
-        with realism.only_the_main_layer(scene):  # the main layer's coverage alone
-            bpy.ops.render.render(write_still=True)
-    finally:
-        (
-            cy.samples,
-            cy.use_adaptive_sampling,
-            r.use_compositing,
-            file_format,
-            r.image_settings.color_mode,
-            r.filepath,
-            r.film_transparent,
-        ) = keep
-        compat.set_file_format(r.image_settings, file_format)
-    return load_pixels(path)[:, :, 3] > 0.5
+    return realism.render_main_layer(scene, path, samples=1)[:, :, 3] > 0.5

@@ -666,32 +666,46 @@ def grain_nodes(tree, image, alpha, amount, erased=None):
     return mix_sockets(add)[3]
 
 
+def render_main_layer(scene, path, samples=None):
+    """The current frame rendered to `path` (PNG, RGBA) without the compositor, the main layer
+    alone (only_the_main_layer) on a transparent film; with `samples`, at that many and without
+    adaptive sampling. Returns its pixels (load_pixels); the render settings are restored."""
+    r, cy = scene.render, scene.cycles
+    keep = (cy.samples, cy.use_adaptive_sampling, r.use_compositing, compat.file_format(r.image_settings))
+    keep += (r.image_settings.color_mode, r.filepath, r.film_transparent)
+    try:
+        if samples is not None:
+            cy.samples, cy.use_adaptive_sampling = samples, False
+        r.use_compositing, r.film_transparent = False, True
+        compat.set_file_format(r.image_settings, "PNG")
+        r.image_settings.color_mode = "RGBA"
+        r.filepath = path
+        with only_the_main_layer(scene):
+            bpy.ops.render.render(write_still=True)
+    finally:
+        (cy.samples, cy.use_adaptive_sampling, r.use_compositing, fmt) = keep[:4]
+        (r.image_settings.color_mode, r.filepath, r.film_transparent) = keep[4:]
+        compat.set_file_format(r.image_settings, fmt)
+    return load_pixels(path)
+
+
 def render_noise(scene):
     """The render's own noise at the scene's samples, sRGB 0-1 as the footage's: the standard
     deviation over the rendered pixels of the difference of two renders of the current frame
-    with different seeds, over √2. Rendered without the compositor, the main layer alone, at
-    most RENDER_NOISE_WIDTH wide (the noise is per pixel: the samples, not the size, set it).
-    None when nothing of the dressing is in view."""
+    with different seeds, over √2 (render_main_layer, at most RENDER_NOISE_WIDTH wide: the noise
+    is per pixel, the samples, not the size, set it). None when nothing of the dressing is in
+    view."""
     r, cy = scene.render, scene.cycles
-    keep = (cy.seed, r.use_compositing, compat.file_format(r.image_settings), r.image_settings.color_mode)
-    keep += (r.filepath, r.film_transparent, r.resolution_percentage)
+    keep = (cy.seed, r.resolution_percentage)
     folder = tempfile.mkdtemp(prefix="kagami-render-noise-")
     try:
-        r.use_compositing, r.film_transparent = False, True
         r.resolution_percentage = max(1, min(100, int(100 * RENDER_NOISE_WIDTH / max(1, r.resolution_x))))
-        compat.set_file_format(r.image_settings, "PNG")
-        r.image_settings.color_mode = "RGBA"
         shots = []
         for seed in (1, 2):
             cy.seed = seed
-            r.filepath = os.path.join(folder, f"{seed}.png")
-            with only_the_main_layer(scene):
-                bpy.ops.render.render(write_still=True)
-            shots.append(load_pixels(r.filepath))
+            shots.append(render_main_layer(scene, os.path.join(folder, f"{seed}.png")))
     finally:
-        (cy.seed, r.use_compositing, fmt, r.image_settings.color_mode) = keep[:4]
-        (r.filepath, r.film_transparent, r.resolution_percentage) = keep[4:]
-        compat.set_file_format(r.image_settings, fmt)
+        cy.seed, r.resolution_percentage = keep
         shutil.rmtree(folder, ignore_errors=True)
     a, b = shots
     covered = (a[..., 3] > 0.99) & (b[..., 3] > 0.99)
@@ -711,6 +725,7 @@ def setup(
     report), and only what it lacks is added."""
     scene = context.scene
     report = {"erase": False, "shadows": False, "shutter": shutter, "grain": 0.0, "warnings": []}
+    report["denoised"] = render_denoised
     motion_blur(scene, shutter)
     _remove_realism(scene, keep_catcher=shadows, keep_layer=erase)
     background = footage_socket
@@ -726,7 +741,7 @@ def setup(
             report.update(
                 foreground_share=stats["foreground_share"],
                 footage_noise=stats["noise"],
-                plate_filled=stats.get("filled_share", 0.0),
+                plate_filled=stats.get("filled_share", 0.0),  # a plate stored before the fill has none
             )
             if not stats["moving_camera"]:
                 plate_socket = plate_node(tree, plate)
@@ -769,8 +784,8 @@ def setup(
     def finish(image):
         if grain > 0 and stats is not None and stats["noise"] > 0:
             wanted = grain * stats["noise"]
-            own = 0.0 if render_denoised else render_noise(scene)
-            if own is not None and not render_denoised:
+            own = None if render_denoised else render_noise(scene)
+            if own is not None:
                 report["render_noise"] = own
             amount = math.sqrt(max(0.0, wanted**2 - (own or 0.0) ** 2)) * SRGB_TO_LINEAR_MID
             report["grain"] = amount
