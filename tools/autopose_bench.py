@@ -68,18 +68,26 @@ def _run(cmd):
         sys.exit(f"autopose_bench: {os.path.basename(cmd[0])} failed: {last}")
 
 
-def score_clip(args, kn, clip, work):
-    shot_path = os.path.join(clip, "shot.json")
-    with open(shot_path, encoding="utf-8") as f:
-        shot = json.load(f)
-    with open(os.path.join(clip, "truth.json"), encoding="utf-8") as f:
-        truth = {p["frame"]: p for p in json.load(f)["frames"]}
-    body = shot.get("body") or kn.default_body()
-    landmarks = os.path.join(clip, "shot.landmarks.json")
-    if not os.path.exists(landmarks):
-        landmarks = os.path.join(work, os.path.basename(os.path.abspath(clip)) + ".landmarks.json")
-        _run([os.path.join(args.build, "kagami-landmarks"), shot_path, "-o", landmarks, "--quiet"])
-    spline_path = os.path.join(work, os.path.basename(os.path.abspath(clip)) + ".spline.json")
+def load_clip(args, kn, clip, work):
+    """One clip's files, read once: {"dir", "name", "shot_path", "truth_path", "shot", "truth"
+    (by frame), "body", "landmarks" (the clip's shot.landmarks.json, else made in `work`)}."""
+    c = {"dir": clip, "name": os.path.basename(os.path.abspath(clip))}
+    c["shot_path"], c["truth_path"] = os.path.join(clip, "shot.json"), os.path.join(clip, "truth.json")
+    with open(c["shot_path"], encoding="utf-8") as f:
+        c["shot"] = json.load(f)
+    with open(c["truth_path"], encoding="utf-8") as f:
+        c["truth"] = {p["frame"]: p for p in json.load(f)["frames"]}
+    c["body"] = c["shot"].get("body") or kn.default_body()
+    c["landmarks"] = os.path.join(clip, "shot.landmarks.json")
+    if not os.path.exists(c["landmarks"]):
+        c["landmarks"] = os.path.join(work, c["name"] + ".landmarks.json")
+        _run([os.path.join(args.build, "kagami-landmarks"), c["shot_path"], "-o", c["landmarks"], "--quiet"])
+    return c
+
+
+def score_clip(args, kn, c, work):
+    shot_path, shot, truth, body, landmarks = c["shot_path"], c["shot"], c["truth"], c["body"], c["landmarks"]
+    spline_path = os.path.join(work, c["name"] + ".spline.json")
     _run([os.path.join(args.build, "kagami-solve"), shot_path, "-o", spline_path, "--interpolate-only"])
     with open(spline_path, encoding="utf-8") as f:
         spline = {p["frame"]: p for p in json.load(f)["frames"]}
@@ -118,20 +126,10 @@ def _solve_and_score(args, shot_path, truth_path, work, name):
     return out
 
 
-def auto_keyed(args, kn, clip, work):
+def auto_keyed(args, kn, c, work):
     """The clip's shot keyed every --auto-keys frames by Auto Pose and by the truth, solved and
     scored: {"auto": {...}, "truth": {...}} (see _solve_and_score), or None when a frame is refused."""
-    shot_path = os.path.join(clip, "shot.json")
-    truth_path = os.path.join(clip, "truth.json")
-    with open(shot_path, encoding="utf-8") as f:
-        shot = json.load(f)
-    with open(truth_path, encoding="utf-8") as f:
-        truth = {p["frame"]: p for p in json.load(f)["frames"]}
-    body = shot.get("body") or kn.default_body()
-    name = os.path.basename(os.path.abspath(clip))
-    landmarks = os.path.join(clip, "shot.landmarks.json")
-    if not os.path.exists(landmarks):
-        landmarks = os.path.join(work, name + ".landmarks.json")
+    shot, truth, body, landmarks, name = c["shot"], c["truth"], c["body"], c["landmarks"], c["name"]
     first, last = shot["frames"]
     frames = sorted(set(range(first, last + 1, args.auto_keys)) | {last})
     scores = {}
@@ -150,11 +148,11 @@ def auto_keyed(args, kn, clip, work):
                     return None
             keys.append({"frame": frame, **pose})
         keyed = dict(shot, keyframes=keys)
-        keyed["footage"] = os.path.abspath(os.path.join(clip, shot["footage"]))
+        keyed["footage"] = os.path.abspath(os.path.join(c["dir"], shot["footage"]))
         path = os.path.join(work, f"{name}.{source}-keys.shot.json")
         with open(path, "w", encoding="utf-8") as f:
             json.dump(keyed, f)
-        scores[source] = _solve_and_score(args, path, truth_path, work, f"{name}.{source}")
+        scores[source] = _solve_and_score(args, path, c["truth_path"], work, f"{name}.{source}")
     return scores
 
 
@@ -173,9 +171,10 @@ def main(argv=None):
     print("| clip | frames | prior | MPJPE mm | offset off mm | depth offset mm |")
     print("| --- | ---: | --- | ---: | ---: | ---: |")
     with tempfile.TemporaryDirectory(prefix="kagami-autopose-") as work:
-        for clip in args.clips:
-            rows, refused = score_clip(args, kn, clip, work)
-            name = os.path.basename(os.path.abspath(clip))
+        clips = [load_clip(args, kn, clip, work) for clip in args.clips]
+        for c in clips:
+            rows, refused = score_clip(args, kn, c, work)
+            name = c["name"]
             for prior, errs in rows.items():
                 total[prior] += errs
                 m = np.mean(errs, axis=0) if errs else [float("nan")] * 3
@@ -189,9 +188,9 @@ def main(argv=None):
             print(f"\nKeys every {args.auto_keys} frames, MPJPE mm over the frames between them (kagami-eval):\n")
             print("| clip | Auto Pose keys: solve | spline | the truth's keys: solve | spline |")
             print("| --- | ---: | ---: | ---: | ---: |")
-            for clip in args.clips:
-                s = auto_keyed(args, kn, clip, work)
-                name = os.path.basename(os.path.abspath(clip))
+            for c in clips:
+                s = auto_keyed(args, kn, c, work)
+                name = c["name"]
                 if s is None:
                     print(f"| {name} | refused | | | |")
                     continue

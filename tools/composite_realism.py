@@ -24,7 +24,7 @@ import bpy
 import numpy as np
 
 from kagami import native
-from kagami.blender import compat, dress
+from kagami.blender import compat, dress, realism
 from kagami.core import shot_io
 
 NONE = ["--no-erase", "--no-shadows", "--shutter", "0", "--grain", "0"]
@@ -158,13 +158,10 @@ def psnr(x, y):
 
 
 def _opened(mask):
-    """`mask` without its isolated pixels: eroded, then dilated, by one pixel (3 x 3)."""
-    padded = np.pad(mask, 1)
-    h, w = mask.shape
-    shifts = [(dy, dx) for dy in range(3) for dx in range(3)]
-    eroded = np.logical_and.reduce([padded[dy : dy + h, dx : dx + w] for dy, dx in shifts])
-    padded = np.pad(eroded, 1)
-    return np.logical_or.reduce([padded[dy : dy + h, dx : dx + w] for dy, dx in shifts])
+    """`mask` without its isolated pixels: eroded, then dilated, by one pixel (3 x 3; outside the
+    image counts as outside the mask)."""
+    outside = np.pad(~mask, 1, constant_values=True)
+    return realism.dilate(~realism.dilate(outside, 1)[1:-1, 1:-1], 1)
 
 
 def score(footage, background, perfect, composites):

@@ -379,12 +379,12 @@ def body_masks(scene, numbers, shape):
         inside = (x >= 0) & (x < w) & (y >= 0) & (y < h)
         hit = np.zeros((h, w), bool)
         hit[y[inside].astype(int), x[inside].astype(int)] = True
-        masks[k] = _dilate(hit, r)
+        masks[k] = dilate(hit, r)
     scene.frame_set(keep)
     return masks
 
 
-def _dilate(mask, r):
+def dilate(mask, r):
     """A boolean image grown by `r` pixels (a square), by running maxima along each axis."""
     out = mask.copy()
     for axis in (0, 1):
