@@ -36,7 +36,7 @@ struct PoseFitOptions {
   double pixel_sigma = 4.0;     // px: the image landmarks' expected error
   double world_sigma = 0.06;    // m: the world landmarks' (they jitter several cm)
   double prior_weight = 0.3;    // pull towards `prior` per quaternion component (0 = none)
-  double prior_position_sigma = 0.15;  // m: the root's pull towards the prior's (0 = none)
+  double prior_position_sigma = 0.03;  // m: the root's pull towards the prior's (0 = none)
   double rest_weight = 0.05;    // pull of every joint towards its rest rotation
   // The body's lowest point (joints and far ends) held at the floor, z = floor_z (the world's
   // floor, DESIGN.md): a foot on the floor fixes the body's distance along the camera's rays.
