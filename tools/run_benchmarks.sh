@@ -109,8 +109,11 @@ done
 echo "## Camera from the person (kagami-camera-bench)"
 for focal in "" --known-focal; do
   # shellcheck disable=SC2086
-  "$build/kagami-camera-bench" "${person_camera_dirs[@]}" --work "$build/bench_camera" $focal \
+  "$build/kagami-camera-bench" "${person_camera_dirs[@]}" --work "$build/bench_camera" $focal --out-cameras \
     2>>"$build/bench_camera.log" | tee -a "$build/bench_camera.md"
+  # Each clip solved with the camera just found (placed where the true one stands) and the true one.
+  python3 "$here/tools/camera_solve_bench.py" --build "$build" --cameras "$build/bench_camera" \
+    "${person_camera_dirs[@]}" | tee -a "$build/bench_camera.md"
 done
 
 echo "## Body landmarks (kagami-landmarks-bench) and Auto Pose (tools/autopose_bench.py)"
