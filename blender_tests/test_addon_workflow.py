@@ -241,6 +241,35 @@ def test_2_keys_solve_beats_keys_alone():
     keyed = [k.co[0] for k in compat.find_fcurve(rig.animation_data.action, root_location).keyframe_points]
     assert min(keyed) >= begin and max(keyed) <= end, keyed
     scene.kagami.use_sub_range = False
+    # Body Landmarks: the landmark pass runs once into the scene's landmarks file, the solve stays
+    # as good (level on the benchmark), and a second solve reads the file instead of running it
+    from kagami.blender import landmarks as landmarks_module
+
+    cache = landmarks_module.cache_path(bpy.context)
+    if os.path.exists(cache):
+        os.remove(cache)
+    scene.kagami.solve_landmarks = True
+    try:
+        assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
+        assert bpy.ops.kagami.solve() == {"FINISHED"}
+        with open(cache, encoding="utf-8") as f:
+            made = json.load(f)
+        assert made["format"] == "kagami-landmarks/1" and len(made["frames"]) == scene.frame_end - scene.frame_start + 1
+        landmarks_path = os.path.join(OUT, "solved_landmarks.json")
+        assert bpy.ops.kagami.export_motion(filepath=landmarks_path, which="SOLVED") == {"FINISHED"}
+        with_landmarks = _score(landmarks_path)
+        print(f"SCORE with Body Landmarks: MPJPE {with_landmarks['mpjpe_mm']:.1f} mm", flush=True)
+        assert with_landmarks["mpjpe_mm"] < 1.25 * solved_score["mpjpe_mm"], (
+            solved_score["mpjpe_mm"],
+            with_landmarks["mpjpe_mm"],
+        )
+        stamp = os.stat(cache).st_mtime_ns
+        assert bpy.ops.kagami.show_action(which="KEYS") == {"FINISHED"}
+        assert bpy.ops.kagami.solve() == {"FINISHED"}
+        assert os.stat(cache).st_mtime_ns == stamp, "the second solve ran the landmark pass again"
+        assert fcurves.snapshot(artist) == before
+    finally:
+        scene.kagami.solve_landmarks = False
 
 
 def test_3_export_shot_matches_the_sample():
@@ -286,6 +315,14 @@ def test_3_export_shot_matches_the_sample():
         with open(path, encoding="utf-8") as f:
             assert json.load(f)["solver"] == {"retrack": True}
         assert kn.load_shot(path)["solver_settings"]["retrack"] is True
+        # Body Landmarks turns the landmark term on, its other settings at their defaults
+        bpy.context.scene.kagami.solve_second_pass = False
+        bpy.context.scene.kagami.solve_landmarks = True
+        assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
+        with open(path, encoding="utf-8") as f:
+            assert json.load(f)["solver"] == {"landmarks": 3e-4}
+        resolved = kn.load_shot(path)["solver_settings"]
+        assert resolved["landmarks"] == 3e-4 and resolved["landmark_limbs_only"] is True, resolved
         bpy.context.scene.kagami.solve_mode = "paper"
         assert bpy.ops.kagami.export_shot(filepath=path) == {"FINISHED"}
         with open(path, encoding="utf-8") as f:
@@ -294,6 +331,7 @@ def test_3_export_shot_matches_the_sample():
         bpy.context.scene.kagami.solve_mode = "default"
         bpy.context.scene.kagami.solve_clean_plate = False
         bpy.context.scene.kagami.solve_second_pass = False
+        bpy.context.scene.kagami.solve_landmarks = False
 
 
 def test_4_each_failure_is_one_clear_message():

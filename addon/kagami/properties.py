@@ -138,6 +138,14 @@ class KagamiSceneSettings(bpy.types.PropertyGroup):
         "no better on average since the tracks keep fast limbs (docs/solver.md)",
         default=False,
     )
+    solve_landmarks: BoolProperty(
+        name="Body Landmarks",
+        description="Also pull the limbs towards the body landmarks the network finds in every frame "
+        "(the solver's landmark term; runs the landmark pass once, kept beside the scene): level "
+        "with the solve without it on the rendered benchmark, for footage where the flow loses "
+        "the limbs (docs/solver.md)",
+        default=False,
+    )
     dress_garment: EnumProperty(
         name="Garment",
         description="What the person wears (CC0 MakeHuman garments, fitted to the body rig)",

@@ -118,8 +118,15 @@ TEST(LandmarkTerm, LandmarksOnTheTrueJointsBringTheSolveNearerTheTruth) {
   kagami::write_landmarks(options.landmarks_path, lm);
 
   const kagami::Motion off = kagami::solve_motion(shot, kagami::resolve_settings(shot, "", {}), options);
-  const kagami::Motion on =
-      kagami::solve_motion(shot, kagami::resolve_settings(shot, "", {{"landmarks", 1e-3}}), options);
+  // The term as such: every bound landmark, no smoothing, gating or dead zone.
+  const kagami::Motion on = kagami::solve_motion(
+      shot,
+      kagami::resolve_settings(shot, "",
+                               {{"landmarks", 1e-3}, {"landmark_min_visibility", 0.5},
+                                {"landmark_dead_zone", 0.0}, {"landmark_track_cover", 0.0},
+                                {"landmark_smooth_frames", 0}, {"landmark_limbs_only", false},
+                                {"landmark_offset_frames", 0}}),
+      options);
   EXPECT_FALSE(on.report.at("landmarks").at("made").get<bool>());  // the file above, not the network
   const double e_off = kagami::score_motion(shot.body, shot.camera, key_frames, truth, off).mpjpe_mm;
   const double e_on = kagami::score_motion(shot.body, shot.camera, key_frames, truth, on).mpjpe_mm;

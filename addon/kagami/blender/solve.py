@@ -112,10 +112,14 @@ def footage_path(context):
 
 # The silhouette weight the Clean Plate option sets (docs/solver.md).
 CLEAN_PLATE_SILHOUETTE = 2e-6
+# The landmark weight the Body Landmarks option sets; the term's other settings keep their
+# defaults, its best measured variant (docs/benchmarks.md, Body landmarks).
+BODY_LANDMARKS = 3e-4
 
 
 def solver_block(settings):
-    """The shot's "solver" block from the panel's Mode, Clean Plate and Second Pass options."""
+    """The shot's "solver" block from the panel's Mode, Clean Plate, Second Pass and Body Landmarks
+    options."""
     if settings.solve_mode != "default":
         return {"mode": settings.solve_mode}  # the paper preset has neither option
     block = {}
@@ -123,6 +127,8 @@ def solver_block(settings):
         block["silhouette"] = CLEAN_PLATE_SILHOUETTE
     if settings.solve_second_pass:
         block["retrack"] = True
+    if settings.solve_landmarks:
+        block["landmarks"] = BODY_LANDMARKS
     return block
 
 

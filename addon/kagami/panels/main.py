@@ -158,6 +158,9 @@ class KAGAMI_PT_solve(KagamiPanel, bpy.types.Panel):
         row.enabled = settings.solve_mode == "default"
         row.prop(settings, "solve_clean_plate")
         row.prop(settings, "solve_second_pass")
+        row = layout.row()
+        row.enabled = settings.solve_mode == "default"
+        row.prop(settings, "solve_landmarks")
         from ..operators import solve as solve_operator
 
         if solve_operator.running:
