@@ -5,15 +5,15 @@
 the build's staged add-on on PYTHONPATH:
 
     PYTHONPATH=build/addon python3 tools/autopose_bench.py CLIP_DIR... [--every 4] [--auto-keys 20] [--options JSON]
-        [--build build]
+        [--rekey N] [--build build]
 
 Each CLIP_DIR holds shot.json and truth.json (a sample or a make_shot.py clip). Its landmarks
 are made with build/kagami-landmarks when CLIP_DIR/shot.landmarks.json is missing. For every
 --every-th frame of the range: the pose fitted with no prior, and with the prior Pose from
-Landmarks uses between keys (the keyframe spline through the shot's keys, from
-kagami-solve --interpolate-only); per clip and over all, the mean MPJPE (mm, every joint and
-tip), the same with the whole-body offset taken off, and the mean absolute depth offset (mm,
-the offset along the camera's viewing axis).
+Landmarks uses between keys (the keyframe spline through the shot's keys, or with --rekey N
+through the truth's poses every N frames, from kagami-solve --interpolate-only); per clip and
+over all, the mean MPJPE (mm, every joint and tip), the same with the whole-body offset taken
+off, and the mean absolute depth offset (mm, the offset along the camera's viewing axis).
 
 With --auto-keys N it also keys each shot by Auto Pose alone every N frames (no prior, as Auto
 Keys on an unkeyed rig), solves it with kagami-solve and scores it with kagami-eval beside the
@@ -37,6 +37,13 @@ def parse_args(argv):
     p.add_argument("--every", type=int, default=4, help="score every N-th frame of the range")
     p.add_argument("--auto-keys", type=int, default=0, metavar="N", help="also solve shots keyed every N frames")
     p.add_argument("--options", default="{}", help="Auto Pose options as JSON, e.g. '{\"world_sigma\": 0.1}'")
+    p.add_argument(
+        "--rekey",
+        type=int,
+        default=0,
+        metavar="N",
+        help="key each shot from its truth every N frames (the first and last included) instead of its own keys",
+    )
     p.add_argument(
         "--build", default=os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "build")
     )
@@ -78,6 +85,18 @@ def load_clip(args, kn, clip, work):
     with open(c["truth_path"], encoding="utf-8") as f:
         c["truth"] = {p["frame"]: p for p in json.load(f)["frames"]}
     c["body"] = c["shot"].get("body") or kn.default_body()
+    if args.rekey:
+        first, last = c["shot"]["frames"]
+        frames = sorted(set(range(first, last + 1, args.rekey)) | {last})
+        keys = [
+            {"frame": f, **{k: c["truth"][f][k] for k in ("root_position", "root_rotation", "rotations")}}
+            for f in frames
+        ]
+        footage = os.path.abspath(os.path.join(clip, c["shot"]["footage"]))
+        c["shot"] = dict(c["shot"], keyframes=keys, footage=footage)
+        c["shot_path"] = os.path.join(work, c["name"] + f".keys{args.rekey}.shot.json")
+        with open(c["shot_path"], "w", encoding="utf-8") as f:
+            json.dump(c["shot"], f)
     c["landmarks"] = os.path.join(clip, "shot.landmarks.json")
     if not os.path.exists(c["landmarks"]):
         c["landmarks"] = os.path.join(work, c["name"] + ".landmarks.json")

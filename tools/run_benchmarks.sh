@@ -121,6 +121,11 @@ echo "## Body landmarks (kagami-landmarks-bench) and Auto Pose (tools/autopose_b
 PYTHONPATH="$build/addon" python3 "$here/tools/autopose_bench.py" --build "$build" --every 2 --auto-keys 20 \
   "$here/samples/walk" "$here/samples/tiny" "$here/samples/hard" "$clips/hop" "$clips/walk2" |
   tee "$build/bench_autopose.md"
+# Pose from Landmarks between keys 20 and 40 frames apart (the truth's poses as keys).
+for rekey in 20 40; do
+  PYTHONPATH="$build/addon" python3 "$here/tools/autopose_bench.py" --build "$build" --every 2 --rekey "$rekey" \
+    "$here/samples/walk" "$here/samples/tiny" "$here/samples/hard" | tee -a "$build/bench_autopose.md"
+done
 
 # The plots in docs/benchmarks.md: MPJPE per frame of each method, keys every 20.
 for clip in walk2 hop walk2_pole walk_passerby hop_clutter walk_far wave wave_hop hd_low high close kneel long; do

@@ -35,7 +35,7 @@ struct PoseFitOptions {
   double min_visibility = 0.5;  // visibility x presence below it: the landmark is not used
   double pixel_sigma = 4.0;     // px: the image landmarks' expected error
   double world_sigma = 0.06;    // m: the world landmarks' (they jitter several cm)
-  double prior_weight = 0.3;    // pull towards `prior` per quaternion component (0 = none)
+  double prior_weight = 3.0;    // pull towards `prior` per quaternion component (0 = none)
   double prior_position_sigma = 0.03;  // m: the root's pull towards the prior's (0 = none)
   double rest_weight = 0.05;    // pull of every joint towards its rest rotation
   // The body's lowest point (joints and far ends) held at the floor, z = floor_z (the world's
@@ -50,6 +50,7 @@ struct PoseFitResult {
   int landmarks_used = 0;
   double rms_px = 0;     // image landmarks' RMS distance from the fitted rig's points
   bool swapped = false;  // the network's left and right were taken the other way round
+  double cost = 0;       // the fit's final objective (Ceres' cost)
   std::vector<std::string> notes;
 };
 
@@ -58,8 +59,9 @@ struct PoseFitError : std::runtime_error {
 };
 
 // Fits `model` to `obs` seen by `camera`. `prior` (may be null) is the pose the neighbouring keys
-// give at this frame: the fit starts from it, is pulled towards it, and when the landmarks'
-// facing disagrees with it by more than 90 degrees their sides are swapped. Throws PoseFitError
+// give at this frame: the fit starts from it and is pulled towards it, and it is made with the
+// landmarks' left and right as given and swapped, the one that fits better (prior included)
+// kept: the keys decide which way the person faces. Throws PoseFitError
 // when the frame has no person or too few usable landmarks (one message saying which).
 PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
                                     const LandmarkObservation& obs, const Pose* prior,

@@ -261,6 +261,7 @@ PoseFitResult solve_fit(Fit& fit, const Pose& start) {
   ceres::Solver::Summary summary;
   ceres::Solve(opt, &problem, &summary);
   PoseFitResult res;
+  res.cost = summary.final_cost;
   res.pose = identity_pose(m);
   res.pose.root_position = Eigen::Vector3d(x[0][0], x[0][1], x[0][2]);
   for (int l = 0; l < m.size(); ++l)
@@ -290,12 +291,6 @@ PoseFitResult solve_staged(Fit& fit, const Pose& start) {
   const PoseFitResult free = solve_fit(fit, start);
   fit.options.floor_sigma = floor;
   return solve_fit(fit, free.pose);
-}
-
-// The horizontal direction a pose faces (the body's -Y), in world axes.
-Eigen::Vector2d facing(const Pose& p) {
-  const Eigen::Vector3d f = p.rotations[0].normalized() * Eigen::Vector3d(0, -1, 0);
-  return Eigen::Vector2d(f.x(), f.y());
 }
 
 }  // namespace
@@ -347,14 +342,19 @@ PoseFitResult fit_pose_to_landmarks(const Model& model, const Camera& camera,
   Pose start = prior ? *prior : initial_pose(fit, obs);
   if (prior) centre_on_hips(fit, obs, start);
   PoseFitResult res = solve_staged(fit, start);
-  if (prior && facing(res.pose).dot(facing(*prior)) < 0) {
-    // The keys say the person faces the other way: the network swapped left and right.
+  if (prior) {
+    // The network may have taken the person's left for their right (seen from behind, turning):
+    // the same fit with the sides swapped, and the better of the two. Held towards the keys,
+    // a fit to swapped landmarks cannot turn round to them; it is a compromise that fits worse.
     load_observation(fit, mirrored(obs, fit.bindings));
     Pose again = *prior;
     centre_on_hips(fit, obs, again);
-    res = solve_staged(fit, again);
-    res.swapped = true;
-    res.notes.push_back("the landmarks' left and right were swapped to agree with the neighbouring keys");
+    PoseFitResult other = solve_staged(fit, again);
+    if (other.cost < res.cost) {
+      res = std::move(other);
+      res.swapped = true;
+      res.notes.push_back("the landmarks' left and right were swapped to agree with the neighbouring keys");
+    }
   }
   return res;
 }
