@@ -42,22 +42,6 @@ struct Row {
   int frames = 0;
 };
 
-// The shot re-keyed from the truth every k frames (and the last frame).
-json rekeyed_shot(const kagami::Shot& shot, const kagami::Motion& truth, int k) {
-  json doc = kagami::shot_to_json(shot);
-  json keys = json::array();
-  for (int f = shot.frame_begin; f <= shot.frame_end; ++f) {
-    if ((f - shot.frame_begin) % k != 0 && f != shot.frame_end) continue;
-    const kagami::MotionFrame* t = truth.find(f);
-    if (!t) throw std::runtime_error("truth has no frame " + std::to_string(f));
-    json key = kagami::pose_to_json(shot.body, t->pose);
-    key["frame"] = f;
-    keys.push_back(key);
-  }
-  doc["keyframes"] = keys;
-  return doc;
-}
-
 // Writes the footage with a textured vertical bar crossing the image from left to right over
 // the range (in front of everything) as a PNG sequence; returns its pattern.
 std::string occluded_footage(const kagami::Shot& shot, const fs::path& dir) {
@@ -203,7 +187,7 @@ int main(int argc, char** argv) {
         const fs::path dir = root / clip_name /
                              ("k" + std::to_string(v.key_every) + (v.occluder ? "-occluder" : ""));
         fs::create_directories(dir);
-        json doc = rekeyed_shot(shot, truth, v.key_every);
+        json doc = kagami::shot_keyed_from_truth(shot, truth, v.key_every);
         if (v.occluder) {
           if (occluded_pattern.empty()) {
             occluded_pattern = occluded_footage(shot, root / clip_name / "occluded");

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include "kagami/pose.hpp"
+
 namespace kagami {
 
 Score score_motion(const Model& model, const Camera& camera, const std::set<int>& keyframes,
@@ -119,6 +121,21 @@ std::string score_table(const Score& score) {
                 score.jitter_frames);
   out << line;
   return out.str();
+}
+
+nlohmann::json shot_keyed_from_truth(const Shot& shot, const Motion& truth, int every) {
+  nlohmann::json doc = shot_to_json(shot);
+  nlohmann::json keys = nlohmann::json::array();
+  for (int f = shot.frame_begin; f <= shot.frame_end; ++f) {
+    if ((f - shot.frame_begin) % every != 0 && f != shot.frame_end) continue;
+    const MotionFrame* t = truth.find(f);
+    if (!t) throw ScoreError("truth has no frame " + std::to_string(f));
+    nlohmann::json key = pose_to_json(shot.body, t->pose);
+    key["frame"] = f;
+    keys.push_back(key);
+  }
+  doc["keyframes"] = keys;
+  return doc;
 }
 
 }  // namespace kagami

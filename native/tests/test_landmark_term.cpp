@@ -69,17 +69,9 @@ TEST(LandmarkTerm, LandmarksOnTheTrueJointsBringTheSolveNearerTheTruth) {
   const fs::path dir = fs::temp_directory_path() / "kagami_landmark_term_truth";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  nlohmann::json doc = kagami::shot_to_json(given);
-  nlohmann::json keys = nlohmann::json::array();
+  const nlohmann::json doc = kagami::shot_keyed_from_truth(given, truth, 20);
   std::set<int> key_frames;
-  for (int f = given.frame_begin; f <= given.frame_end; ++f) {
-    if ((f - given.frame_begin) % 20 != 0 && f != given.frame_end) continue;
-    nlohmann::json key = kagami::pose_to_json(given.body, truth.find(f)->pose);
-    key["frame"] = f;
-    keys.push_back(key);
-    key_frames.insert(f);
-  }
-  doc["keyframes"] = keys;
+  for (const auto& key : doc.at("keyframes")) key_frames.insert(key.at("frame").get<int>());
   const std::string shot_path = (dir / "shot.json").string();
   kagami::write_json_atomically(shot_path, doc);
   const kagami::Shot shot = kagami::load_shot(shot_path);

@@ -11,6 +11,7 @@
 #include "kagami/body.hpp"
 #include "kagami/camera.hpp"
 #include "kagami/motion.hpp"
+#include "kagami/shot.hpp"
 
 namespace kagami {
 
@@ -43,6 +44,11 @@ struct ScoreError : std::runtime_error {
 // Throws ScoreError when no frame is left to score.
 Score score_motion(const Model& model, const Camera& camera, const std::set<int>& keyframes,
                    const Motion& truth, const Motion& solved);
+
+// The shot as a kagami-shot/1 document keyed from `truth` every `every` frames of its range, the
+// last frame included (how the benchmark keys a rendered clip). Throws ScoreError naming a frame
+// the truth lacks.
+nlohmann::json shot_keyed_from_truth(const Shot& shot, const Motion& truth, int every);
 
 nlohmann::json score_to_json(const Score& score);
 std::string score_table(const Score& score);  // a table for people
