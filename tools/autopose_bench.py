@@ -75,6 +75,17 @@ def _run(cmd):
         sys.exit(f"autopose_bench: {os.path.basename(cmd[0])} failed: {last}")
 
 
+def _key_frames(shot, every):
+    """Every `every`-th frame of the shot's range, the last included."""
+    first, last = shot["frames"]
+    return sorted(set(range(first, last + 1, every)) | {last})
+
+
+def _truth_key(truth, frame):
+    """The truth's pose at `frame` as a keyframe."""
+    return {"frame": frame, **{k: truth[frame][k] for k in ("root_position", "root_rotation", "rotations")}}
+
+
 def load_clip(args, kn, clip, work):
     """One clip's files, read once: {"dir", "name", "shot_path", "truth_path", "shot", "truth"
     (by frame), "body", "landmarks" (the clip's shot.landmarks.json, else made in `work`)}."""
@@ -86,12 +97,7 @@ def load_clip(args, kn, clip, work):
         c["truth"] = {p["frame"]: p for p in json.load(f)["frames"]}
     c["body"] = c["shot"].get("body") or kn.default_body()
     if args.rekey:
-        first, last = c["shot"]["frames"]
-        frames = sorted(set(range(first, last + 1, args.rekey)) | {last})
-        keys = [
-            {"frame": f, **{k: c["truth"][f][k] for k in ("root_position", "root_rotation", "rotations")}}
-            for f in frames
-        ]
+        keys = [_truth_key(c["truth"], f) for f in _key_frames(c["shot"], args.rekey)]
         footage = os.path.abspath(os.path.join(clip, c["shot"]["footage"]))
         c["shot"] = dict(c["shot"], keyframes=keys, footage=footage)
         c["shot_path"] = os.path.join(work, c["name"] + f".keys{args.rekey}.shot.json")
@@ -149,22 +155,19 @@ def auto_keyed(args, kn, c, work):
     """The clip's shot keyed every --auto-keys frames by Auto Pose and by the truth, solved and
     scored: {"auto": {...}, "truth": {...}} (see _solve_and_score), or None when a frame is refused."""
     shot, truth, body, landmarks, name = c["shot"], c["truth"], c["body"], c["landmarks"], c["name"]
-    first, last = shot["frames"]
-    frames = sorted(set(range(first, last + 1, args.auto_keys)) | {last})
+    frames = _key_frames(shot, args.auto_keys)
     scores = {}
     for source in ("auto", "truth"):
         keys = []
         for frame in frames:
             if source == "truth":
-                pose = {k: truth[frame][k] for k in ("root_position", "root_rotation", "rotations")}
-            else:
-                try:
-                    pose = kn.pose_from_landmarks(landmarks, frame, body, shot["camera"], None, args.fit_options)[
-                        "pose"
-                    ]
-                except ValueError as exc:
-                    print(f"autopose_bench: {name} frame {frame}: {exc}", file=sys.stderr)
-                    return None
+                keys.append(_truth_key(truth, frame))
+                continue
+            try:
+                pose = kn.pose_from_landmarks(landmarks, frame, body, shot["camera"], None, args.fit_options)["pose"]
+            except ValueError as exc:
+                print(f"autopose_bench: {name} frame {frame}: {exc}", file=sys.stderr)
+                return None
             keys.append({"frame": frame, **pose})
         keyed = dict(shot, keyframes=keys)
         keyed["footage"] = os.path.abspath(os.path.join(c["dir"], shot["footage"]))
